@@ -1,0 +1,624 @@
+"""Near-uniform grids of rotations and their nearest-vertex index.
+
+Two families of grids over SO(3) are provided, both as :class:`Grid` objects holding
+scalar-first ``(w, x, y, z)`` unit quaternions of canonical sign (``w >= 0``):
+
+* :func:`so3_grid` -- the 600-cell refined by tetrahedral subdivision with projection
+  onto the 3-sphere and antipodal pairs merged (the grid of the paper's appendix
+  "Orientation Gridding", after Straub et al.);
+* :func:`healpix_so3_grid` -- the HEALPix-based grid of Yershova et al. as generated
+  by Implicit-PDF (``72 * 8**level`` rotations).
+
+Distances are rotation angles ``2 arccos|<p, q>|`` in radians, in ``[0, pi]``, unless
+a function says otherwise (:func:`covering_radius` reports degrees).
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import numbers
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from . import quaternion as quat
+from ._validation import as_rng
+
+__all__ = [
+    "Grid",
+    "so3_grid",
+    "healpix_so3_grid",
+    "healpix_pix2ang",
+    "covering_radius",
+]
+
+_PHI = (1.0 + np.sqrt(5.0)) / 2.0
+_MAX_SO3_LEVEL = 5
+_MAX_HEALPIX_LEVEL = 6
+
+
+# ----------------------------------------------------------------------------- Grid
+
+
+class Grid:
+    """An immutable set of rotations with a nearest-vertex index.
+
+    Parameters
+    ----------
+    vertices : array_like of shape (N, 4)
+        Scalar-first unit quaternions. They are stored with canonical sign
+        (:func:`orienttrack.quaternion.canonical`) in the order given, as a read-only
+        array. No two may represent the same rotation.
+    name : str
+        Family name of the grid, e.g. ``"so3"`` or ``"healpix"``.
+    level : int
+        Refinement level within the family.
+
+    Notes
+    -----
+    Two grids compare equal, and hash equal, when their ``name`` and ``level`` agree;
+    the vertices of a named grid are a deterministic function of these two, which makes
+    grids usable as keys for caching anything computed over their vertices.
+
+    The nearest-vertex index (:meth:`nearest`) is a ``scipy.spatial.cKDTree`` over the
+    ``2N`` points ``vertices`` and ``-vertices``, built on first use and kept.
+    """
+
+    __slots__ = ("_vertices", "_name", "_level", "_tree")
+
+    def __init__(self, vertices, name: str, level: int):
+        if not isinstance(name, str) or not name:
+            raise TypeError(f"name must be a non-empty string, got {name!r}")
+        if isinstance(level, bool) or not isinstance(level, (numbers.Integral, np.integer)):
+            raise TypeError(f"level must be an integer, got {level!r}")
+        v = quat.as_quaternion(vertices, "vertices")
+        if v.ndim != 2 or v.shape[0] == 0:
+            raise ValueError(f"vertices must have shape (N, 4) with N >= 1, got shape {v.shape}")
+        v = np.ascontiguousarray(quat.canonical(v) + 0.0)  # no negative zeros
+        v.flags.writeable = False
+        object.__setattr__(self, "_vertices", v)
+        object.__setattr__(self, "_name", name)
+        object.__setattr__(self, "_level", int(level))
+        object.__setattr__(self, "_tree", None)
+
+    def __setattr__(self, key, value):
+        raise AttributeError("Grid is immutable")
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """numpy.ndarray of shape (N, 4): canonical-sign unit quaternions (read-only)."""
+        return self._vertices
+
+    @property
+    def name(self) -> str:
+        """str: family name of the grid."""
+        return self._name
+
+    @property
+    def level(self) -> int:
+        """int: refinement level within the family."""
+        return self._level
+
+    def __len__(self) -> int:
+        return self._vertices.shape[0]
+
+    def __eq__(self, other):
+        if not isinstance(other, Grid):
+            return NotImplemented
+        return (self._name, self._level) == (other._name, other._level)
+
+    def __hash__(self):
+        return hash(("Grid", self._name, self._level))
+
+    def __repr__(self):
+        return f"Grid(name={self._name!r}, level={self._level}, n={len(self)})"
+
+    def __reduce__(self):
+        return (Grid, (np.array(self._vertices), self._name, self._level))
+
+    def _kdtree(self) -> cKDTree:
+        if self._tree is None:
+            both = np.concatenate([self._vertices, -self._vertices], axis=0)
+            object.__setattr__(self, "_tree", cKDTree(both))
+        return self._tree
+
+    def nearest(self, q, k: int = 1):
+        """Find the ``k`` grid vertices nearest to each query rotation.
+
+        Parameters
+        ----------
+        q : array_like of shape (..., 4) or scipy.spatial.transform.Rotation
+            Query rotations, scalar-first unit quaternions of either sign (``q`` and
+            ``-q`` give identical answers). Inputs unit to within 1e-6 are rescaled to
+            unit norm before the search.
+        k : int
+            Number of neighbours, ``1 <= k <= len(self)``.
+
+        Returns
+        -------
+        indices : numpy.ndarray of int64, shape (..., k)
+            Row indices into :attr:`vertices`, nearest first.
+        angles : numpy.ndarray of float64, shape (..., k)
+            Rotation angles ``2 arccos|<q, v>|`` in radians, ascending.
+
+        Raises
+        ------
+        ValueError
+            If ``q`` is not an array of unit quaternions or ``k`` is out of range.
+        TypeError
+            If ``k`` is not an integer.
+
+        Notes
+        -----
+        The search runs on the chord distance ``c = |q - s v|`` over both signs
+        ``s = +-1`` and converts it exactly with ``angle = 4 arcsin(c / 2)``. When the
+        ``k``-th neighbour is farther than 180 degrees less a rounding margin (possible
+        only when ``k`` is close to ``N``), both signs of one vertex could enter the
+        ``k`` nearest; those rows are answered by brute force instead.
+        """
+        n = len(self)
+        if isinstance(k, bool) or not isinstance(k, (numbers.Integral, np.integer)):
+            raise TypeError(f"k must be an integer, got {k!r}")
+        if not 1 <= k <= n:
+            raise ValueError(f"k must be between 1 and the number of vertices ({n}), got {k}")
+        k = int(k)
+        q = quat.as_quaternion(q, "q")
+        batch = q.shape[:-1]
+        flat = q.reshape(-1, 4)
+        chord, idx = self._kdtree().query(flat, k=list(range(1, k + 1)))
+        chord = np.asarray(chord, dtype=np.float64).reshape(-1, k)
+        idx = np.asarray(idx, dtype=np.int64).reshape(-1, k) % n
+        # Both signs of one vertex can appear only if a chord reaches sqrt(2).
+        risky = chord[:, -1] > np.sqrt(2.0) - 1e-9
+        if np.any(risky):
+            rows = np.nonzero(risky)[0]
+            absdot = np.abs(flat[rows] @ self._vertices.T)
+            order = np.argsort(-absdot, axis=1, kind="stable")[:, :k]
+            idx[rows] = order
+            d = np.take_along_axis(absdot, order, axis=1)
+            chord[rows] = np.sqrt(np.maximum(2.0 - 2.0 * np.minimum(d, 1.0), 0.0))
+        angles = 4.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))
+        angles = np.minimum(angles, np.pi)
+        return idx.reshape(batch + (k,)), angles.reshape(batch + (k,))
+
+
+# ------------------------------------------------------------- 600-cell construction
+
+
+def _permutations(even: bool):
+    """Even or odd permutations of (0, 1, 2, 3), in lexicographic order."""
+    perms = []
+    for p in itertools.permutations(range(4)):
+        inversions = sum(1 for i in range(4) for j in range(i + 1, 4) if p[i] > p[j])
+        if (inversions % 2 == 0) == even:
+            perms.append(p)
+    return perms
+
+
+@functools.lru_cache(maxsize=None)
+def _binary_icosahedral_full(even: bool = True) -> np.ndarray:
+    """The 120 unit quaternions of a binary icosahedral group (both signs).
+
+    The 8 of the form ``(+-1, 0, 0, 0)`` and permutations, the 16
+    ``(+-1/2, +-1/2, +-1/2, +-1/2)``, and the 96 even (``even=True``) or odd
+    permutations of ``(+-phi/2, +-1/2, +-1/(2 phi), 0)``, scalar-first, with ``phi``
+    the golden ratio. The two choices are mirror images (both are 600-cells); negation
+    maps each set onto itself bit for bit. Read-only (120, 4) array.
+    """
+    pts = []
+    for i in range(4):
+        for s in (1.0, -1.0):
+            v = np.zeros(4)
+            v[i] = s
+            pts.append(v)
+    for signs in itertools.product((0.5, -0.5), repeat=4):
+        pts.append(np.array(signs))
+    base = (_PHI / 2.0, 0.5, 1.0 / (2.0 * _PHI))
+    for perm in _permutations(even):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            v = np.zeros(4)
+            for pos, val, sgn in zip(perm, base, signs):
+                v[pos] = val * sgn
+            pts.append(v)
+    out = np.array(pts)
+    out.flags.writeable = False
+    return out
+
+
+def _adjacency(vertices: np.ndarray) -> np.ndarray:
+    gram = vertices @ vertices.T
+    # Neighbours on the 600-cell are 36 degrees apart on S^3: <p, q> = phi / 2.
+    return np.abs(gram - _PHI / 2.0) < 1e-9
+
+
+@functools.lru_cache(maxsize=None)
+def _cells_600() -> np.ndarray:
+    """The 600 tetrahedral cells of the 600-cell as (600, 4) vertex indices."""
+    v = _binary_icosahedral_full()
+    adj = _adjacency(v)
+    n = v.shape[0]
+    i, j = np.nonzero(np.triu(adj, 1))
+    # Triangles i < j < k.
+    k_ok = adj[i] & adj[j] & (np.arange(n)[None, :] > j[:, None])
+    t, k = np.nonzero(k_ok)
+    tri = np.stack([i[t], j[t], k], axis=1)
+    l_ok = adj[tri[:, 0]] & adj[tri[:, 1]] & adj[tri[:, 2]] & (np.arange(n)[None, :] > tri[:, 2:3])
+    t, l_ = np.nonzero(l_ok)
+    cells = np.concatenate([tri[t], l_[:, None]], axis=1)
+    if cells.shape[0] != 600:  # pragma: no cover - guards the construction itself
+        raise RuntimeError(f"expected 600 cells of the 600-cell, found {cells.shape[0]}")
+    return cells
+
+
+def _antipode_index(vertices: np.ndarray) -> np.ndarray:
+    """Index of the antipode of every vertex (the vertex set must be symmetric)."""
+    tree = cKDTree(vertices)
+    dist, idx = tree.query(-vertices, k=1)
+    if np.max(dist) > 1e-8:  # pragma: no cover - guards the construction itself
+        raise RuntimeError("vertex set is not symmetric under q -> -q")
+    return idx.astype(np.int64)
+
+
+# Corner tetrahedra and the three octahedron splittings, in terms of the tetrahedron's
+# vertices 0..3 and the midpoints 4..9 of its edges (01, 02, 03, 12, 13, 23).
+_EDGE_PAIRS = np.array([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)])
+_M01, _M02, _M03, _M12, _M13, _M23 = range(4, 10)
+_CORNERS = np.array(
+    [
+        (0, _M01, _M02, _M03),
+        (1, _M01, _M12, _M13),
+        (2, _M02, _M12, _M23),
+        (3, _M03, _M13, _M23),
+    ]
+)
+# Each diagonal (p, p') with the 4-cycle of the remaining midpoints around it.
+_DIAGONALS = np.array([(_M01, _M23), (_M02, _M13), (_M03, _M12)])
+_CYCLES = np.array(
+    [
+        (_M02, _M12, _M13, _M03),
+        (_M01, _M12, _M23, _M03),
+        (_M01, _M13, _M23, _M02),
+    ]
+)
+_OCTA_SPLITS = np.array(
+    [
+        [(d[0], d[1], c[i], c[(i + 1) % 4]) for i in range(4)]
+        for d, c in zip(_DIAGONALS, _CYCLES)
+    ]
+)  # (3 diagonals, 4 tetrahedra, 4 local indices)
+
+
+def _refine(vertices: np.ndarray, cells: np.ndarray, with_cells: bool):
+    """One tetrahedral subdivision step on S^3.
+
+    Returns the new vertex array (old vertices first, then the projected edge
+    midpoints in edge order), the antipode index of the new vertices, and, if asked,
+    the (8 T, 4) refined cells.
+    """
+    n_old = vertices.shape[0]
+    ends = cells[:, _EDGE_PAIRS]  # (T, 6, 2)
+    lo = np.minimum(ends[..., 0], ends[..., 1])
+    hi = np.maximum(ends[..., 0], ends[..., 1])
+    key = lo * n_old + hi
+    edge_keys, edge_of = np.unique(key.ravel(), return_inverse=True)
+    a, b = edge_keys // n_old, edge_keys % n_old
+    mid = vertices[a] + vertices[b]
+    mid /= np.linalg.norm(mid, axis=1, keepdims=True)
+    new_vertices = np.concatenate([vertices, mid], axis=0)
+    antipode = _antipode_index(new_vertices)
+    if not with_cells:
+        return new_vertices, antipode, None
+
+    local = np.concatenate([cells, n_old + edge_of.reshape(-1, 6)], axis=1)  # (T, 10)
+    corners = local[:, _CORNERS]  # (T, 4, 4)
+    # Choose the octahedron diagonal: shortest chord, ties broken by the pair labels
+    # (min index of each antipodal pair) of its endpoints. Both criteria are identical
+    # for a cell and its antipodal copy, so the refinement commutes with q -> -q.
+    diag = local[:, _DIAGONALS]  # (T, 3, 2)
+    chord = np.linalg.norm(new_vertices[diag[..., 0]] - new_vertices[diag[..., 1]], axis=-1)
+    shortest = chord.min(axis=1, keepdims=True)
+    tied = chord <= shortest * (1.0 + 1e-9)
+    label = np.minimum(np.arange(new_vertices.shape[0]), antipode)
+    lab = label[diag]
+    n_new = np.int64(new_vertices.shape[0])
+    tie_key = np.minimum(lab[..., 0], lab[..., 1]) * n_new + np.maximum(lab[..., 0], lab[..., 1])
+    tie_key = np.where(tied, tie_key, np.iinfo(np.int64).max)
+    choice = np.argmin(tie_key, axis=1)  # (T,)
+    split_local = _OCTA_SPLITS[choice]  # (T, 4, 4)
+    octa = np.take_along_axis(local, split_local.reshape(-1, 16), axis=1).reshape(-1, 4, 4)
+    new_cells = np.concatenate([corners, octa], axis=1).reshape(-1, 4)
+    return new_vertices, antipode, new_cells
+
+
+@functools.lru_cache(maxsize=None)
+def _sphere_mesh(level: int):
+    """Vertices on S^3 (both signs), antipode index and cells at ``level``."""
+    if level == 0:
+        v = np.array(_binary_icosahedral_full())
+        return v, _antipode_index(v), _cells_600()
+    v, _, cells = _sphere_mesh(level - 1)
+    return _refine(v, cells, with_cells=True)
+
+
+@functools.lru_cache(maxsize=None)
+def _sphere_vertices(level: int):
+    """Vertices on S^3 and antipode index at ``level``; finest level needs no cells."""
+    if level == 0:
+        v, antipode, _ = _sphere_mesh(0)
+        return v, antipode
+    v, _, cells = _sphere_mesh(level - 1)
+    v, antipode, _ = _refine(v, cells, with_cells=False)
+    return v, antipode
+
+
+def _check_level(level, name: str, maximum: int) -> int:
+    if isinstance(level, bool) or not isinstance(level, (numbers.Integral, np.integer)):
+        raise TypeError(f"{name} must be an integer, got {level!r}")
+    if not 0 <= level <= maximum:
+        raise ValueError(f"{name} must be between 0 and {maximum}, got {level}")
+    return int(level)
+
+
+@functools.lru_cache(maxsize=None)
+def _so3_grid_cached(level: int) -> Grid:
+    v, antipode = _sphere_vertices(level)
+    keep = np.arange(v.shape[0]) < antipode
+    return Grid(v[keep], name="so3", level=level)
+
+
+def so3_grid(level: int) -> Grid:
+    """The paper's 600-cell grid of rotations, refined ``level`` times.
+
+    Construction (appendix "Orientation Gridding" of the paper, after Straub et al.):
+    the 120 vertices of the 600-cell (the binary icosahedral group: ``(+-1, 0, 0, 0)``
+    and permutations, ``(+-1/2, +-1/2, +-1/2, +-1/2)`` and the even permutations of
+    ``(+-phi/2, +-1/2, +-1/(2 phi), 0)``, scalar-first) and its 600
+    tetrahedral cells (the 4-cliques of the graph joining vertices 36 degrees apart on
+    S^3) are refined ``level`` times. Each step splits every tetrahedron into 8: the 4
+    corner tetrahedra at its vertices and the central octahedron of its 6 edge
+    midpoints, cut into 4 along its shortest diagonal; new vertices are the edge
+    midpoints projected radially onto S^3. The octahedron diagonal is chosen by a
+    criterion that is invariant under ``q -> -q`` (shortest chord; exact ties, which
+    occur at every regular octahedron, are broken by the labels of the antipodal pairs
+    of its endpoints), so the refined vertex set stays antipodally symmetric. Finally
+    each antipodal pair is merged into one rotation.
+
+    Parameters
+    ----------
+    level : int
+        Number of subdivisions, 0 to 5. Levels are built on first use and cached in
+        memory; level 4 (204,960 rotations) takes about a second, level 5 (1,638,720)
+        about ten seconds and 1.5 GB of memory.
+
+    Returns
+    -------
+    Grid
+        ``name="so3"``. Vertex counts are 60, 420, 3,240, 25,680, 204,960 and 1,638,720
+        at levels 0 to 5. The vertices are canonical-sign unit quaternions ordered by
+        construction: the grid at ``level`` is a prefix of the grid at ``level + 1``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        If ``level`` is not an integer in range.
+
+    Notes
+    -----
+    Measured covering radius (rotation angle from a uniformly random rotation to its
+    nearest vertex, max / mean over 10^5 samples) is about 44 / 30, 26 / 15, 13 / 7.8,
+    6.6 / 3.9 and 3.3 / 2.0 degrees at levels 0 to 4. The paper's coarse training grid
+    ("about 26 degrees") is level 1. The paper reports "3885 unique vertices" and
+    "about 10 degrees" after two subdivisions; this construction has 3,240 rotations at
+    level 2 (6,480 points on S^3: the 120 vertices, 720 midpoints of the 600-cell's
+    edges and 5,640 midpoints of the level-1 edges) with a 13 degree covering radius.
+    Other ways of keeping "half" of the level-2 points on S^3 do not give 3885 either
+    (w > 0: 3,039; w >= 0: 3,441; vertices of the cells whose centroid has w > 0:
+    3,555), so the count is not forced here (see ``docs/grids.md``).
+    """
+    level = _check_level(level, "level", _MAX_SO3_LEVEL)
+    return _so3_grid_cached(level)
+
+
+# ----------------------------------------------------------------------------- HEALPix
+
+_JRLL = np.array([2, 2, 2, 2, 3, 3, 3, 3, 4, 4, 4, 4], dtype=np.int64)
+_JPLL = np.array([1, 3, 5, 7, 0, 2, 4, 6, 1, 3, 5, 7], dtype=np.int64)
+
+
+def _compact_bits(v: np.ndarray) -> np.ndarray:
+    """Gather the even bits of ``v`` into a contiguous integer."""
+    v = v & 0x5555555555555555
+    v = (v | (v >> 1)) & 0x3333333333333333
+    v = (v | (v >> 2)) & 0x0F0F0F0F0F0F0F0F
+    v = (v | (v >> 4)) & 0x00FF00FF00FF00FF
+    v = (v | (v >> 8)) & 0x0000FFFF0000FFFF
+    v = (v | (v >> 16)) & 0x00000000FFFFFFFF
+    return v
+
+
+def healpix_pix2ang(nside: int, ipix, nest: bool = True):
+    """Pixel centres of a HEALPix sphere tessellation (pure numpy, as ``healpy.pix2ang``).
+
+    Parameters
+    ----------
+    nside : int
+        Resolution parameter, a power of two ``>= 1``; there are ``12 nside**2`` pixels.
+    ipix : array_like of int
+        Pixel indices in ``[0, 12 nside**2)``, any shape.
+    nest : bool
+        Nested (``True``) or ring (``False``) pixel ordering.
+
+    Returns
+    -------
+    theta, phi : numpy.ndarray of float64, shape of ``ipix``
+        Colatitude in ``[0, pi]`` and longitude in ``[0, 2 pi)``, radians.
+
+    Raises
+    ------
+    TypeError, ValueError
+        If ``nside`` is not a positive power of two or a pixel index is out of range.
+    """
+    if isinstance(nside, bool) or not isinstance(nside, (numbers.Integral, np.integer)):
+        raise TypeError(f"nside must be an integer, got {nside!r}")
+    nside = int(nside)
+    if nside < 1 or nside & (nside - 1):
+        raise ValueError(f"nside must be a positive power of two, got {nside}")
+    pix = np.asarray(ipix)
+    if pix.dtype.kind not in "iu":
+        raise TypeError(f"ipix must be an integer array, got dtype {pix.dtype}")
+    pix = pix.astype(np.int64)
+    npix = 12 * nside * nside
+    if pix.size and (pix.min() < 0 or pix.max() >= npix):
+        raise ValueError(f"ipix must lie in [0, {npix}) for nside={nside}")
+    if nest:
+        return _pix2ang_nest(nside, pix)
+    return _pix2ang_ring(nside, pix)
+
+
+def _pix2ang_nest(nside: int, pix: np.ndarray):
+    npface = nside * nside
+    face = pix // npface
+    ipf = pix % npface
+    ix = _compact_bits(ipf)
+    iy = _compact_bits(ipf >> 1)
+    jr = _JRLL[face] * nside - ix - iy - 1
+    nr = np.where(jr < nside, jr, np.where(jr > 3 * nside, 4 * nside - jr, nside))
+    z = np.where(
+        jr < nside,
+        1.0 - nr * nr / (3.0 * npface),
+        np.where(jr > 3 * nside, nr * nr / (3.0 * npface) - 1.0, (2 * nside - jr) * 2.0 / (3.0 * nside)),
+    )
+    tmp = _JPLL[face] * nr + ix - iy
+    tmp = np.where(tmp < 0, tmp + 8 * nr, tmp)
+    phi = (np.pi / 4.0) * tmp / nr
+    phi = np.mod(phi, 2.0 * np.pi)
+    return np.arccos(np.clip(z, -1.0, 1.0)), phi
+
+
+def _pix2ang_ring(nside: int, pix: np.ndarray):
+    npix = 12 * nside * nside
+    ncap = 2 * nside * (nside - 1)
+    z = np.empty(pix.shape)
+    phi = np.empty(pix.shape)
+    north = pix < ncap
+    south = pix >= npix - ncap
+    equator = ~(north | south)
+    # North polar cap.
+    p = pix[north]
+    iring = (1 + np.floor(np.sqrt(1 + 2 * p)).astype(np.int64)) >> 1
+    iring = np.where(2 * iring * (iring - 1) > p, iring - 1, iring)
+    iring = np.where(2 * (iring + 1) * iring <= p, iring + 1, iring)
+    iphi = p + 1 - 2 * iring * (iring - 1)
+    z[north] = 1.0 - iring * iring / (3.0 * nside * nside)
+    phi[north] = (iphi - 0.5) * np.pi / (2.0 * iring)
+    # Equatorial belt.
+    p = pix[equator] - ncap
+    iring = p // (4 * nside) + nside
+    iphi = p % (4 * nside) + 1
+    fodd = np.where((iring + nside) % 2 == 1, 1.0, 0.5)
+    z[equator] = (2 * nside - iring) * 2.0 / (3.0 * nside)
+    phi[equator] = (iphi - fodd) * np.pi / (2.0 * nside)
+    # South polar cap.
+    p = npix - pix[south]
+    iring = (1 + np.floor(np.sqrt(2 * p - 1)).astype(np.int64)) >> 1
+    iring = np.where(2 * iring * (iring - 1) >= p, iring - 1, iring)
+    iring = np.where(2 * (iring + 1) * iring < p, iring + 1, iring)
+    iphi = 4 * iring + 1 - (p - 2 * iring * (iring - 1))
+    z[south] = iring * iring / (3.0 * nside * nside) - 1.0
+    phi[south] = (iphi - 0.5) * np.pi / (2.0 * iring)
+    return np.arccos(np.clip(z, -1.0, 1.0)), phi
+
+
+def _axis_quaternion(axis: int, angle: np.ndarray) -> np.ndarray:
+    q = np.zeros(np.shape(angle) + (4,))
+    q[..., 0] = np.cos(angle / 2.0)
+    q[..., 1 + axis] = np.sin(angle / 2.0)
+    return q
+
+
+@functools.lru_cache(maxsize=None)
+def _healpix_grid_cached(level: int) -> Grid:
+    nside = 2**level
+    theta, phi = healpix_pix2ang(nside, np.arange(12 * nside * nside), nest=True)
+    # Implicit-PDF takes azimuth = arctan2(y, x) of the pixel centre, in (-pi, pi].
+    azimuth = np.where(phi > np.pi, phi - 2.0 * np.pi, phi)
+    tilts = np.linspace(0.0, 2.0 * np.pi, 6 * 2**level, endpoint=False)
+    first = quat.multiply(_axis_quaternion(0, azimuth), _axis_quaternion(2, theta))  # (P, 4)
+    third = _axis_quaternion(0, tilts)  # (T, 4)
+    q = quat.multiply(first[None, :, :], third[:, None, :]).reshape(-1, 4)
+    return Grid(q, name="healpix", level=level)
+
+
+def healpix_so3_grid(level: int) -> Grid:
+    """The HEALPix-based SO(3) grid of Yershova et al., as built by Implicit-PDF.
+
+    Construction, following Implicit-PDF's ``generate_healpix_grid``: take the
+    ``12 * 4**level`` HEALPix pixel centres at ``nside = 2**level`` with colatitude
+    ``theta`` and azimuth ``a`` (in ``(-pi, pi]``), and ``6 * 2**level`` equally spaced
+    tilts ``t = 2 pi j / (6 * 2**level)``. Each pair gives the rotation matrix
+    ``R = Rx(a) Rz(theta) Rx(t)`` (intrinsic X-Z-X Euler angles; Implicit-PDF composes
+    ``from_euler`` factors of tensorflow-graphics, which are rotations about x, z and x).
+    This equals the Yershova Z-Y-Z grid ``Rz(a) Ry(theta) Rz(t)`` conjugated by the
+    cyclic axis permutation ``(x, y, z) -> (y, z, x)``, so the grid's quality is that
+    of the Yershova grid.
+
+    Parameters
+    ----------
+    level : int
+        Recursion level, 0 to 6 (``72 * 8**level`` rotations: 72, 576, 4,608, 36,864,
+        ...). Cached in memory after first use.
+
+    Returns
+    -------
+    Grid
+        ``name="healpix"``, canonical-sign quaternions ordered tilt-major, then by
+        nested HEALPix pixel index. Implicit-PDF uses ring order from ``pix2vec``; the
+        set of rotations is the same, only the order differs. No two points of this
+        grid coincide as rotations (pixel centres never sit on the poles, where the
+        Euler parameterisation degenerates), so nothing is merged.
+
+    Raises
+    ------
+    TypeError, ValueError
+        If ``level`` is not an integer in range.
+    """
+    level = _check_level(level, "level", _MAX_HEALPIX_LEVEL)
+    return _healpix_grid_cached(level)
+
+
+# ------------------------------------------------------------------ covering radius
+
+
+def covering_radius(grid: Grid, n: int = 100_000, rng=0):
+    """Estimate how far a random rotation can be from its nearest grid vertex.
+
+    Parameters
+    ----------
+    grid : Grid
+        The grid to measure.
+    n : int
+        Number of uniformly random rotations to test.
+    rng : None, int or numpy.random.Generator
+        Source of the random rotations (default seed 0, reproducible).
+
+    Returns
+    -------
+    max_deg, mean_deg : float
+        Maximum and mean, over the samples, of the rotation angle to the nearest vertex,
+        in degrees. The maximum is a lower bound on the true covering radius that
+        tightens as ``n`` grows.
+
+    Raises
+    ------
+    TypeError, ValueError
+        If ``grid`` is not a :class:`Grid` or ``n`` is not a positive integer.
+    """
+    if not isinstance(grid, Grid):
+        raise TypeError(f"grid must be a Grid, got {type(grid).__name__}")
+    if isinstance(n, bool) or not isinstance(n, (numbers.Integral, np.integer)) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    samples = quat.random(int(n), rng=as_rng(rng))
+    _, ang = grid.nearest(samples, k=1)
+    deg = np.degrees(ang[:, 0])
+    return float(deg.max()), float(deg.mean())
