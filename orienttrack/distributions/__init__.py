@@ -1,0 +1,1 @@
+"""Orientation distributions sharing one interface (see :mod:`orienttrack.distributions.base`)."""

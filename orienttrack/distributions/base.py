@@ -1,0 +1,246 @@
+"""The interface shared by every orientation distribution, and its serialisation.
+
+Every distribution in orienttrack is a probability density over rotations, taken with
+respect to the rotation measure of total volume ``pi**2`` (the half 3-sphere), so that the
+uniform density is ``1/pi**2`` (log ``-2.2895``). Quaternions are scalar-first and ``q``
+and ``-q`` always get the same density.
+
+Serialisation is one mechanism for every kind: a distribution describes itself by
+:meth:`Distribution._state`, a dict of arrays, numbers, strings, nested distributions and
+lists of distributions. :meth:`Distribution.to_dict` turns that into plain JSON types;
+:meth:`Distribution.save` writes the arrays as ``.npz`` entries next to a JSON header
+(never pickle).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from abc import ABC, abstractmethod
+from pathlib import Path
+
+import numpy as np
+
+from .. import quaternion as Q
+
+__all__ = ["Distribution", "LOG_UNIFORM_DENSITY", "UNIFORM_DENSITY", "register", "from_dict", "load"]
+
+#: Density of the uniform distribution w.r.t. the volume-pi^2 rotation measure.
+UNIFORM_DENSITY = 1.0 / math.pi**2
+#: Its logarithm, ``-log(pi^2) = -2.2894597...``.
+LOG_UNIFORM_DENSITY = -math.log(math.pi**2)
+
+_REGISTRY: dict[str, type] = {}
+_FORMAT_VERSION = 1
+
+
+def register(cls):
+    """Class decorator: make ``cls`` reconstructible by :func:`from_dict` under ``cls.kind``."""
+    _REGISTRY[cls.kind] = cls
+    return cls
+
+
+class Distribution(ABC):
+    """A probability distribution over 3-D rotations.
+
+    Subclasses implement :meth:`log_prob`, :meth:`sample`, :meth:`mode`, :meth:`rotate`,
+    :meth:`_state` and :meth:`_from_state`, and exact :meth:`compose` / :meth:`multiply`
+    where their kind allows; the defaults here route products with histograms and
+    particles to those kinds, which handle any partner pointwise.
+    """
+
+    #: Name under which the kind is serialised.
+    kind: str = "distribution"
+
+    # ------------------------------------------------------------------ density
+    @abstractmethod
+    def log_prob(self, q) -> np.ndarray:
+        """Log density at rotations ``q``.
+
+        Parameters
+        ----------
+        q : array_like of shape (..., 4) or scipy Rotation
+            Unit quaternions (scalar-first, either sign).
+
+        Returns
+        -------
+        numpy.ndarray of shape (...)
+            Log density w.r.t. the volume-``pi**2`` rotation measure.
+        """
+
+    def prob(self, q) -> np.ndarray:
+        """Density at ``q`` (shape ``(...)``), w.r.t. the volume-``pi**2`` measure."""
+        return np.exp(self.log_prob(q))
+
+    # ----------------------------------------------------------------- sampling
+    @abstractmethod
+    def sample(self, n, rng=None) -> np.ndarray:
+        """Draw ``n`` independent rotations.
+
+        Parameters
+        ----------
+        n : int
+            Number of samples.
+        rng : None, int or numpy.random.Generator
+
+        Returns
+        -------
+        numpy.ndarray of shape (n, 4)
+            Canonical-sign unit quaternions.
+        """
+
+    @abstractmethod
+    def mode(self) -> np.ndarray:
+        """The most probable rotation, shape ``(4,)``, canonical sign."""
+
+    # --------------------------------------------------------------- transforms
+    @abstractmethod
+    def rotate(self, left=None, right=None) -> "Distribution":
+        """Exact pushforward under ``q -> left ⊗ q ⊗ right``.
+
+        Parameters
+        ----------
+        left, right : array_like of shape (4,) or Rotation, optional
+            Fixed rotations; ``None`` is the identity.
+        """
+
+    def compose(self, other: "Distribution") -> "Distribution":
+        """Distribution of ``q_a ⊗ q_b`` for independent ``q_a ~ self``, ``q_b ~ other``."""
+        from .uniform import Uniform
+
+        if isinstance(other, Uniform):
+            return Uniform()
+        raise TypeError(
+            f"compose is not defined for {type(self).__name__} with {type(other).__name__}"
+        )
+
+    def multiply(self, other: "Distribution") -> "Distribution":
+        """Normalised pointwise product of densities (Bayes' rule with ``other`` as likelihood).
+
+        A product with a :class:`~orienttrack.distributions.GridHistogram` is evaluated on
+        that histogram's grid, a product with
+        :class:`~orienttrack.distributions.Particles` reweights the particles, and a product
+        with :class:`~orienttrack.distributions.Uniform` returns ``self`` unchanged.
+        """
+        from .uniform import Uniform
+
+        if isinstance(other, Uniform):
+            return self
+        if not isinstance(other, Distribution):
+            raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
+        kind = type(other)
+        if getattr(kind, "absorbs_products", False) and not getattr(type(self), "absorbs_products", False):
+            return other.multiply(self)
+        raise TypeError(
+            f"multiply is not defined for {type(self).__name__} with {type(other).__name__}"
+        )
+
+    def to_histogram(self, grid, k: int = 4):
+        """This density tabulated on ``grid`` as a :class:`GridHistogram` (values = density at vertices)."""
+        from .histogram import GridHistogram
+
+        return GridHistogram.from_distribution(self, grid, k=k)
+
+    # ------------------------------------------------------------ serialisation
+    @abstractmethod
+    def _state(self) -> dict:
+        """Constructor arguments as arrays, numbers, strings and distributions."""
+
+    @classmethod
+    @abstractmethod
+    def _from_state(cls, state: dict) -> "Distribution":
+        """Rebuild from the output of :meth:`_state`."""
+
+    def to_dict(self) -> dict:
+        """A JSON-safe dict (lists, floats, strings) describing this distribution exactly."""
+        return {"kind": self.kind, "version": _FORMAT_VERSION, "state": _encode(self._state(), None)}
+
+    @staticmethod
+    def from_dict(data: dict) -> "Distribution":
+        """Rebuild any distribution from :meth:`to_dict` output."""
+        return from_dict(data)
+
+    def save(self, path) -> Path:
+        """Write to ``path`` (``.npz``: arrays as entries, structure as JSON; no pickle)."""
+        path = Path(path)
+        arrays: dict[str, np.ndarray] = {}
+        header = {"kind": self.kind, "version": _FORMAT_VERSION, "state": _encode(self._state(), arrays)}
+        np.savez(path, __header__=np.array(json.dumps(header)), **arrays)
+        return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
+
+    @staticmethod
+    def load(path) -> "Distribution":
+        """Read a distribution written by :meth:`save`."""
+        return load(path)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+
+def _encode(value, arrays: dict | None):
+    if isinstance(value, Distribution):
+        return {"__distribution__": value.kind, "state": _encode(value._state(), arrays)}
+    if isinstance(value, dict):
+        return {str(k): _encode(v, arrays) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_encode(v, arrays) for v in value]
+    if isinstance(value, np.ndarray):
+        if arrays is None:
+            return {"__array__": value.tolist(), "dtype": str(value.dtype)}
+        key = f"a{len(arrays)}"
+        arrays[key] = value
+        return {"__npz__": key}
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    return value
+
+
+def _decode(value, arrays):
+    if isinstance(value, dict):
+        if "__distribution__" in value:
+            cls = _lookup(value["__distribution__"])
+            return cls._from_state(_decode(value["state"], arrays))
+        if "__array__" in value:
+            return np.asarray(value["__array__"], dtype=value.get("dtype", "float64"))
+        if "__npz__" in value:
+            return np.asarray(arrays[value["__npz__"]])
+        return {k: _decode(v, arrays) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_decode(v, arrays) for v in value]
+    return value
+
+
+def _lookup(kind: str) -> type:
+    from .. import distributions  # noqa: F401  (importing the package registers every kind)
+
+    try:
+        return _REGISTRY[kind]
+    except KeyError:
+        raise ValueError(f"unknown distribution kind {kind!r}; known: {sorted(_REGISTRY)}") from None
+
+
+def from_dict(data: dict) -> Distribution:
+    """Rebuild a distribution from :meth:`Distribution.to_dict` output."""
+    if not isinstance(data, dict) or "kind" not in data or "state" not in data:
+        raise ValueError("data must be a dict produced by Distribution.to_dict()")
+    cls = _lookup(data["kind"])
+    return cls._from_state(_decode(data["state"], None))
+
+
+def load(path) -> Distribution:
+    """Read a distribution written by :meth:`Distribution.save`."""
+    with np.load(Path(path), allow_pickle=False) as npz:
+        header = json.loads(str(npz["__header__"]))
+        arrays = {k: npz[k] for k in npz.files if k != "__header__"}
+    cls = _lookup(header["kind"])
+    return cls._from_state(_decode(header["state"], arrays))
+
+
+def as_rotation_or_identity(r, name: str) -> np.ndarray:
+    """A single unit quaternion ``(4,)`` from ``r`` (``None`` -> identity)."""
+    if r is None:
+        return Q.identity()
+    q = Q.as_quaternion(r, name)
+    if q.shape != (4,):
+        raise ValueError(f"{name} must be a single rotation of shape (4,), got {q.shape}")
+    return q

@@ -1,0 +1,344 @@
+"""Bingham distributions on rotations: full (``Bingham``) and isotropic (``IsotropicBingham``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import quaternion as Q
+from .._validation import as_finite_array
+from .base import Distribution, as_rotation_or_identity, register
+from .bingham_sampling import sample_bingham
+from .normalizer import (
+    bingham_log_normalizer,
+    bingham_moments,
+    fit_bingham_concentrations,
+    fit_isotropic_concentration,
+)
+
+__all__ = ["Bingham", "IsotropicBingham", "compose_scatter", "scatter_matrix"]
+
+_LOG2 = math.log(2.0)
+_ORTHO_TOL = 1e-8
+
+# L(a) = sum_i a_i _BASIS[i]: the left-multiplication matrix is linear in a.
+_BASIS = Q.left_matrix(np.eye(4))
+
+
+def compose_scatter(scatter_a, scatter_b) -> np.ndarray:
+    """Scatter matrix ``E[(a⊗b)(a⊗b)ᵀ]`` of the product of independent ``a`` and ``b``.
+
+    Exact: with ``L(a) = Σ_i a_i E_i`` linear in ``a``,
+    ``E[L(a) S_b L(a)ᵀ] = Σ_ij (S_a)_ij E_i S_b E_jᵀ``.
+
+    Parameters
+    ----------
+    scatter_a, scatter_b : array_like of shape (..., 4, 4)
+        Second-moment matrices ``E[q qᵀ]`` (symmetric, trace 1).
+
+    Returns
+    -------
+    numpy.ndarray of shape (..., 4, 4)
+    """
+    Sa = np.asarray(scatter_a, dtype=float)
+    Sb = np.asarray(scatter_b, dtype=float)
+    return np.einsum("...ij,iab,...bc,jdc->...ad", Sa, _BASIS, Sb, _BASIS, optimize=True)
+
+
+def scatter_matrix(q, weights=None) -> np.ndarray:
+    """Weighted second-moment matrix ``Σ w_i q_i q_iᵀ / Σ w_i`` of quaternions ``(n, 4)``."""
+    q = Q.as_quaternion(q, "samples")
+    if q.ndim != 2:
+        raise ValueError(f"samples must have shape (n, 4), got {q.shape}")
+    if weights is None:
+        w = np.full(len(q), 1.0 / len(q))
+    else:
+        w = as_finite_array(weights, "weights")
+        if w.shape != (len(q),):
+            raise ValueError(f"weights must have shape ({len(q)},), got {w.shape}")
+        if np.any(w < 0) or w.sum() <= 0:
+            raise ValueError("weights must be non-negative with a positive sum")
+        w = w / w.sum()
+    return np.einsum("n,ni,nj->ij", w, q, q)
+
+
+def _check_orthogonal(M) -> np.ndarray:
+    M = as_finite_array(M, "M")
+    if M.shape != (4, 4):
+        raise ValueError(f"M must have shape (4, 4), got {M.shape}")
+    if np.max(np.abs(M.T @ M - np.eye(4))) > _ORTHO_TOL:
+        raise ValueError("M must be orthogonal (M.T @ M = I within 1e-8)")
+    return M
+
+
+@register
+class Bingham(Distribution):
+    """Bingham distribution ``p(q) ∝ exp(qᵀ M diag(Z) Mᵀ q)`` on unit quaternions.
+
+    Parameters
+    ----------
+    M : array_like of shape (4, 4)
+        Orthogonal matrix whose columns are the principal axes.
+    Z : array_like of shape (4,)
+        Concentrations, any real values in any order. They are stored sorted ascending and
+        shifted so that ``max(Z) == 0`` (the density is invariant under ``Z + c``), with the
+        columns of ``M`` permuted to match; the last column of ``M`` is then the mode.
+
+    Notes
+    -----
+    The density w.r.t. the volume-``pi**2`` rotation measure is
+    ``2 exp(qᵀ M Z Mᵀ q) / F(Z)`` with ``F`` the normaliser over the whole of S^3
+    (:func:`~orienttrack.distributions.bingham_log_normalizer`, ``F(0) = 2 pi**2``).
+    Concentrations equal in ``Z`` give a distribution symmetric in those axes, for which
+    ``M`` is not unique.
+    """
+
+    kind = "bingham"
+
+    def __init__(self, M, Z):
+        M = _check_orthogonal(M)
+        Z = as_finite_array(Z, "Z")
+        if Z.shape != (4,):
+            raise ValueError(f"Z must have shape (4,), got {Z.shape}")
+        order = np.argsort(Z, kind="stable")
+        self._M = M[:, order].copy()
+        self._Z = Z[order] - Z[order][-1]
+        self._M.flags.writeable = False
+        self._Z.flags.writeable = False
+        self._log_norm = float(bingham_log_normalizer(self._Z))
+
+    # -------------------------------------------------------------- parameters
+    @property
+    def M(self) -> np.ndarray:
+        """Principal axes as columns, shape (4, 4); the last column is the mode."""
+        return self._M
+
+    @property
+    def Z(self) -> np.ndarray:
+        """Concentrations, sorted ascending, ``Z[-1] == 0``, shape (4,)."""
+        return self._Z
+
+    @property
+    def log_normalizer(self) -> float:
+        """``log F(Z)``, the normaliser over the full S^3."""
+        return self._log_norm
+
+    @property
+    def exponent_matrix(self) -> np.ndarray:
+        """``A = M diag(Z) Mᵀ`` (4, 4): the density is ``∝ exp(qᵀ A q)``."""
+        return (self._M * self._Z) @ self._M.T
+
+    def moments(self) -> np.ndarray:
+        """``E[(M_iᵀ q)^2]`` along each principal axis, shape (4,), summing to 1."""
+        return bingham_moments(self._Z)[1]
+
+    def scatter(self) -> np.ndarray:
+        """Second-moment matrix ``E[q qᵀ] = M diag(moments) Mᵀ``, shape (4, 4)."""
+        return (self._M * self.moments()) @ self._M.T
+
+    def entropy(self) -> float:
+        """Differential entropy w.r.t. the volume-``pi**2`` measure (nats); ``log(pi^2)`` for uniform."""
+        return float(-_LOG2 + self._log_norm - np.dot(self._Z, self.moments()))
+
+    # ---------------------------------------------------------------- density
+    def log_prob(self, q) -> np.ndarray:
+        q = Q.as_quaternion(q)
+        proj = q @ self._M
+        return _LOG2 - self._log_norm + (proj * proj) @ self._Z
+
+    def sample(self, n, rng=None) -> np.ndarray:
+        return sample_bingham(self._M, self._Z, n, rng=rng)
+
+    def mode(self) -> np.ndarray:
+        return Q.canonical(self._M[:, -1])
+
+    # -------------------------------------------------------------- transforms
+    def rotate(self, left=None, right=None) -> "Bingham":
+        left = as_rotation_or_identity(left, "left")
+        right = as_rotation_or_identity(right, "right")
+        T = Q.left_matrix(left) @ Q.right_matrix(right)
+        return self._with_axes(T @ self._M)
+
+    def _with_axes(self, M) -> "Bingham":
+        return Bingham(M, self._Z)
+
+    def compose(self, other: Distribution) -> Distribution:
+        """Distribution of ``q_a ⊗ q_b`` (independent draws).
+
+        With another Bingham: the exact scatter matrix of the product refitted as a Bingham
+        by maximum likelihood (second-moment matching; the product of two Binghams is not a
+        Bingham in general). Two isotropic Binghams give an isotropic Bingham. Other kinds
+        are handled by the partner (mixtures componentwise, histograms on their grid).
+        """
+        if isinstance(other, Bingham):
+            S = compose_scatter(self.scatter(), other.scatter())
+            if isinstance(self, IsotropicBingham) and isinstance(other, IsotropicBingham):
+                mean = Q.multiply(self.mean, other.mean)
+                return IsotropicBingham.from_scatter(S, mode=mean)
+            return Bingham.from_scatter(S)
+        composer = getattr(other, "_compose_left", None)
+        if composer is not None:
+            return composer(self)
+        return super().compose(other)
+
+    def multiply(self, other: Distribution) -> Distribution:
+        """Normalised product. Exact with a Bingham (the exponent matrices add)."""
+        if isinstance(other, Bingham):
+            A = self.exponent_matrix + other.exponent_matrix
+            A = 0.5 * (A + A.T)
+            Zs, Ms = np.linalg.eigh(A)
+            if isinstance(self, IsotropicBingham) and isinstance(other, IsotropicBingham):
+                iso = IsotropicBingham._from_exponent_if_isotropic(Zs, Ms)
+                if iso is not None:
+                    return iso
+            return Bingham(Ms, Zs)
+        from .mixture import Mixture
+
+        if isinstance(other, Mixture):
+            return other.multiply(self)
+        return super().multiply(other)
+
+    # ---------------------------------------------------------------- fitting
+    @classmethod
+    def from_scatter(cls, scatter) -> "Bingham":
+        """The Bingham whose second moments equal ``scatter`` (the MLE for that scatter).
+
+        Parameters
+        ----------
+        scatter : array_like of shape (4, 4)
+            Symmetric positive semi-definite with trace 1 (within 1e-6).
+        """
+        S = _check_scatter(scatter)
+        evals, evecs = np.linalg.eigh(S)
+        Z = fit_bingham_concentrations(np.clip(evals, 0.0, None) / np.clip(evals, 0.0, None).sum())
+        return Bingham(evecs, Z)
+
+    @classmethod
+    def fit(cls, samples, weights=None) -> "Bingham":
+        """Maximum-likelihood Bingham for (weighted) samples ``(n, 4)`` (either sign)."""
+        return cls.from_scatter(scatter_matrix(samples, weights))
+
+    # ---------------------------------------------------------- serialisation
+    def _state(self) -> dict:
+        return {"M": self._M, "Z": self._Z}
+
+    @classmethod
+    def _from_state(cls, state: dict) -> "Bingham":
+        return cls(state["M"], state["Z"])
+
+    def __repr__(self) -> str:
+        return f"Bingham(mode={np.round(self.mode(), 4).tolist()}, Z={np.round(self._Z, 4).tolist()})"
+
+
+def _check_scatter(scatter) -> np.ndarray:
+    S = as_finite_array(scatter, "scatter")
+    if S.shape != (4, 4):
+        raise ValueError(f"scatter must have shape (4, 4), got {S.shape}")
+    if np.max(np.abs(S - S.T)) > 1e-8:
+        raise ValueError("scatter must be symmetric")
+    if abs(np.trace(S) - 1.0) > 1e-6:
+        raise ValueError(f"scatter must have trace 1 (E[q qᵀ] of unit quaternions), got {np.trace(S):.6g}")
+    if np.linalg.eigvalsh(S)[0] < -1e-8:
+        raise ValueError("scatter must be positive semi-definite")
+    return 0.5 * (S + S.T)
+
+
+@register
+class IsotropicBingham(Bingham):
+    """Isotropic Bingham ``p(q) ∝ exp(kappa (mean · q)^2)``.
+
+    Parameters
+    ----------
+    mean : array_like of shape (4,) or Rotation
+        The mode (either sign; stored canonical).
+    kappa : float
+        Concentration ``>= 0``; ``0`` is uniform. Near the mode the rotation-vector error is
+        approximately Gaussian with variance ``2 / kappa`` per axis (radians^2).
+
+    Notes
+    -----
+    As a :class:`Bingham` this is ``Z = (-kappa, -kappa, -kappa, 0)`` with the mode as the
+    last column of ``M``.
+    """
+
+    kind = "isotropic_bingham"
+
+    def __init__(self, mean, kappa):
+        mean = Q.canonical(as_rotation_or_identity(mean, "mean"))
+        try:
+            kappa = float(kappa)
+        except (TypeError, ValueError):
+            raise TypeError(f"kappa must be a real number, got {type(kappa).__name__}") from None
+        if not math.isfinite(kappa) or kappa < 0:
+            raise ValueError(f"kappa must be finite and >= 0, got {kappa}")
+        self._mean = mean
+        self._kappa = kappa
+        # columns of L(mean) are mean ⊗ e_i: an orthonormal frame whose first column is mean
+        frame = Q.left_matrix(mean)
+        super().__init__(frame[:, [1, 2, 3, 0]], np.array([-kappa, -kappa, -kappa, 0.0]))
+
+    @property
+    def mean(self) -> np.ndarray:
+        """The mode, shape (4,), canonical sign."""
+        return self._mean
+
+    @property
+    def kappa(self) -> float:
+        """The concentration ``kappa >= 0``."""
+        return self._kappa
+
+    def mode(self) -> np.ndarray:
+        return self._mean.copy()
+
+    def tangent_std(self) -> float:
+        """Approximate per-axis standard deviation (radians) of the rotation-vector error, ``sqrt(2/kappa)``."""
+        return math.sqrt(2.0 / self._kappa) if self._kappa > 0 else math.inf
+
+    def _with_axes(self, M) -> "Bingham":
+        return IsotropicBingham(M[:, -1], self._kappa)
+
+    @classmethod
+    def _from_exponent_if_isotropic(cls, Zs, Ms, rtol: float = 1e-9):
+        Zs = Zs - Zs[-1]
+        low = Zs[:3]
+        if np.ptp(low) <= rtol * max(1.0, abs(low).max()):
+            return cls(Ms[:, -1], -float(np.mean(low)))
+        return None
+
+    @classmethod
+    def from_scatter(cls, scatter, mode=None) -> "IsotropicBingham":
+        """Isotropic Bingham matching ``E[(mean·q)^2]`` of ``scatter`` (4, 4).
+
+        ``mode`` defaults to the principal eigenvector of ``scatter``.
+        """
+        S = _check_scatter(scatter)
+        if mode is None:
+            mode = np.linalg.eigh(S)[1][:, -1]
+        mode = Q.as_quaternion(mode, "mode")
+        m = float(mode @ S @ mode)
+        return cls(mode, float(fit_isotropic_concentration(m)))
+
+    @classmethod
+    def fit(cls, samples, weights=None, mode=None) -> "IsotropicBingham":
+        """Maximum-likelihood isotropic Bingham for samples ``(n, 4)``.
+
+        Parameters
+        ----------
+        samples : array_like of shape (n, 4)
+        weights : array_like of shape (n,), optional
+        mode : array_like of shape (4,), optional
+            Fix the mean (then only ``kappa`` is fitted); by default the mean is the
+            principal eigenvector of the weighted scatter matrix (its MLE).
+        """
+        return cls.from_scatter(scatter_matrix(samples, weights), mode=mode)
+
+    def _state(self) -> dict:
+        return {"mean": self._mean, "kappa": self._kappa}
+
+    @classmethod
+    def _from_state(cls, state: dict) -> "IsotropicBingham":
+        return cls(state["mean"], state["kappa"])
+
+    def __repr__(self) -> str:
+        return f"IsotropicBingham(mean={np.round(self._mean, 4).tolist()}, kappa={self._kappa:.6g})"
