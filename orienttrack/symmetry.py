@@ -17,6 +17,8 @@ import numbers
 
 import numpy as np
 
+from scipy.spatial import cKDTree
+
 from . import quaternion as quat
 from ._validation import as_finite_array, as_positive_int
 from .grids import _binary_icosahedral_full
@@ -35,8 +37,28 @@ __all__ = [
     "canonicalize",
 ]
 
-_GROUP_TOL = 1e-6
+_GROUP_TOL = 1e-10
 _CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def _check_group(e: np.ndarray) -> None:
+    """Raise ValueError unless the canonical (m, 4) rotations ``e`` form a group."""
+    m = e.shape[0]
+    both = np.concatenate([e, -e], axis=0)
+    tree = cKDTree(both)
+    # Chord tolerance matching |<p, q>| > 1 - _GROUP_TOL.
+    tol = np.sqrt(2.0 * _GROUP_TOL)
+    d, _ = tree.query(e, k=2)
+    if np.any(d[:, 1] <= tol):
+        raise ValueError("elements contain the same rotation more than once")
+    if not np.any(e[:, 0] > 1.0 - _GROUP_TOL):
+        raise ValueError("elements do not contain the identity (1, 0, 0, 0)")
+    rows = max(1, 200_000 // m)
+    for start in range(0, m, rows):
+        prod = quat.multiply(e[start:start + rows, None, :], e[None, :, :]).reshape(-1, 4)
+        d, _ = tree.query(prod, k=1, distance_upper_bound=2.0 * tol)
+        if np.any(d > tol):
+            raise ValueError("elements are not closed under multiplication")
 
 
 class FiniteSymmetry:
@@ -65,13 +87,14 @@ class FiniteSymmetry:
     ValueError
         If an element is not a unit quaternion, a rotation appears twice, the identity is
         missing, or a product of two elements is not an element ("elements are not
-        closed under multiplication"). Comparisons use a tolerance of 1e-6 on
-        ``|<p, q>|``.
+        closed under multiplication"). Comparisons use a tolerance of 1e-10 on
+        ``|<p, q>|`` (rotations closer than about 3e-5 rad are the same). The check
+        costs ``m**2`` products.
     """
 
     __slots__ = ("_elements", "_name")
 
-    def __init__(self, elements, name: str | None = None):
+    def __init__(self, elements, name: str | None = None, *, _check: bool = True):
         if name is not None and not isinstance(name, str):
             raise TypeError(f"name must be a string or None, got {type(name).__name__}")
         e = quat.as_quaternion(elements, "elements")
@@ -80,16 +103,8 @@ class FiniteSymmetry:
         if e.ndim != 2:
             raise ValueError(f"elements must have shape (m, 4), got shape {e.shape}")
         e = quat.canonical(e) + 0.0  # no negative zeros
-        m = e.shape[0]
-        gram = np.abs(e @ e.T)
-        same = gram > 1.0 - _GROUP_TOL
-        if np.count_nonzero(same) != m:
-            raise ValueError("elements contain the same rotation more than once")
-        if not np.any(e[:, 0] > 1.0 - _GROUP_TOL):
-            raise ValueError("elements do not contain the identity (1, 0, 0, 0)")
-        prod = quat.multiply(e[:, None, :], e[None, :, :]).reshape(-1, 4)
-        if not np.all(np.max(np.abs(prod @ e.T), axis=1) > 1.0 - _GROUP_TOL):
-            raise ValueError("elements are not closed under multiplication")
+        if _check:
+            _check_group(e)
         angle = 2.0 * np.arctan2(np.linalg.norm(e[:, 1:], axis=1), np.abs(e[:, 0]))
         is_identity = e[:, 0] > 1.0 - _GROUP_TOL
         rounded = np.round(e, 9)
@@ -138,7 +153,11 @@ class FiniteSymmetry:
         return hash(("FiniteSymmetry", self.order, self._name))
 
     def __reduce__(self):
-        return (FiniteSymmetry, (np.array(self._elements), self._name))
+        return (_rebuild, (np.array(self._elements), self._name))
+
+
+def _rebuild(elements, name):
+    return FiniteSymmetry(elements, name, _check=False)
 
 
 def _unit_axis(axis, name: str) -> np.ndarray:
@@ -273,8 +292,8 @@ def cyclic(n: int, axis=(0.0, 0.0, 1.0)) -> FiniteSymmetry:
     n = as_positive_int(n, "n")
     a = _unit_axis(axis, "axis")
     k = np.arange(n)
-    return FiniteSymmetry(quat.from_axis_angle(np.broadcast_to(a, (n, 3)), 2.0 * np.pi * k / n),
-                          name=f"C{n}")
+    elements = quat.from_axis_angle(np.broadcast_to(a, (n, 3)), 2.0 * np.pi * k / n)
+    return FiniteSymmetry(elements, name=f"C{n}", _check=False)
 
 
 def dihedral(n: int, axis=(0.0, 0.0, 1.0), flip_axis=(1.0, 0.0, 0.0)) -> FiniteSymmetry:
@@ -311,7 +330,7 @@ def dihedral(n: int, axis=(0.0, 0.0, 1.0), flip_axis=(1.0, 0.0, 0.0)) -> FiniteS
         )
     rot = quat.from_axis_angle(np.broadcast_to(a, (n, 3)), 2.0 * np.pi * np.arange(n) / n)
     flips = quat.multiply(_half_turn(f), rot)
-    return FiniteSymmetry(np.concatenate([rot, flips], axis=0), name=f"D{n}")
+    return FiniteSymmetry(np.concatenate([rot, flips], axis=0), name=f"D{n}", _check=False)
 
 
 def _tetrahedral_elements() -> np.ndarray:
