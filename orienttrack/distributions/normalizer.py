@@ -1,0 +1,581 @@
+"""Exact Bingham normaliser on S^3, its derivatives, and maximum-likelihood concentrations.
+
+The Bingham density on unit quaternions is ``exp(qᵀ M diag(Z) Mᵀ q) / F(Z)`` with the
+normaliser ``F`` integrated over the whole sphere S^3, so ``F(0) = 2 pi**2`` (the density
+w.r.t. the volume-``pi**2`` rotation measure is ``2 exp(...) / F(Z)``).
+
+Method
+------
+Sort ``z1 >= z2 >= z3 >= z4`` and pair ``(z1, z2)``, ``(z3, z4)``. In Hopf coordinates
+``q = (cosθ cosφ1, cosθ sinφ1, sinθ cosφ2, sinθ sinφ2)`` both circle integrals are Bessel
+functions and, with ``v = sin²θ``, ``a = (z1 - z2)/2``, ``c = (z3 - z4)/2``,
+``d = z1 - z3 >= 0``::
+
+    F(Z) = 2 pi² e^{z1} ∫_0^1 e^{-v d} i0e((1 - v) a) i0e(v c) dv,
+
+with ``i0e(x) = e^{-x} I0(x)``, so every factor is at most 1 and nothing overflows.
+The integral is taken in ``θ`` (``dv = 2 sinθ cosθ dθ``, which removes the
+square-root behaviour of ``i0e`` at both ends), truncated where ``e^{-v d} < e^{-36}``, and
+mapped by ``θ = Θ sinh(μ s) / sinh(μ)`` whose scale ``μ`` follows the width
+``~1/sqrt(c)`` of the peak of ``i0e(v c)`` at ``v = 0``; a fixed 48-point Gauss–Legendre rule
+in ``s`` then gives ``log F`` to about 1e-14 relative accuracy for any concentrations up to at
+least 1e6 in magnitude. Derivatives come from differentiating under the integral
+(``I0' = I1``). Everything is vectorised over the batch.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from scipy.special import i0e, i1e, ive
+
+__all__ = [
+    "MAX_CONCENTRATION",
+    "bingham_log_normalizer",
+    "bingham_moments",
+    "bingham_moment_hessian",
+    "fit_bingham_concentrations",
+    "isotropic_bingham_log_normalizer",
+    "isotropic_bingham_moment",
+    "fit_isotropic_concentration",
+]
+
+#: Largest magnitude of a fitted concentration (``Z >= -MAX_CONCENTRATION`` after fitting).
+#: A target moment below about ``1 / (2 * MAX_CONCENTRATION)`` is clipped to it.
+MAX_CONCENTRATION = 1e6
+
+_LOG_2PI2 = math.log(2.0 * math.pi**2)
+_N_NODES = 48
+_SCALE = 2.5  # sinh-map scale, in units of the peak width 1/sqrt(c)
+_TRUNC = 36.0  # integrate only where e^{-v d} >= e^{-36}
+_MU_MIN = 0.05
+_CHUNK = 4096
+_ASYMPTOTIC_FROM = 200.0  # above it Bessel differences use their asymptotic series
+
+
+# --------------------------------------------------------------------------- helpers
+@lru_cache(maxsize=None)
+def _gauss_legendre_01():
+    x, w = np.polynomial.legendre.leggauss(_N_NODES)
+    s = 0.5 * (x + 1.0)
+    w = 0.5 * w
+    s.flags.writeable = False
+    w.flags.writeable = False
+    return s, w
+
+
+@lru_cache(maxsize=None)
+def _asymptotic_coefficients(nu_weights: tuple, n_terms: int = 12) -> np.ndarray:
+    """Coefficients ``b_k`` with ``Σ_ν c_ν e^{-x} I_ν(x) ~ (2 pi x)^{-1/2} Σ_k b_k x^{-k}``."""
+    b = np.zeros(n_terms)
+    for nu, weight in nu_weights:
+        a = 1.0
+        b[0] += weight
+        for k in range(1, n_terms):
+            a *= -(4.0 * nu * nu - (2 * k - 1) ** 2) / (k * 8.0)
+            b[k] += weight * a
+    return b
+
+
+def _asymptotic(x: np.ndarray, nu_weights: tuple, n_terms: int = 12) -> np.ndarray:
+    b = _asymptotic_coefficients(nu_weights, n_terms)
+    inv = 1.0 / x
+    acc = np.full_like(x, b[-1])
+    for coef in b[-2::-1]:
+        acc = acc * inv + coef
+    return acc / np.sqrt(2.0 * math.pi * x)
+
+
+def _i0e_minus_i1e(x: np.ndarray, A0=None, A1=None) -> np.ndarray:
+    """``e^{-x} (I0(x) - I1(x))`` for ``x >= 0`` without cancellation at large ``x``.
+
+    ``A0 = i0e(x)`` and ``A1 = i1e(x)`` may be passed when already computed.
+    """
+    x = np.asarray(x, dtype=float)
+    out = (i0e(x) if A0 is None else A0) - (i1e(x) if A1 is None else A1)
+    big = x > _ASYMPTOTIC_FROM
+    if np.any(big):
+        out[big] = _asymptotic(x[big], ((0, 1.0), (1, -1.0)))
+    return out
+
+
+def _i1e_over_x(x: np.ndarray, A1=None) -> np.ndarray:
+    """``e^{-x} I1(x) / x`` for ``x >= 0`` (``1/2`` at ``x = 0``)."""
+    x = np.asarray(x, dtype=float)
+    small = x < 1e-6
+    safe = np.where(small, 1.0, x)
+    A1 = i1e(safe) if A1 is None else A1
+    return np.where(small, 0.5 - 0.5 * x, A1 / safe)
+
+
+def _fourth_minor(x: np.ndarray, Am: np.ndarray, ax: np.ndarray) -> np.ndarray:
+    """``e^{-x} (2 I0 - 2 I1 - I1/x)(x)`` for ``x >= 0``, stable at large ``x`` (``~ 3/(4x²)``).
+
+    ``Am = e^{-x}(I0 - I1)`` and ``ax = e^{-x} I1 / x`` as computed by the helpers above.
+    """
+    out = 2.0 * Am - ax
+    big = x > 30.0
+    if np.any(big):
+        out[big] = _asymptotic(x[big], ((0, 1.5), (1, -2.0), (2, 0.5)), 24)
+    return out
+
+
+def _as_concentrations(Z, name: str = "Z") -> np.ndarray:
+    try:
+        Z = np.asarray(Z, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a numeric array of shape (..., 4)") from exc
+    if Z.ndim == 0 or Z.shape[-1] != 4:
+        raise ValueError(f"{name} must have shape (..., 4), got shape {Z.shape}")
+    if not np.all(np.isfinite(Z)):
+        raise ValueError(f"{name} must be finite (found NaN or inf)")
+    return Z
+
+
+def _sorted(Z: np.ndarray):
+    """Flatten to (N, 4), sort each row descending; return (sorted, order)."""
+    flat = Z.reshape(-1, 4)
+    order = np.argsort(-flat, axis=-1, kind="stable")
+    return np.take_along_axis(flat, order, axis=-1), order
+
+
+def _nodes(zs: np.ndarray):
+    """Quadrature nodes for sorted rows ``zs`` (B, 4): returns (a, c, d, u, v, base)."""
+    s, w = _gauss_legendre_01()
+    z1, z2, z3, z4 = zs[:, 0], zs[:, 1], zs[:, 2], zs[:, 3]
+    a = 0.5 * (z1 - z2)
+    c = 0.5 * (z3 - z4)
+    d = z1 - z3
+    theta_max = np.arcsin(np.sqrt(_TRUNC / np.maximum(d, _TRUNC)))
+    mu = np.maximum(np.arcsinh(theta_max * np.sqrt(c) / _SCALE), _MU_MIN)
+    sinh_mu = np.sinh(mu)
+    sh = np.sinh(mu[:, None] * s)
+    theta = (theta_max / sinh_mu)[:, None] * sh
+    dtheta = (theta_max * mu / sinh_mu)[:, None] * np.sqrt(1.0 + sh * sh)
+    st = np.sin(theta)
+    ct = np.cos(theta)
+    v = st * st
+    u = ct * ct
+    base = (2.0 * w) * st * ct * dtheta * np.exp(-v * d[:, None])
+    return a[:, None], c[:, None], u, v, base
+
+
+def _log_normalizer_sorted(zs: np.ndarray) -> np.ndarray:
+    a, c, u, v, base = _nodes(zs)
+    J = np.einsum("bn,bn->b", base * i0e(u * a), i0e(v * c))
+    return _LOG_2PI2 + zs[:, 0] + np.log(J)
+
+
+def _moment_sums(zs: np.ndarray, hessian: bool):
+    """Integrals for sorted rows: J, first moments (B, 4) and optionally E[q_i² q_j²] (B, 4, 4)."""
+    a, c, u, v, base = _nodes(zs)
+    x = u * a
+    y = v * c
+    A0 = i0e(x)
+    A1 = i1e(x)
+    Am = _i0e_minus_i1e(x, A0, A1)
+    C0 = i0e(y)
+    C1 = i1e(y)
+    Cm = _i0e_minus_i1e(y, C0, C1)
+    P0 = base * A0
+    P1 = base * (0.5 * u) * (A0 + A1)
+    P2 = base * (0.5 * u) * Am
+    Q3 = (0.5 * v) * (C0 + C1)
+    Q4 = (0.5 * v) * Cm
+    J = np.einsum("bn,bn->b", P0, C0)
+    m = np.stack(
+        [
+            np.einsum("bn,bn->b", P1, C0),
+            np.einsum("bn,bn->b", P2, C0),
+            np.einsum("bn,bn->b", P0, Q3),
+            np.einsum("bn,bn->b", P0, Q4),
+        ],
+        axis=-1,
+    ) / J[:, None]
+    if not hessian:
+        return J, m, None
+    ax = _i1e_over_x(x, A1)
+    cy = _i1e_over_x(y, C1)
+    uu = 0.25 * u * u * base * C0
+    vv = 0.25 * v * v * base * A0
+    S = np.empty((zs.shape[0], 4, 4))
+    S[:, 0, 0] = np.einsum("bn,bn->b", uu, 2.0 * (A0 + A1) - ax)
+    S[:, 1, 1] = np.einsum("bn,bn->b", uu, _fourth_minor(x, Am, ax))
+    S[:, 0, 1] = S[:, 1, 0] = np.einsum("bn,bn->b", uu, ax)
+    S[:, 2, 2] = np.einsum("bn,bn->b", vv, 2.0 * (C0 + C1) - cy)
+    S[:, 3, 3] = np.einsum("bn,bn->b", vv, _fourth_minor(y, Cm, cy))
+    S[:, 2, 3] = S[:, 3, 2] = np.einsum("bn,bn->b", vv, cy)
+    S[:, 0, 2] = S[:, 2, 0] = np.einsum("bn,bn->b", P1, Q3)
+    S[:, 0, 3] = S[:, 3, 0] = np.einsum("bn,bn->b", P1, Q4)
+    S[:, 1, 2] = S[:, 2, 1] = np.einsum("bn,bn->b", P2, Q3)
+    S[:, 1, 3] = S[:, 3, 1] = np.einsum("bn,bn->b", P2, Q4)
+    S /= J[:, None, None]
+    return J, m, S
+
+
+def _chunked(fn, zs: np.ndarray, n_out: int):
+    if zs.shape[0] <= _CHUNK:
+        return fn(zs)
+    parts = [fn(zs[i : i + _CHUNK]) for i in range(0, zs.shape[0], _CHUNK)]
+    if n_out == 1:
+        return np.concatenate(parts)
+    return tuple(
+        None if parts[0][k] is None else np.concatenate([p[k] for p in parts]) for k in range(n_out)
+    )
+
+
+def _unsort(values: np.ndarray, order: np.ndarray) -> np.ndarray:
+    out = np.empty_like(values)
+    np.put_along_axis(out, order, values, axis=-1)
+    return out
+
+
+# ------------------------------------------------------------------------ public API
+def bingham_log_normalizer(Z) -> np.ndarray:
+    """Logarithm of the Bingham normaliser ``F(Z)`` on S^3.
+
+    ``F(Z) = ∫_{S^3} exp(Σ_i z_i q_i²) dq`` over the whole 3-sphere, so ``F(0) = 2 pi**2``
+    and ``F(Z + c) = e^c F(Z)``; the order of the ``z_i`` does not matter.
+
+    Parameters
+    ----------
+    Z : array_like of shape (..., 4)
+        Concentrations (any finite real values, any order; no ``max(Z) == 0`` needed).
+
+    Returns
+    -------
+    numpy.ndarray of shape (...)
+        ``log F(Z)``, accurate to about 1e-14 relative (see the module notes).
+
+    Raises
+    ------
+    ValueError
+        If ``Z`` does not have last dimension 4 or is not finite.
+    """
+    Z = _as_concentrations(Z)
+    zs, _ = _sorted(Z)
+    return _chunked(_log_normalizer_sorted, zs, 1).reshape(Z.shape[:-1])
+
+
+def bingham_moments(Z):
+    """``log F(Z)`` and the second moments ``E[q_i²] = ∂ log F / ∂ z_i``.
+
+    The moments are those of the Bingham ``∝ exp(Σ_i z_i q_i²)`` in its principal frame, i.e.
+    ``E[(M_iᵀ q)²]`` for the density ``exp(qᵀ M diag(Z) Mᵀ q)``.
+
+    Parameters
+    ----------
+    Z : array_like of shape (..., 4)
+        Concentrations (any finite real values, any order).
+
+    Returns
+    -------
+    log_F : numpy.ndarray of shape (...)
+    moments : numpy.ndarray of shape (..., 4)
+        Non-negative, summing to 1, in the order of ``Z``.
+    """
+    Z = _as_concentrations(Z)
+    zs, order = _sorted(Z)
+    J, m, _ = _chunked(lambda b: _moment_sums(b, False), zs, 3)
+    log_F = _LOG_2PI2 + zs[:, 0] + np.log(J)
+    return log_F.reshape(Z.shape[:-1]), _unsort(m, order).reshape(Z.shape)
+
+
+def bingham_moment_hessian(Z):
+    """``log F``, its gradient and its Hessian ``∂² log F / ∂z_i ∂z_j = Cov(q_i², q_j²)``.
+
+    Fourth moments come from the same quadrature: within one Hopf circle of radius² ``r``
+    and Bessel argument ``x``, ``E[q_1⁴] = r²/4 (2 + 2ρ - ρ/x)``, ``E[q_1² q_2²] = r²/4 ρ/x``,
+    ``E[q_2⁴] = r²/4 (2 - 2ρ - ρ/x)`` with ``ρ = I1(x)/I0(x)``. The row of the largest
+    concentration is filled from the identity ``Σ_j H_ij = 0`` (shift invariance), which
+    avoids cancellation when the distribution is concentrated.
+
+    Parameters
+    ----------
+    Z : array_like of shape (..., 4)
+
+    Returns
+    -------
+    log_F : numpy.ndarray of shape (...)
+    moments : numpy.ndarray of shape (..., 4)
+    hessian : numpy.ndarray of shape (..., 4, 4)
+        Symmetric positive semi-definite, rows summing to 0, in the order of ``Z``.
+    """
+    Z = _as_concentrations(Z)
+    zs, order = _sorted(Z)
+    J, m, S = _chunked(lambda b: _moment_sums(b, True), zs, 3)
+    log_F = _LOG_2PI2 + zs[:, 0] + np.log(J)
+    H = S - m[:, :, None] * m[:, None, :]
+    sub = H[:, 1:, 1:]
+    H[:, 0, 1:] = H[:, 1:, 0] = -sub.sum(axis=1)
+    H[:, 0, 0] = sub.sum(axis=(1, 2))
+    # back to the caller's order: H_orig[order[i], order[j]] = H_sorted[i, j]
+    inv = np.argsort(order, axis=-1)
+    H = np.take_along_axis(H, inv[:, :, None], axis=1)
+    H = np.take_along_axis(H, inv[:, None, :], axis=2)
+    return (
+        log_F.reshape(Z.shape[:-1]),
+        _unsort(m, order).reshape(Z.shape),
+        H.reshape(Z.shape + (4,)),
+    )
+
+
+# ------------------------------------------------------------------------ MLE fit
+def _as_moments(moments) -> np.ndarray:
+    s = _as_concentrations(moments, "moments")
+    if np.any(s < -1e-12):
+        raise ValueError("moments must be non-negative (eigenvalues of a scatter matrix)")
+    total = s.sum(axis=-1)
+    if np.any(np.abs(total - 1.0) > 1e-8):
+        raise ValueError("moments must sum to 1 along the last axis (within 1e-8)")
+    s = np.clip(s, 0.0, None)
+    return s / s.sum(axis=-1, keepdims=True)
+
+
+def fit_bingham_concentrations(moments, *, max_concentration: float = MAX_CONCENTRATION,
+                               tol: float = 1e-12, max_iter: int = 100) -> np.ndarray:
+    """Maximum-likelihood Bingham concentrations for given second moments.
+
+    Solves ``∂ log F / ∂ z_i (Z) = s_i`` with ``max(Z) = 0`` by damped Newton on the convex
+    function ``log F(Z) - s·Z`` (backtracking line search, Hessian from
+    :func:`bingham_moment_hessian`), vectorised over the batch.
+
+    Parameters
+    ----------
+    moments : array_like of shape (..., 4)
+        Target ``s_i = E[q_i²]``: the eigenvalues of a scatter matrix, non-negative and
+        summing to 1 (within 1e-8; they are then renormalised to sum exactly to 1), any order.
+    max_concentration : float
+        Bound on ``-z_i``: a moment below about ``1 / (2 max_concentration)`` (in particular
+        0) gives ``z_i = -max_concentration``.
+    tol : float
+        Convergence tolerance on ``|E[q_i²] - s_i|`` relative to ``s_i`` (plus ``1e-15``).
+    max_iter : int
+        Newton iterations at most.
+
+    Returns
+    -------
+    numpy.ndarray of shape (..., 4)
+        ``Z`` in the order of ``moments``, ``max(Z) == 0``; equal moments give exactly equal
+        concentrations (e.g. ``s = (a, b, b, b)`` gives ``Z = (0, k, k, k)``), the uniform
+        ``s = (1/4, ...)`` gives ``Z = 0``.
+
+    Raises
+    ------
+    ValueError
+        If ``moments`` has the wrong shape, is not finite, is negative or does not sum to 1.
+    """
+    s_all = _as_moments(moments)
+    shape = s_all.shape
+    flat = s_all.reshape(-1, 4)
+    order = np.argsort(-flat, axis=-1, kind="stable")
+    s = np.take_along_axis(flat, order, axis=-1)  # descending
+    n = s.shape[0]
+    lo = -float(max_concentration)
+
+    # Initial guess: Gaussian limit z_i ≈ -1/(2 s_i), blended with the near-uniform
+    # linearisation z - mean(z) ≈ 12 (s - 1/4).
+    with np.errstate(divide="ignore"):
+        gauss = -0.5 / s[:, 1:] + 0.5 / s[:, :1]
+    lin = 12.0 * (s[:, 1:] - s[:, :1])
+    y = np.where(s[:, 1:] > 0.2, lin, gauss)
+    y = np.clip(y, lo, 0.0)
+    target = s[:, 1:]
+
+    def objective(yv, tv):
+        Zf = np.concatenate([np.zeros((yv.shape[0], 1)), yv], axis=1)
+        return _chunked(_log_normalizer_sorted_any, Zf, 1) - np.einsum("bi,bi->b", tv, yv)
+
+    active = np.ones(n, dtype=bool)
+    for _ in range(max_iter):
+        idx = np.nonzero(active)[0]
+        if idx.size == 0:
+            break
+        yi = y[idx]
+        Zf = np.concatenate([np.zeros((idx.size, 1)), yi], axis=1)
+        _, m, H = bingham_moment_hessian(Zf)
+        g = m[:, 1:] - target[idx]
+        at_bound = (yi <= lo) & (g > 0)
+        conv = np.all((np.abs(g) <= tol * target[idx] + 1e-15) | at_bound, axis=1)
+        active[idx[conv]] = False
+        keep = ~conv
+        if not np.any(keep):
+            break
+        idx, yi, g, Hk, at_bound = idx[keep], yi[keep], g[keep], H[keep][:, 1:, 1:], at_bound[keep]
+        # Newton direction on the free variables (bound-active ones are held fixed).
+        free = ~at_bound
+        g_free = np.where(free, g, 0.0)
+        Hf = np.where(free[:, :, None] & free[:, None, :], Hk, 0.0)
+        diag = np.einsum("bii->bi", Hf)
+        diag_fix = np.where(free, 0.0, 1.0)
+        Hf = Hf + diag_fix[:, :, None] * np.eye(3)
+        scale = 1.0 / np.sqrt(np.maximum(np.einsum("bii->bi", Hf), 1e-300))
+        Hs = Hf * scale[:, :, None] * scale[:, None, :]
+        step = -scale * np.linalg.solve(Hs, (scale * g_free)[..., None])[..., 0]
+        step = np.where(free, step, 0.0)
+        # backtracking line search on the convex objective
+        ti = target[idx]
+        f0 = objective(yi, ti)
+        slope = np.einsum("bi,bi->b", g_free, step)
+        t = np.ones(idx.size)
+        accepted = np.zeros(idx.size, dtype=bool)
+        y_new = yi.copy()
+        for _ls in range(30):
+            pending = ~accepted
+            if not np.any(pending):
+                break
+            trial = np.clip(yi[pending] + t[pending, None] * step[pending], lo, None)
+            f1 = objective(trial, ti[pending])
+            ok = f1 <= f0[pending] + 1e-4 * t[pending] * slope[pending] + 1e-13 * np.abs(f0[pending])
+            where = np.nonzero(pending)[0]
+            y_new[where[ok]] = trial[ok]
+            accepted[where[ok]] = True
+            t[where[~ok]] *= 0.5
+        y[idx] = y_new
+    y = np.clip(y, lo, None)
+
+    Z_sorted = np.concatenate([np.zeros((n, 1)), y], axis=1)
+    # exactly equal targets -> exactly equal concentrations
+    for i in range(3):
+        for j in range(i + 1, 4):
+            tie = s[:, i] == s[:, j]
+            if np.any(tie):
+                mean = 0.5 * (Z_sorted[tie, i] + Z_sorted[tie, j])
+                Z_sorted[tie, i] = mean
+                Z_sorted[tie, j] = mean
+    Z_sorted -= Z_sorted.max(axis=1, keepdims=True)
+    return _unsort(Z_sorted, order).reshape(shape)
+
+
+def _log_normalizer_sorted_any(Z: np.ndarray) -> np.ndarray:
+    zs, _ = _sorted(Z)
+    return _log_normalizer_sorted(zs)
+
+
+# ---------------------------------------------------------------- isotropic Bingham
+def _iso_parts(kappa: np.ndarray):
+    """Scaled closed forms for ``G(x) = ∫_0^1 e^{ux} I0(ux) du = e^x (I0(x) - I1(x))``, ``x = kappa/2``.
+
+    Returns ``(y, G, G', G'')`` with the common factor ``e^{x + |x|}`` removed, ``y = |x|``.
+    """
+    x = 0.5 * kappa
+    y = np.abs(x)
+    pos = x >= 0
+    G = np.where(pos, _i0e_minus_i1e(y), i0e(y) + i1e(y))
+    G1 = _i1e_over_x(y)
+    small = y < 1e-4
+    safe = np.where(small, 1.0, y)
+    i2_over_x = np.where(small, y / 8.0, ive(2, safe) / safe)
+    G2 = G1 + np.where(pos, 1.0, -1.0) * i2_over_x
+    return x, y, G, G1, G2
+
+
+def isotropic_bingham_log_normalizer(kappa) -> np.ndarray:
+    """Closed-form ``log F`` of the isotropic Bingham ``exp(kappa (mu·q)²)``, i.e. ``Z = (kappa, 0, 0, 0)``.
+
+    ``F(kappa) = 2 pi² e^{kappa/2} (I0(kappa/2) - I1(kappa/2)) = 2 pi² ₁F₁(1/2; 2; kappa)``,
+    valid for any real ``kappa`` (negative values give a girdle-like distribution).
+
+    Parameters
+    ----------
+    kappa : array_like of shape (...)
+        Concentration(s), any finite real values.
+
+    Returns
+    -------
+    numpy.ndarray of shape (...)
+    """
+    k = np.asarray(kappa, dtype=np.float64)
+    if not np.all(np.isfinite(k)):
+        raise ValueError("kappa must be finite (found NaN or inf)")
+    x, y, G, _, _ = _iso_parts(np.atleast_1d(k))
+    return (_LOG_2PI2 + x + y + np.log(G)).reshape(k.shape)
+
+
+def isotropic_bingham_moment(kappa):
+    """``m(kappa) = E[(mu·q)²]`` and its derivative ``Var((mu·q)²)`` for ``exp(kappa (mu·q)²)``.
+
+    ``m = I1(x) / (2 x (I0(x) - I1(x)))`` with ``x = kappa / 2``; ``m(0) = 1/4``.
+
+    Parameters
+    ----------
+    kappa : array_like of shape (...)
+
+    Returns
+    -------
+    m, dm_dkappa : numpy.ndarray of shape (...)
+    """
+    k = np.asarray(kappa, dtype=np.float64)
+    if not np.all(np.isfinite(k)):
+        raise ValueError("kappa must be finite (found NaN or inf)")
+    _, _, G, G1, G2 = _iso_parts(np.atleast_1d(k))
+    r1 = G1 / G
+    m = 0.5 * r1
+    var = 0.25 * (G2 / G - r1 * r1)
+    return m.reshape(k.shape), np.maximum(var, 0.0).reshape(k.shape)
+
+
+def fit_isotropic_concentration(m, *, allow_negative: bool = False,
+                                max_concentration: float = MAX_CONCENTRATION) -> np.ndarray:
+    """Maximum-likelihood ``kappa`` of the isotropic Bingham ``exp(kappa (mu·q)²)`` given ``m``.
+
+    Solves ``E[(mu·q)²](kappa) = m`` (safeguarded Newton with bisection, vectorised).
+
+    Parameters
+    ----------
+    m : array_like of shape (...)
+        Target ``E[(mu·q)²]`` in ``[0, 1]``.
+    allow_negative : bool
+        ``m < 1/4`` needs a negative ``kappa`` (mass pushed away from ``mu``). By default such
+        targets are clipped to ``kappa = 0`` (the uniform distribution, the best
+        ``kappa >= 0``); with ``allow_negative=True`` the negative solution is returned.
+    max_concentration : float
+        ``|kappa|`` is clipped to this bound (``m = 1`` gives ``kappa = max_concentration``).
+
+    Returns
+    -------
+    numpy.ndarray of shape (...)
+
+    Raises
+    ------
+    ValueError
+        If ``m`` is not finite or outside ``[0, 1]``.
+    """
+    m_arr = np.asarray(m, dtype=np.float64)
+    if not np.all(np.isfinite(m_arr)):
+        raise ValueError("m must be finite (found NaN or inf)")
+    if np.any((m_arr < 0.0) | (m_arr > 1.0)):
+        raise ValueError("m must lie in [0, 1] (it is E[(mu·q)^2])")
+    target = np.atleast_1d(m_arr).astype(float).ravel()
+    if not allow_negative:
+        target = np.maximum(target, 0.25)
+    K = float(max_concentration)
+    lo = np.full(target.shape, -K if allow_negative else 0.0)
+    hi = np.full(target.shape, K)
+    m_hi, _ = isotropic_bingham_moment(hi)
+    m_lo, _ = isotropic_bingham_moment(lo)
+    # initial guess from the concentrated / near-uniform / girdle limits
+    with np.errstate(divide="ignore"):
+        k = np.where(target > 0.5, 1.5 / (1.0 - target), 16.0 * (target - 0.25))
+        k = np.where(target < 0.15, -0.5 / target, k)
+    k = np.clip(k, lo, hi)
+    for _ in range(200):
+        mk, dm = isotropic_bingham_moment(k)
+        r = mk - target
+        lo = np.where(r < 0, k, lo)
+        hi = np.where(r > 0, k, hi)
+        done = np.abs(r) <= 1e-14 + 1e-13 * target
+        if np.all(done | (hi - lo <= 1e-15 * np.maximum(1.0, np.abs(k)))):
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = k - r / dm
+        inside = np.isfinite(newton) & (newton > lo) & (newton < hi)
+        k = np.where(done, k, np.where(inside, newton, 0.5 * (lo + hi)))
+    k = np.where(target >= m_hi, K, k)
+    if allow_negative:
+        k = np.where(target <= m_lo, -K, k)
+    else:
+        k = np.where(target <= 0.25, 0.0, k)
+    return k.reshape(m_arr.shape)
