@@ -1,0 +1,659 @@
+"""Histogram distributions on a grid of rotations (``GridHistogram``) and diffusion kernels.
+
+A :class:`GridHistogram` holds non-negative values at the vertices of a
+:class:`~orienttrack.grids.Grid` and interpolates them with inverse-distance weighting over
+the ``k`` nearest vertices, normalised as in the paper's appendix "Normalizing Histogram
+Distribution". :func:`diffusion_kernel` builds the sparse transition matrix that composes a
+histogram with a noise distribution (a prediction step of a grid Bayes filter).
+
+Conventions: scalar-first ``(w, x, y, z)`` Hamilton quaternions, active rotations, densities
+w.r.t. the rotation measure of total volume ``pi**2`` (uniform density ``1/pi**2``), distances
+are rotation angles ``2 arccos|<p, q>|`` in radians.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections import OrderedDict
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from .. import quaternion as Q
+from .._validation import as_finite_array, as_positive_int, as_rng
+from ..grids import Grid, covering_radius, healpix_so3_grid, so3_grid
+from .base import Distribution, as_rotation_or_identity, register
+
+__all__ = ["GridHistogram", "diffusion_kernel", "clear_diffusion_kernel_cache"]
+
+_PI2 = math.pi**2
+#: Distance (radians) below which a query counts as an exact vertex hit.
+_HIT_TOL = 1e-12
+#: Safety factor on the estimated covering radius for within-cell sampling.
+_RADIUS_FACTOR = 1.3
+#: Largest number of (query, vertex) pairs evaluated at once in dense kernels.
+_DENSE_BLOCK = 1 << 21
+_LIBRARY_GRIDS = {"so3": so3_grid, "healpix": healpix_so3_grid}
+
+
+# ----------------------------------------------------------------------- helpers
+def _check_grid(grid) -> Grid:
+    if not isinstance(grid, Grid):
+        raise TypeError(f"grid must be an orienttrack.grids.Grid, got {type(grid).__name__}")
+    return grid
+
+
+def _check_k(k, n: int) -> int:
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+        raise TypeError(f"k must be an integer, got {k!r}")
+    if not 1 <= k <= n:
+        raise ValueError(f"k must be between 1 and the number of grid vertices ({n}), got {k}")
+    return int(k)
+
+
+def _fingerprint(grid: Grid):
+    """Cache key identifying a grid by its vertices (custom grids may share name and level)."""
+    v = grid.vertices
+    return (grid.name, grid.level, v.shape[0], hash(v.tobytes()))
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_radius(key, grid: Grid) -> float:
+    n = int(min(max(20 * len(grid), 50_000), 300_000))
+    max_deg, _ = covering_radius(grid, n=n, rng=12345)
+    return _RADIUS_FACTOR * math.radians(max_deg)
+
+
+def _sampling_radius(grid: Grid) -> float:
+    """Radius (radians) of a ball around each vertex that contains its Voronoi cell.
+
+    ``1.3`` times the covering radius estimated from random rotations (a lower bound of the
+    true covering radius that is within a few percent of it for the library grids).
+    """
+    return _cached_radius(_fingerprint(grid), grid)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_tree(key, grid: Grid) -> cKDTree:
+    v = grid.vertices
+    return cKDTree(np.concatenate([v, -v], axis=0))
+
+
+def _signed_tree(grid: Grid) -> cKDTree:
+    """KD-tree over the ``2N`` points ``vertices`` and ``-vertices``."""
+    return _cached_tree(_fingerprint(grid), grid)
+
+
+def _is_identity(q: np.ndarray) -> bool:
+    return bool(abs(abs(q[0]) - 1.0) < 1e-15 and not np.any(q[1:]))
+
+
+def _ball_proposals(centres: np.ndarray, radius: float, gen: np.random.Generator):
+    """Points uniform (Haar) in the ball of rotation angle ``radius`` around each centre.
+
+    Rejection from the uniform 3-ball in exponential coordinates: the Haar density there is
+    proportional to ``2 (1 - cos t) / t**2 <= 1`` with ``t = |v|``. Returns the proposals
+    ``(m, 4)`` and a boolean acceptance mask ``(m,)``.
+    """
+    m = centres.shape[0]
+    direction = gen.standard_normal((m, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    t = radius * np.cbrt(gen.random(m))
+    ratio = np.where(t > 1e-8, 2.0 * (1.0 - np.cos(t)) / np.maximum(t, 1e-300) ** 2, 1.0)
+    accept = gen.random(m) < ratio
+    delta = Q.from_rotvec(direction * t[:, None])
+    return Q._raw_multiply(centres, delta), accept
+
+
+# --------------------------------------------------------------- diffusion kernel
+_KERNEL_CACHE: "OrderedDict[tuple, sp.csr_matrix]" = OrderedDict()
+_KERNEL_CACHE_SIZE = 4
+
+
+def clear_diffusion_kernel_cache() -> None:
+    """Drop every kernel cached by :func:`diffusion_kernel`."""
+    _KERNEL_CACHE.clear()
+
+
+def _kernel_key(grid: Grid, noise, side: str, tol: float):
+    from .bingham import IsotropicBingham
+
+    if type(noise) is not IsotropicBingham:
+        return None
+    mean = Q.canonical(noise.mean)
+    # exp(kappa <e, x>^2) is invariant under conjugation x -> g x g*: both sides coincide.
+    side_key = "both" if _is_identity(mean) else side
+    return (_fingerprint(grid), side_key, tuple(np.round(mean, 15)), float(noise.kappa), float(tol))
+
+
+def diffusion_kernel(grid, noise, side: str = "right", tol: float = 1e-8) -> sp.csr_matrix:
+    """Sparse transition matrix of a grid histogram under composition with ``noise``.
+
+    Parameters
+    ----------
+    grid : Grid
+        Grid with vertices ``v_1..v_N``.
+    noise : Distribution
+        Distribution of the increment ``w``.
+    side : {"right", "left"}
+        ``"right"``: body-frame noise, ``q' = q ⊗ w``; the density of ``q'`` at ``v_i`` is
+        ``Σ_j mass_j p_w(v_j⁻¹ ⊗ v_i)``. ``"left"``: world-frame noise, ``q' = w ⊗ q``;
+        ``Σ_j mass_j p_w(v_i ⊗ v_j⁻¹)``.
+    tol : float
+        Relative truncation threshold in ``(0, 1)``: in each column, entries below ``tol``
+        times the column's largest entry are dropped.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix of shape (N, N)
+        ``T[i, j] ∝ p_w(v_j⁻¹ ⊗ v_i)`` (right) or ``p_w(v_i ⊗ v_j⁻¹)`` (left), truncated,
+        with **columns summing to 1**: ``T[i, j]`` is the probability of moving from cell
+        ``j`` to cell ``i``, so ``T @ probabilities`` are the cell masses after the step and
+        mass is conserved exactly. Shared and cached: do not modify it in place.
+
+    Notes
+    -----
+    For a :class:`~orienttrack.distributions.Bingham` noise (isotropic or not) only pairs
+    within the cap where the density can exceed ``tol`` times its peak are evaluated, found
+    with a KD-tree range search (the cap uses the weakest concentration); every column
+    always keeps at least the vertex nearest to the noise mode's image, so a noise narrower
+    than the grid spacing moves mass to the nearest vertex rather than losing it. Other
+    noise kinds are evaluated densely in blocks (fine up to level 2, 3,240 cells).
+
+    Kernels for :class:`~orienttrack.distributions.IsotropicBingham` noise are cached by
+    (grid, side, mean, kappa, tol); an isotropic Bingham with identity mean,
+    ``exp(kappa (e·x)^2)``, is invariant under conjugation, so its left and right kernels
+    coincide and share one cache entry. The grid must resolve the noise (spacing well
+    below ``sqrt(2/kappa)``) for the composed histogram to be accurate.
+    """
+    grid = _check_grid(grid)
+    if not isinstance(noise, Distribution):
+        raise TypeError(f"noise must be a Distribution, got {type(noise).__name__}")
+    if side not in ("right", "left"):
+        raise ValueError(f"side must be 'right' or 'left', got {side!r}")
+    try:
+        tol = float(tol)
+    except (TypeError, ValueError):
+        raise TypeError(f"tol must be a real number, got {type(tol).__name__}") from None
+    if not 0.0 < tol < 1.0:
+        raise ValueError(f"tol must lie in (0, 1), got {tol}")
+    key = _kernel_key(grid, noise, side, tol)
+    if key is not None and key in _KERNEL_CACHE:
+        _KERNEL_CACHE.move_to_end(key)
+        return _KERNEL_CACHE[key]
+    kernel = _build_kernel(grid, noise, side, tol)
+    if key is not None:
+        _KERNEL_CACHE[key] = kernel
+        while len(_KERNEL_CACHE) > _KERNEL_CACHE_SIZE:
+            _KERNEL_CACHE.popitem(last=False)
+    return kernel
+
+
+def _relative(vi: np.ndarray, vj: np.ndarray, side: str) -> np.ndarray:
+    conj = vj * np.array([1.0, -1.0, -1.0, -1.0])
+    if side == "right":
+        return Q._raw_multiply(conj, vi)
+    return Q._raw_multiply(vi, conj)
+
+
+def _build_kernel(grid: Grid, noise, side: str, tol: float) -> sp.csr_matrix:
+    from .bingham import Bingham
+
+    V = grid.vertices
+    n = V.shape[0]
+    log_tol = math.log(tol)
+    rows = cols = logp = None
+    if isinstance(noise, Bingham):
+        kappa_weak = -float(noise.Z[2])
+        mode = noise.mode()
+        centres = Q._raw_multiply(V, mode) if side == "right" else Q._raw_multiply(mode, V)
+        # the vertex nearest to each centre is always kept; its value bounds the column max
+        near = grid.nearest(centres, k=1)[0][:, 0]
+        peak = float(noise.log_prob(mode))
+        lp_near = noise.log_prob(_relative(V[near], V, side))
+        # an entry >= tol * column max is >= exp(-reach) * peak, and the density there
+        # satisfies kappa_weak * sin^2(theta/2) <= reach, theta the angle to the centre
+        reach = -log_tol + max(peak - float(np.min(lp_near)), 0.0)
+        if kappa_weak > reach:
+            cmin = math.sqrt(1.0 - reach / kappa_weak)
+            radius = math.sqrt(max(2.0 - 2.0 * cmin, 0.0)) * (1.0 + 1e-9) + 1e-12
+            pairs = cKDTree(centres).sparse_distance_matrix(
+                _signed_tree(grid), radius, output_type="ndarray"
+            )
+            cols = np.concatenate([pairs["i"].astype(np.int64), np.arange(n)])
+            rows = np.concatenate([pairs["j"].astype(np.int64) % n, near])
+            pair_key = np.unique(rows * n + cols)
+            rows, cols = pair_key // n, pair_key % n
+            logp = noise.log_prob(_relative(V[rows], V[cols], side))
+    if rows is None:
+        rows, cols, logp = _dense_pairs(V, noise, side, log_tol)
+    colmax = np.full(n, -np.inf)
+    np.maximum.at(colmax, cols, logp)
+    keep = logp >= colmax[cols] + log_tol
+    rows, cols, logp = rows[keep], cols[keep], logp[keep]
+    vals = np.exp(logp - colmax[cols])
+    colsum = np.bincount(cols, weights=vals, minlength=n)
+    vals = vals / colsum[cols]
+    kernel = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+    kernel.sort_indices()
+    for arr in (kernel.data, kernel.indices, kernel.indptr):
+        arr.flags.writeable = False
+    return kernel
+
+
+def _dense_pairs(V: np.ndarray, noise, side: str, log_tol: float):
+    """All pairs evaluated in blocks of source columns; keep those within ``tol`` of their column max."""
+    n = V.shape[0]
+    block = max(1, _DENSE_BLOCK // n)
+    out_r, out_c, out_l = [], [], []
+    for start in range(0, n, block):
+        j = np.arange(start, min(start + block, n))
+        rel = _relative(V[None, :, :], V[j][:, None, :], side)  # (b, N, 4), rel[b, i]
+        lp = np.asarray(noise.log_prob(rel), dtype=float)
+        cmax = lp.max(axis=1, keepdims=True)
+        bb, ii = np.nonzero(lp >= cmax + log_tol)
+        out_r.append(ii)
+        out_c.append(j[bb])
+        out_l.append(lp[bb, ii])
+    return np.concatenate(out_r), np.concatenate(out_c), np.concatenate(out_l)
+
+
+# ------------------------------------------------------------------ GridHistogram
+@register
+class GridHistogram(Distribution):
+    """Histogram density on a grid of rotations with K-nearest inverse-distance interpolation.
+
+    Parameters
+    ----------
+    grid : Grid
+        Grid whose ``N`` vertices carry the values (e.g. :func:`orienttrack.grids.so3_grid`).
+    values : array_like of shape (N,)
+        Unnormalised values ``f_i >= 0`` at the vertices, finite, not all zero; they are
+        **normalised here** (see :attr:`values`).
+    k : int, default 4
+        Number of nearest vertices interpolated; ``k=1`` is the nearest-neighbour
+        (piecewise-constant) histogram.
+
+    Notes
+    -----
+    The density (paper, appendix "Normalizing Histogram Distribution") is
+
+    ``p(q) = N / (pi^2 Σ_i f_i) · Σ_k w_k f_k / Σ_k w_k``
+
+    over the ``k`` vertices nearest to ``q``, with **inverse-distance** weights
+    ``w_k = 1 / d_k``, ``d_k`` the rotation angle (radians) from ``q`` to vertex ``k``. The
+    appendix writes the weights as ``d`` where the main text writes ``1/d``; inverse
+    distance is the intent and is what is implemented. A query at distance below 1e-12 rad
+    from a vertex returns that vertex's value. The interpolant is a convex combination of
+    vertex values, so its maximum is at the largest vertex (see :meth:`mode`).
+
+    The density integrates to 1 exactly only for ``k = 1`` on an equal-area grid (each
+    Voronoi cell of volume ``pi^2/N``). The library grids are only near equal-area; by
+    quasi-Monte-Carlo on the level-2 600-cell grid (3,240 cells) the integral is within
+    about 1e-3 of 1 for ``k = 1`` and within a few 1e-3 for ``k = 4`` for smooth
+    tabulated densities (see the tests for the measured bounds).
+
+    **Rotation is exact and lazy.** :meth:`rotate` does not re-interpolate: it records a
+    pair ``(left, right)`` and the support points become
+    ``vertices = left ⊗ grid.vertices ⊗ right`` with unchanged values; :meth:`log_prob`
+    pulls queries back with ``left⁻¹ ⊗ q ⊗ right⁻¹`` onto :attr:`grid`. Because rotation
+    angles are invariant under left and right multiplication, this is exactly the
+    pushforward of the interpolated density. :meth:`on_grid` re-tabulates onto a grid
+    (interpolation, exact at the vertices only when the rotation maps the grid to
+    itself).
+    """
+
+    kind = "grid_histogram"
+    absorbs_products = True
+
+    def __init__(self, grid, values, k: int = 4):
+        grid = _check_grid(grid)
+        n = len(grid)
+        f = as_finite_array(values, "values")
+        if f.shape != (n,):
+            raise ValueError(f"values must have shape ({n},) to match the grid, got {f.shape}")
+        if np.any(f < 0):
+            raise ValueError("values must be non-negative")
+        total = float(f.sum())
+        if not total > 0:
+            raise ValueError("values must not all be zero")
+        self._init(grid, f / total, _check_k(k, n), Q.identity(), Q.identity())
+
+    def _init(self, grid, probabilities, k, left, right):
+        self._grid = grid
+        self._probs = np.asarray(probabilities, dtype=float)
+        self._probs.flags.writeable = False
+        self._values = self._probs * (len(grid) / _PI2)
+        self._values.flags.writeable = False
+        self._k = k
+        self._left = Q.canonical(left)
+        self._right = Q.canonical(right)
+        self._transformed = not (_is_identity(self._left) and _is_identity(self._right))
+        self._vertices = None
+
+    @classmethod
+    def _from_parts(cls, grid, probabilities, k, left, right) -> "GridHistogram":
+        obj = cls.__new__(cls)
+        p = np.asarray(probabilities, dtype=float)
+        total = float(p.sum())
+        if not (np.isfinite(total) and total > 0):
+            raise ValueError("the resulting histogram is zero at every grid vertex")
+        obj._init(grid, np.clip(p, 0.0, None) / total, k, left, right)
+        return obj
+
+    @classmethod
+    def _from_log_values(cls, grid, log_values, k, left, right) -> "GridHistogram":
+        lv = np.asarray(log_values, dtype=float)
+        if np.any(np.isnan(lv)) or np.any(lv == np.inf):
+            raise ValueError("log values must not be NaN or +inf")
+        top = lv.max()
+        if top == -np.inf:
+            raise ValueError("the resulting histogram is zero at every grid vertex")
+        return cls._from_parts(grid, np.exp(lv - top), k, left, right)
+
+    # --------------------------------------------------------------- attributes
+    @property
+    def grid(self) -> Grid:
+        """The grid the values live on (before any :meth:`rotate`)."""
+        return self._grid
+
+    @property
+    def k(self) -> int:
+        """Number of nearest vertices interpolated."""
+        return self._k
+
+    @property
+    def values(self) -> np.ndarray:
+        """Cell densities ``p_i = N f_i / (pi^2 Σ f)``, shape (N,), read-only (``mean * pi^2 = 1``)."""
+        return self._values
+
+    @property
+    def probabilities(self) -> np.ndarray:
+        """Cell masses ``f_i / Σ f``, shape (N,), summing to 1, read-only."""
+        return self._probs
+
+    @property
+    def left(self) -> np.ndarray:
+        """Left factor of the recorded rotation, shape (4,) (identity unless rotated)."""
+        return self._left.copy()
+
+    @property
+    def right(self) -> np.ndarray:
+        """Right factor of the recorded rotation, shape (4,) (identity unless rotated)."""
+        return self._right.copy()
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """Support points ``left ⊗ grid.vertices ⊗ right``, shape (N, 4), canonical sign, read-only."""
+        if self._vertices is None:
+            if self._transformed:
+                v = Q.canonical(self._push(self._grid.vertices))
+            else:
+                v = self._grid.vertices
+            v.flags.writeable = False
+            self._vertices = v
+        return self._vertices
+
+    def __len__(self) -> int:
+        return len(self._grid)
+
+    def _push(self, x: np.ndarray) -> np.ndarray:
+        return Q._raw_multiply(Q._raw_multiply(self._left, x), self._right)
+
+    def _pull(self, q: np.ndarray) -> np.ndarray:
+        if not self._transformed:
+            return q
+        sign = np.array([1.0, -1.0, -1.0, -1.0])
+        return Q._raw_multiply(Q._raw_multiply(self._left * sign, q), self._right * sign)
+
+    # ------------------------------------------------------------------ density
+    def prob(self, q) -> np.ndarray:
+        """Interpolated density at ``q`` (..., 4), either sign; shape (...)."""
+        q = Q.as_quaternion(q)
+        # canonical sign first, so that ties among the k nearest break the same way for q and -q
+        x = Q.canonical(self._pull(q))
+        idx, d = self._grid.nearest(x, k=self._k)
+        vals = self._values[idx]
+        if self._k == 1:
+            return vals[..., 0]
+        hit = d[..., 0] <= _HIT_TOL
+        w = 1.0 / np.where(hit[..., None], 1.0, d)
+        interp = np.sum(w * vals, axis=-1) / np.sum(w, axis=-1)
+        return np.where(hit, vals[..., 0], interp)
+
+    def log_prob(self, q) -> np.ndarray:
+        """Log of :meth:`prob`; ``-inf`` where the interpolated density is zero."""
+        with np.errstate(divide="ignore"):
+            return np.log(self.prob(q))
+
+    # ----------------------------------------------------------------- sampling
+    def sample(self, n, rng=None) -> np.ndarray:
+        """Draw ``n`` rotations: a cell by its mass, then a point uniform in its Voronoi cell.
+
+        The cell ``i`` is chosen with probability :attr:`probabilities` ``[i]``; the point is
+        uniform (Haar) within the Voronoi cell of the vertex, by rejection from the ball of
+        radius 1.3 times the grid's estimated covering radius (accepted when that vertex is
+        the nearest). This samples the nearest-neighbour (``k=1``) histogram with exact cell
+        masses; for ``k > 1`` the cell masses are the same but the within-cell profile of
+        the interpolant is not followed.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n, 4), canonical sign.
+        """
+        n = as_positive_int(n, "n")
+        gen = as_rng(rng)
+        cells = gen.choice(len(self._grid), size=n, p=self._probs)
+        radius = _sampling_radius(self._grid)
+        V = self._grid.vertices
+        out = np.empty((n, 4))
+        pending = np.arange(n)
+        while pending.size:
+            reps = 4
+            target = np.repeat(cells[pending], reps)
+            prop, ok = _ball_proposals(V[target], radius, gen)
+            near, _ = self._grid.nearest(prop, k=1)
+            ok &= near[:, 0] == target
+            ok = ok.reshape(-1, reps)
+            got = ok.any(axis=1)
+            first = np.argmax(ok, axis=1)
+            chosen = prop.reshape(-1, reps, 4)[np.arange(pending.size), first]
+            out[pending[got]] = chosen[got]
+            pending = pending[~got]
+        if self._transformed:
+            out = self._push(out)
+        return Q.canonical(out)
+
+    def mode(self) -> np.ndarray:
+        """The vertex of largest value, shape (4,), canonical sign.
+
+        The inverse-distance interpolant is a convex combination of vertex values, so this
+        vertex is an exact maximiser of the interpolated density (ties: the first index).
+        """
+        return self.vertices[int(np.argmax(self._values))].copy()
+
+    # --------------------------------------------------------------- transforms
+    def rotate(self, left=None, right=None) -> "GridHistogram":
+        """Exact pushforward under ``q -> left ⊗ q ⊗ right`` (recorded lazily, no interpolation).
+
+        The new density at ``q`` is the old density at ``left⁻¹ ⊗ q ⊗ right⁻¹``; the values
+        are unchanged and :attr:`vertices` become ``left ⊗ vertices ⊗ right``.
+        """
+        left = as_rotation_or_identity(left, "left")
+        right = as_rotation_or_identity(right, "right")
+        new_left = Q.multiply(left, self._left)
+        new_right = Q.multiply(self._right, right)
+        return GridHistogram._from_parts(self._grid, self._probs, self._k, new_left, new_right)
+
+    def on_grid(self, grid=None, k=None) -> "GridHistogram":
+        """Re-tabulate this density on ``grid`` (default: :attr:`grid`) with no recorded rotation.
+
+        Values are the interpolated density at the new vertices; exact at the vertices when
+        the grid and the recorded rotation map vertices onto vertices, an interpolation
+        otherwise.
+        """
+        grid = self._grid if grid is None else grid
+        return GridHistogram.from_distribution(self, grid, k=self._k if k is None else k)
+
+    def multiply(self, other: Distribution) -> "GridHistogram":
+        """Pointwise product on this histogram's vertices, renormalised.
+
+        The new values are ``values_i · other.prob(vertices_i)`` (``other`` any distribution;
+        a histogram on another grid is evaluated through its interpolant), computed in log
+        space. The grid, ``k`` and any recorded rotation are kept.
+
+        Raises
+        ------
+        ValueError
+            If the product is zero at every vertex.
+        """
+        from .uniform import Uniform
+
+        if isinstance(other, Uniform):
+            return self
+        if not isinstance(other, Distribution):
+            raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
+        with np.errstate(divide="ignore"):
+            lv = np.log(self._probs) + np.asarray(other.log_prob(self.vertices), dtype=float)
+        try:
+            return GridHistogram._from_log_values(self._grid, lv, self._k, self._left, self._right)
+        except ValueError:
+            raise ValueError(
+                f"the product of this histogram and {type(other).__name__} is zero at every grid vertex"
+            ) from None
+
+    def compose(self, other: Distribution, tol: float = 1e-8) -> Distribution:
+        """Distribution of ``q_a ⊗ q_b``, ``q_a ~ self``, ``q_b ~ other``, on this histogram's vertices.
+
+        ``p(v_i) ≈ Σ_j mass_j p_b(v_j⁻¹ ⊗ v_i)``: the cell masses are pushed through the
+        (cached, sparse for Bingham noise) transition matrix of :func:`diffusion_kernel`
+        with ``side="right"``. A recorded rotation ``(L, R)`` is handled exactly by
+        conjugating the noise, ``p_b(R⁻¹ y R)``, on the base grid. Composition with
+        :class:`~orienttrack.distributions.Uniform` returns ``Uniform()``.
+
+        Parameters
+        ----------
+        other : Distribution
+        tol : float
+            Relative truncation of the kernel (see :func:`diffusion_kernel`).
+        """
+        from .uniform import Uniform
+
+        if not isinstance(other, Distribution):
+            raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
+        if isinstance(other, Uniform):
+            return Uniform()
+        noise = other
+        if not _is_identity(self._right):
+            noise = other.rotate(left=self._right, right=Q.conjugate(self._right))
+        kernel = diffusion_kernel(self._grid, noise, side="right", tol=tol)
+        return GridHistogram._from_parts(self._grid, kernel @ self._probs, self._k, self._left, self._right)
+
+    def _compose_left(self, left: Distribution, tol: float = 1e-8) -> Distribution:
+        """Distribution of ``q_l ⊗ q`` for ``q_l ~ left``, ``q ~ self`` (world-frame noise).
+
+        ``p(v_i) ≈ Σ_j mass_j p_l(v_i ⊗ v_j⁻¹)`` through :func:`diffusion_kernel` with
+        ``side="left"``.
+        """
+        from .uniform import Uniform
+
+        if not isinstance(left, Distribution):
+            raise TypeError(f"left must be a Distribution, got {type(left).__name__}")
+        if isinstance(left, Uniform):
+            return Uniform()
+        noise = left
+        if not _is_identity(self._left):
+            noise = left.rotate(left=Q.conjugate(self._left), right=self._left)
+        kernel = diffusion_kernel(self._grid, noise, side="left", tol=tol)
+        return GridHistogram._from_parts(self._grid, kernel @ self._probs, self._k, self._left, self._right)
+
+    # -------------------------------------------------------------- conversion
+    @classmethod
+    def from_distribution(cls, dist: Distribution, grid, k: int = 4) -> "GridHistogram":
+        """Tabulate ``dist`` on ``grid``: values proportional to ``dist.prob(vertices)``.
+
+        Computed in log space (shifted by the largest value), so a concentrated density whose
+        vertex values all underflow still gives a valid histogram. The grid must resolve the
+        distribution (spacing well below its width, e.g. below ``sqrt(2/kappa)`` for an
+        isotropic Bingham); otherwise the histogram is dominated by the few vertices nearest
+        the mode and its mass and shape are wrong.
+
+        Raises
+        ------
+        ValueError
+            If the density is zero at every vertex.
+        """
+        if not isinstance(dist, Distribution):
+            raise TypeError(f"dist must be a Distribution, got {type(dist).__name__}")
+        grid = _check_grid(grid)
+        k = _check_k(k, len(grid))
+        lv = np.asarray(dist.log_prob(grid.vertices), dtype=float)
+        try:
+            return cls._from_log_values(grid, lv, k, Q.identity(), Q.identity())
+        except ValueError:
+            raise ValueError(f"{type(dist).__name__} has zero density at every grid vertex") from None
+
+    def scatter(self) -> np.ndarray:
+        """Second-moment matrix ``Σ_i mass_i v_i v_iᵀ`` of the cell masses at the vertices, (4, 4)."""
+        V = self.vertices
+        return np.einsum("n,ni,nj->ij", self._probs, V, V)
+
+    def to_bingham(self):
+        """Moment-matched (maximum-likelihood) Bingham: ``Bingham.from_scatter(scatter())``."""
+        from .bingham import Bingham
+
+        S = self.scatter()
+        S = 0.5 * (S + S.T)
+        return Bingham.from_scatter(S / np.trace(S))
+
+    def mean(self) -> np.ndarray:
+        """Principal eigenvector of :meth:`scatter`, shape (4,), canonical sign."""
+        return Q.average(self.vertices, self._probs)
+
+    # ---------------------------------------------------------- serialisation
+    def _state(self) -> dict:
+        g = self._grid
+        builder = _LIBRARY_GRIDS.get(g.name)
+        grid_state: dict = {"name": g.name, "level": g.level}
+        if builder is None or not _is_library_grid(g, builder):
+            grid_state["vertices"] = np.array(g.vertices)
+        return {
+            "grid": grid_state,
+            "probabilities": np.array(self._probs),
+            "k": self._k,
+            "left": self._left,
+            "right": self._right,
+        }
+
+    @classmethod
+    def _from_state(cls, state: dict) -> "GridHistogram":
+        gs = state["grid"]
+        if "vertices" in gs:
+            grid = Grid(gs["vertices"], name=gs["name"], level=int(gs["level"]))
+        else:
+            builder = _LIBRARY_GRIDS.get(gs["name"])
+            if builder is None:
+                raise ValueError(f"unknown grid family {gs['name']!r} and no vertices stored")
+            grid = builder(int(gs["level"]))
+        hist = cls(grid, state["probabilities"], k=int(state["k"]))
+        if "left" in state:
+            left = as_rotation_or_identity(state["left"], "left")
+            right = as_rotation_or_identity(state["right"], "right")
+            hist = cls._from_parts(grid, hist._probs, hist._k, left, right)
+        return hist
+
+    def __repr__(self) -> str:
+        rot = ", rotated" if self._transformed else ""
+        return f"GridHistogram(grid={self._grid!r}, k={self._k}{rot})"
+
+
+def _is_library_grid(grid: Grid, builder) -> bool:
+    try:
+        ref = builder(grid.level)
+    except (TypeError, ValueError):
+        return False
+    return ref.vertices is grid.vertices or (
+        ref.vertices.shape == grid.vertices.shape and np.array_equal(ref.vertices, grid.vertices)
+    )
