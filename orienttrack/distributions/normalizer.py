@@ -446,6 +446,7 @@ def fit_bingham_concentrations(moments, *, max_concentration: float = MAX_CONCEN
                 Z_sorted[tie, i] = mean
                 Z_sorted[tie, j] = mean
     Z_sorted -= Z_sorted.max(axis=1, keepdims=True)
+    Z_sorted = np.maximum(Z_sorted, lo)
     return _unsort(Z_sorted, order).reshape(shape)
 
 
