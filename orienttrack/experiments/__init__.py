@@ -1,0 +1,11 @@
+"""Experiments on the synthetic world: the demo, the paper's evaluation, tracking on videos.
+
+* :mod:`.demo` -- ``orienttrack demo``: render, estimate, track and plot two objects.
+* :mod:`.reproduce` -- ``orienttrack reproduce``: the paper's tables on orienttrack's data.
+* :mod:`.tracking` -- ``orienttrack track``: the filters over rendered videos.
+* :mod:`.pipeline` -- base estimator, estimator inputs, fitting and evaluation.
+* :mod:`.components` -- the paper's methods and the filters, looked up with clear errors.
+* :mod:`.report` -- markdown tables and the JSON of results.
+
+Importing this package imports nothing heavy; torch is imported by the runs.
+"""

@@ -1,0 +1,181 @@
+"""``orienttrack demo``: render, estimate, track and plot a non-symmetric and a symmetric object.
+
+The embedded default scene, sized to run in about three minutes on two CPU cores (less on a
+second run, which reuses the cached data and base estimators):
+
+1. for the **mug** (no symmetry) and the **block** (a square-section wooden block, dihedral
+   symmetry D4: eight indistinguishable orientations), train the small base pose
+   estimator on rendered images (:func:`~.pipeline.base_estimator`, cached);
+2. fit a per-frame distribution estimator on its outputs: the paper's **Bingham
+   Regression** for the mug and its **Learned Comparison** histogram for the block
+   (the method the paper recommends for each kind of object);
+3. render a short video of each object along a smooth random trajectory with one
+   occlusion event, estimate a distribution per frame and fuse the frames with the
+   Bingham, histogram and particle filters (:mod:`.tracking`);
+4. print a compact table (error, log-likelihood, HDR coverage per estimate) and write
+   figures to the output folder: the paper's axis-angle heat map of a per-frame and a
+   filtered distribution for each object, and error / log-likelihood over time.
+
+``--tiny`` runs the same steps with tiny data and networks in seconds (a smoke test; its
+numbers mean nothing).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .components import get_method, require
+from .pipeline import BaseEstimatorSettings, Progress
+from .report import Report, write_json
+from .tracking import (TrackingSettings, _TrackSize, per_frame_distributions, prepare_estimator, track_video,
+                       tracking_figure, tracking_table)
+
+__all__ = ["DEMO_OBJECTS", "demo_size", "heatmap_figure", "run_demo"]
+
+#: (object, per-frame estimator) pairs of the demo: a non-symmetric and a symmetric object.
+DEMO_OBJECTS = (("mug", "bingham_regression"), ("block", "comparison"))
+
+
+def demo_size(tiny: bool = False, seed: int = 0) -> _TrackSize:
+    """Data, training and filter sizes of the demo (``tiny``: a seconds-long smoke run)."""
+    if tiny:
+        return _TrackSize(BaseEstimatorSettings(n_train=96, image_size=32, time_budget_s=3.0, epochs=2, width=8,
+                                                feature_dim=32, seed=seed),
+                          n_fit=96, fit_budget_s=2.0, frames=8,
+                          settings=TrackingSettings(histogram_level=1, n_particles=300, hdr_samples=50))
+    return _TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=40.0, epochs=200, width=16,
+                                            feature_dim=128, seed=seed),
+                      n_fit=1200, fit_budget_s=12.0, frames=60,
+                      settings=TrackingSettings(histogram_level=2, n_particles=1500, hdr_samples=200))
+
+
+def heatmap_figure(distributions: dict, truth, path, title: str, level: int = 2) -> Path:
+    """Axis-angle heat maps (the paper's view) of several distributions side by side, saved as PNG.
+
+    Parameters
+    ----------
+    distributions : dict
+        ``label -> Distribution``.
+    truth : array_like of shape (4,)
+        Marked with a red ring.
+    path : path
+    title : str
+    level : int
+        Grid level at which non-gridded densities are evaluated.
+    """
+    plot = require("orienttrack.plot", "the demo's heat maps")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4.2 * len(distributions), 4.4))
+    for i, (label, dist) in enumerate(distributions.items()):
+        ax = fig.add_subplot(1, len(distributions), i + 1, projection="3d")
+        plot.axis_angle_heatmap(dist, truth=truth, level=level, ax=ax, title=label)
+    fig.suptitle(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    return path
+
+
+@dataclass
+class _ObjectRun:
+    name: str
+    method: str
+    result: object
+    info: dict
+    heatmap: Path
+    tracking: Path
+
+
+def _pick_frame(result) -> int:
+    """A frame to draw: the middle of the occlusion if there is one, else the middle frame."""
+    occ = np.nonzero(result.occluded)[0]
+    return int(occ[len(occ) // 2]) if occ.size else len(result.truth) // 2
+
+
+def run_demo(out="orienttrack-demo", frames: int | None = None, tiny: bool = False, seed: int = 0,
+             progress: bool = True, cache: bool = True) -> dict:
+    """Run the demo and write its outputs to ``out``.
+
+    Parameters
+    ----------
+    out : path
+        Output folder (created); it receives ``report.md``, ``results.json`` and
+        ``figures/``.
+    frames : int, optional
+        Frames per video (default 60; 8 with ``tiny``).
+    tiny : bool
+        Tiny data and networks (seconds; numbers are meaningless).
+    seed : int
+    progress : bool
+        Progress lines on standard error.
+    cache : bool
+        Reuse cached data and base estimators.
+
+    Returns
+    -------
+    dict
+        The contents of ``results.json``.
+    """
+    data = require("orienttrack.data", "orienttrack demo")
+    log = Progress(progress)
+    size = demo_size(tiny, seed)
+    n_frames = int(frames) if frames is not None else size.frames
+    out = Path(out)
+    report = Report(out, "orienttrack demo")
+    runs = []
+    t0 = time.perf_counter()
+    for obj_name, method_key in DEMO_OBJECTS:
+        obj = data.get_object(obj_name)
+        method = get_method(method_key)
+        log(f"{obj_name}: symmetry {obj.symmetry!r}; per-frame estimator {method.long_label}")
+        net, est, gf_eval, info = prepare_estimator(obj_name, method_key, size, seed=seed, cache=cache,
+                                                    progress=log)
+        log(f"{obj_name}: rendering a {n_frames}-frame video")
+        video = data.make_video(obj_name, n_frames=n_frames, seed=seed + 100, size=size.base.image_size,
+                                occlusion_events=1 if n_frames >= 20 else 0, cache=cache)
+        dists = per_frame_distributions(net, est, method_key, video.frames, grid_features_eval=gf_eval, seed=seed)
+        log(f"{obj_name}: tracking with the filters")
+        res = track_video(video, dists, obj, method=method_key, settings=size.settings, seed=seed, progress=log)
+        t = _pick_frame(res)
+        shown = {f"per-frame ({method.label}), frame {t}": res.estimates["per-frame"][t]}
+        for name in ("histogram", "bingham", "particle"):
+            if name in res.estimates:
+                shown[f"{name} filter, frame {t}"] = res.estimates[name][t]
+                break
+        log(f"{obj_name}: drawing figures")
+        hm = heatmap_figure(shown, res.truth[t], report.figure_dir / f"heatmap-{obj_name}.png",
+                            f"{obj_name}: axis-angle heat map (red ring: truth)",
+                            level=1 if tiny else 2)
+        tr = tracking_figure(res, report.figure_dir / f"tracking-{obj_name}.png")
+        runs.append(_ObjectRun(obj_name, method_key, res, info, hm, tr))
+    wall = time.perf_counter() - t0
+
+    table = tracking_table([r.result for r in runs])
+    report.text(
+        "A non-symmetric object (mug) and a symmetric one (block, 8 indistinguishable orientations) "
+        f"filmed for {n_frames} frames with one occlusion event. Per-frame distributions come from the "
+        "paper's Bingham Regression (mug) and Learned Comparison histogram (block) on a small base pose "
+        "estimator trained here; the filters fuse them with a random-walk motion model. Errors are "
+        "symmetric rotation angles of the mode (degrees), log-likelihoods of the truth are clipped at 1e-6 "
+        "(uniform: -2.29), HDR columns are the fraction of frames whose truth lies in the estimate's "
+        "50% / 90% highest-density region (calibrated: 0.50 / 0.90)."
+        + (" **Tiny run: the numbers are meaningless.**" if tiny else ""))
+    report.table(table)
+    for r in runs:
+        report.figure(r.heatmap, f"{r.name}: axis-angle heat maps of a per-frame and a filtered distribution")
+        report.figure(r.tracking, f"{r.name}: error and log-likelihood over time")
+    report.results = {
+        "tiny": tiny, "frames": n_frames, "seed": seed, "wall_time_s": wall,
+        "objects": {r.name: {"method": r.method, "base_estimator": r.info, "summary": r.result.summary()}
+                    for r in runs},
+    }
+    path = report.write()
+    print(table)
+    print(f"demo finished in {wall:.0f} s; report: {path}; figures: {report.figure_dir}")
+    return report.results

@@ -1,0 +1,288 @@
+"""Building blocks shared by the experiments: base estimator, estimator inputs, fitting, evaluation.
+
+The synthetic pipeline mirrors the paper's:
+
+1. render images of an object with ground truth (:func:`orienttrack.data.make_dataset`);
+2. train the base pose estimator, a small PoseCNN-like network
+   (:func:`orienttrack.data.pose_net.train_pose_net`), once per object and settings; the
+   trained weights are cached next to the data cache (``<cache>/models``), so a second run
+   reuses them (:func:`base_estimator`);
+3. turn its outputs on each image (features, point estimate, hypotheses with confidences,
+   MC-dropout samples) into :class:`~orienttrack.learn.record.EstimatorInputs`
+   (:func:`estimator_inputs`), and its features of clean renders of every grid vertex into
+   :class:`~orienttrack.learn.record.GridFeatures` (:func:`grid_features`);
+4. fit the paper's estimators (:func:`fit_method`) and evaluate their per-frame
+   distributions with :func:`orienttrack.metrics.evaluate` (:func:`evaluate_method`).
+
+Progress goes to standard error through :class:`Progress`.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import metrics
+from .components import Method, require
+
+__all__ = ["Progress", "BaseEstimatorSettings", "base_estimator", "estimator_inputs", "grid_features",
+           "fit_method", "predict_method", "evaluate_method", "MethodResult", "models_dir"]
+
+
+class Progress:
+    """Timestamped progress lines on a stream (standard error by default).
+
+    Parameters
+    ----------
+    enabled : bool
+        Print nothing when false.
+    stream : file-like, optional
+    """
+
+    def __init__(self, enabled: bool = True, stream=None):
+        self.enabled = bool(enabled)
+        self.stream = stream
+        self.t0 = time.perf_counter()
+
+    @property
+    def elapsed(self) -> float:
+        """Seconds since creation."""
+        return time.perf_counter() - self.t0
+
+    def __call__(self, message: str) -> None:
+        """Print ``[   12.3 s] message``."""
+        if self.enabled:
+            stream = self.stream if self.stream is not None else sys.stderr
+            print(f"[{self.elapsed:7.1f} s] {message}", file=stream, flush=True)
+
+
+@dataclass(frozen=True)
+class BaseEstimatorSettings:
+    """How the base pose estimator of one object is trained.
+
+    Attributes
+    ----------
+    n_train : int
+        Training images (uniform random orientations, realistic scenes).
+    image_size : int
+        Image side, pixels.
+    time_budget_s : float
+        Training wall-clock budget, seconds.
+    epochs : int
+        Maximum epochs.
+    width, feature_dim : int
+        :class:`~orienttrack.data.pose_net.PoseNet` size.
+    seed : int
+        Seed of the data and the training.
+    """
+
+    n_train: int = 2000
+    image_size: int = 64
+    time_budget_s: float = 60.0
+    epochs: int = 60
+    width: int = 16
+    feature_dim: int = 128
+    seed: int = 0
+
+    def as_dict(self) -> dict:
+        """Plain dict of the settings."""
+        return dict(self.__dict__)
+
+
+def models_dir() -> Path:
+    """Folder of cached trained base estimators: ``<orienttrack cache>/models``."""
+    cache = require("orienttrack.data.cache", "caching the base pose estimator")
+    return cache.cache_dir().parent / "models"
+
+
+def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, progress: Progress | None = None):
+    """Train (or load from the cache) the base pose estimator of one object.
+
+    Parameters
+    ----------
+    obj : str
+        Object name (:data:`orienttrack.data.OBJECTS`).
+    settings : BaseEstimatorSettings
+    cache : bool
+        Reuse a network trained earlier with the same settings, and store a new one.
+    progress : Progress, optional
+
+    Returns
+    -------
+    (PoseNet, dict)
+        The network (eval mode) and a dict with ``cached`` (bool), ``train_time_s`` and the
+        settings.
+    """
+    log = progress or Progress(False)
+    data = require("orienttrack.data", "the base pose estimator")
+    pose_net = require("orienttrack.data.pose_net", "the base pose estimator")
+    cache_mod = require("orienttrack.data.cache", "caching the base pose estimator")
+    params = {"object": str(obj), **settings.as_dict(), "backend": require(
+        "orienttrack.data.render:resolve_backend", "rendering")("auto")}
+    path = models_dir() / f"posenet-{obj}-{cache_mod.cache_key(params)}"
+    if cache and path.with_suffix(".pt").exists() and path.with_suffix(".json").exists():
+        try:
+            net = pose_net.load_pose_net(path)
+            log(f"{obj}: loaded cached base estimator {path.name}")
+            return net, {"cached": True, "train_time_s": float(net.metadata.get("train_time_s", float("nan"))),
+                         "path": str(path), **params}
+        except (OSError, RuntimeError, ValueError, KeyError):
+            log(f"{obj}: cached base estimator unreadable, retraining")
+    log(f"{obj}: rendering {settings.n_train} training images ({settings.image_size} px)")
+    ds = data.make_dataset(obj, settings.n_train, seed=settings.seed, size=settings.image_size, progress=False)
+    log(f"{obj}: training the base pose estimator (budget {settings.time_budget_s:.0f} s)")
+    t = time.perf_counter()
+    net = pose_net.train_pose_net(ds, epochs=settings.epochs, time_budget_s=settings.time_budget_s,
+                                  seed=settings.seed, progress=False, width=settings.width,
+                                  feature_dim=settings.feature_dim)
+    elapsed = time.perf_counter() - t
+    if cache:
+        net.save(path)
+    return net, {"cached": False, "train_time_s": elapsed, "path": str(path), **params}
+
+
+def estimator_inputs(net, images, truth=None, *, mc_dropout: int = 0, seed: int = 0):
+    """The base estimator's outputs on images as an :class:`~orienttrack.learn.record.EstimatorInputs`.
+
+    Parameters
+    ----------
+    net : PoseNet
+    images : ndarray of shape (n, S, S, 3), uint8
+    truth : array_like of shape (n, 4), optional
+        Ground-truth rotations.
+    mc_dropout : int
+        Number of MC-dropout passes (``dropout_samples``); 0 for none.
+    seed : int
+        Seed of the dropout masks.
+
+    Returns
+    -------
+    EstimatorInputs
+        ``features``, ``point``, ``hypotheses``, ``confidences``, ``truth`` and, with
+        ``mc_dropout``, ``dropout_samples``.
+    """
+    record = require("orienttrack.learn.record:EstimatorInputs", "the estimators' input records")
+    out = net.predict(images, mc_dropout=int(mc_dropout), seed=seed)
+    return record(features=out["features"], point=out["quaternion"], hypotheses=out["hypotheses"],
+                  confidences=out["confidences"], truth=truth, dropout_samples=out.get("mc_quaternions"))
+
+
+def grid_features(net, obj, level: int, size: int):
+    """Features of clean renders of every vertex of ``so3_grid(level)`` (comparison methods).
+
+    Returns
+    -------
+    GridFeatures
+    """
+    data = require("orienttrack.data", "the rendered grid of the comparison methods")
+    gf_cls = require("orienttrack.learn.record:GridFeatures", "the comparison methods")
+    grids = require("orienttrack.grids", "the comparison methods")
+    renders = data.render_grid(obj, level=level, size=size, progress=False)
+    grid = grids.so3_grid(level)
+    feats = net.predict(renders.images)["features"]
+    return gf_cls(grid, feats)
+
+
+def fit_method(method: Method, train, val, *, grid_features_train=None, time_budget_s: float = 20.0,
+               epochs: int = 200, seed: int = 0):
+    """Construct and fit one of the paper's estimators.
+
+    Parameters
+    ----------
+    method : Method
+    train, val : EstimatorInputs
+        With ground truth.
+    grid_features_train : GridFeatures, optional
+        Needed by the comparison methods (coarse training grid).
+    time_budget_s : float
+        Training budget of the neural estimators, seconds.
+    epochs : int
+        Maximum epochs of the neural estimators.
+    seed : int
+
+    Returns
+    -------
+    (Estimator, float)
+        The fitted estimator and the fitting time, seconds.
+    """
+    cls = method.load()
+    est = cls(grid_features=grid_features_train) if method.needs_grid_features else cls()
+    t = time.perf_counter()
+    if method.neural:
+        est.fit(train, val, epochs=epochs, time_budget_s=time_budget_s, seed=seed, progress=False)
+    else:
+        est.fit(train, val, seed=seed, progress=False)
+    return est, time.perf_counter() - t
+
+
+def predict_method(method: Method, estimator, batch, *, grid_features_eval=None) -> list:
+    """Per-frame distributions of a fitted estimator (comparison methods on ``grid_features_eval``)."""
+    if method.needs_grid_features and grid_features_eval is not None:
+        return estimator.predict(batch, grid_features=grid_features_eval)
+    return estimator.predict(batch)
+
+
+@dataclass
+class MethodResult:
+    """Evaluation of one method on one object's test frames.
+
+    Attributes
+    ----------
+    method : str
+        :attr:`Method.key`.
+    evaluation : orienttrack.metrics.Evaluation
+    summary : dict
+        :meth:`~orienttrack.metrics.Evaluation.summary` plus ``fit_time_s`` and
+        ``predict_time_s``.
+    filtering : list of FilterRow
+        Confidence filtering of the base estimator's point estimate.
+    """
+
+    method: str
+    evaluation: object
+    summary: dict
+    filtering: list = field(default_factory=list)
+
+
+def evaluate_method(method: Method, estimator, test, obj, *, grid_features_eval=None, hdr_samples: int = 500,
+                    multiples=metrics.PAPER_THRESHOLD_MULTIPLES, fit_time_s: float = float("nan"),
+                    seed: int = 0) -> MethodResult:
+    """Predict on the test frames and compute every metric.
+
+    Parameters
+    ----------
+    method : Method
+    estimator : fitted Estimator
+    test : EstimatorInputs
+        With ground truth.
+    obj : SyntheticObject
+        Supplies the symmetry and the model points.
+    grid_features_eval : GridFeatures, optional
+        Fine grid for the comparison methods.
+    hdr_samples : int
+        Draws per distribution for the HDR coverage (0 skips it).
+    multiples : sequence
+        Confidence-filtering thresholds (multiples of the uniform density).
+    fit_time_s : float
+    seed : int
+
+    Returns
+    -------
+    MethodResult
+    """
+    t = time.perf_counter()
+    dists = predict_method(method, estimator, test, grid_features_eval=grid_features_eval)
+    predict_time = time.perf_counter() - t
+    ev = metrics.evaluate(dists, test.truth, symmetry=obj, point=test.point, hdr_samples=hdr_samples, rng=seed)
+    summary = ev.summary()
+    summary["fit_time_s"] = float(fit_time_s)
+    summary["predict_time_s"] = float(predict_time)
+    point_err_deg = np.degrees(ev.point_error)
+    dist_err = metrics.add_s(test.point, test.truth, obj) if ev.symmetric else metrics.add(test.point, test.truth, obj)
+    rows = metrics.confidence_filtering(ev.point_log_density, {"angle_deg": point_err_deg, "distance_m": dist_err},
+                                        multiples)
+    return MethodResult(method.key, ev, summary, rows)
