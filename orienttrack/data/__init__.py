@@ -1,0 +1,50 @@
+"""The synthetic pose world: objects with exact symmetries, rendering, datasets, videos.
+
+* :data:`OBJECTS` -- name -> :class:`SyntheticObject` (mesh, ``symmetry``, ``model_points``).
+* :func:`render` -- images of an object at object-to-camera rotations (OpenGL through
+  moderngl/EGL when available, else a pure-numpy rasteriser).
+* :func:`make_dataset`, :func:`render_grid`, :func:`make_video` -- cached generators.
+* :class:`PoseNet`, :func:`train_pose_net`, :func:`load_pose_net` -- the base pose CNN
+  (torch; imported on first use only).
+
+Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions, active rotations.
+"""
+
+from .datasets import GridRenders, PoseDataset, make_dataset, render_grid, stratified_orientations
+from .objects import OBJECTS, SyntheticObject, get_object, object_names
+from .render import RenderResult, RenderSettings, canonical_pose, gl_available, render, render_full
+from .videos import Video, make_video
+
+__all__ = [
+    "OBJECTS",
+    "SyntheticObject",
+    "get_object",
+    "object_names",
+    "render",
+    "render_full",
+    "RenderSettings",
+    "RenderResult",
+    "canonical_pose",
+    "gl_available",
+    "make_dataset",
+    "render_grid",
+    "stratified_orientations",
+    "PoseDataset",
+    "GridRenders",
+    "make_video",
+    "Video",
+    "PoseNet",
+    "train_pose_net",
+    "load_pose_net",
+    "symmetry_loss",
+]
+
+_TORCH_NAMES = {"PoseNet", "train_pose_net", "load_pose_net", "symmetry_loss"}
+
+
+def __getattr__(name):
+    if name in _TORCH_NAMES:
+        from . import pose_net
+
+        return getattr(pose_net, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -305,7 +305,7 @@ def _random_occluder(obj: SyntheticObject, camera: Camera, gen, settings: Render
     S = camera.size
     r_obj = camera.focal * obj.radius / object_distance(obj)
     ang = gen.uniform(0, 2 * np.pi)
-    centre = camera.center + r_obj * gen.uniform(0.3, 1.0) * np.array([np.cos(ang), np.sin(ang)])
+    centre = camera.center + r_obj * gen.uniform(0.0, 0.7) * np.array([np.cos(ang), np.sin(ang)])
     radius = r_obj * gen.uniform(*settings.occlusion_size)
     k = int(gen.integers(3, 7))
     phi = np.sort(gen.uniform(0, 2 * np.pi, k))

@@ -1,0 +1,412 @@
+"""A small PoseCNN-like base pose estimator (torch, CPU-sized).
+
+:class:`PoseNet` maps an RGB image to
+
+* ``quaternion`` -- one orientation estimate (unit, scalar-first ``(w, x, y, z)``),
+* ``features`` -- the penultimate (last hidden) layer, the featurisation used by the
+  learned distribution estimators,
+* ``hypotheses`` and ``confidences`` -- ``K`` orientation hypotheses with softmax
+  confidences (a DenseFusion-like head, for the mixture baseline).
+
+A dropout layer sits between the features and the heads; :meth:`PoseNet.predict` with
+``mc_dropout=n`` keeps it active for ``n`` stochastic passes (MC dropout).
+
+Training minimises the symmetry-aware loss :func:`symmetry_loss` for the point estimate,
+a relaxed winner-takes-all version of it for the hypotheses and a cross-entropy teaching
+the confidences which hypothesis wins. Models are saved as a ``state_dict`` (``.pt``,
+loadable with ``torch.load(weights_only=True)``) next to a JSON file of metadata.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+__all__ = ["PoseNet", "symmetry_loss", "train_pose_net", "evaluate_pose_net", "load_pose_net",
+           "images_to_tensor"]
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def images_to_tensor(images) -> torch.Tensor:
+    """uint8 images (n, S, S, 3) -> float32 tensor (n, 3, S, S) scaled to ``[-0.5, 0.5]``."""
+    if isinstance(images, torch.Tensor):
+        x = images
+    else:
+        arr = np.asarray(images)
+        if arr.ndim != 4 or arr.shape[-1] != 3:
+            raise ValueError(f"images must have shape (n, S, S, 3), got {arr.shape}")
+        if arr.dtype != np.uint8:
+            raise TypeError(f"images must be uint8, got {arr.dtype}")
+        x = torch.from_numpy(np.ascontiguousarray(arr))
+    return x.permute(0, 3, 1, 2).float().div_(255.0).sub_(0.5)
+
+
+def _qmul(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    pw, px, py, pz = p.unbind(-1)
+    qw, qx, qy, qz = q.unbind(-1)
+    return torch.stack([pw * qw - px * qx - py * qy - pz * qz,
+                        pw * qx + px * qw + py * qz - pz * qy,
+                        pw * qy - px * qz + py * qw + pz * qx,
+                        pw * qz + px * qy - py * qx + pz * qw], -1)
+
+
+def _rotate(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """Rotate 3-vectors ``v`` by unit quaternions ``q`` (broadcast)."""
+    w, u = q[..., :1], q[..., 1:]
+    t = 2.0 * torch.cross(u, v.expand_as(u), dim=-1)
+    return v + w * t + torch.cross(u, t, dim=-1)
+
+
+def _symmetry_spec(symmetry) -> dict:
+    """JSON-friendly description of a symmetry group."""
+    from .. import symmetry as sym
+
+    if symmetry is None:
+        return {"kind": "finite", "elements": [[1.0, 0.0, 0.0, 0.0]]}
+    if isinstance(symmetry, sym.ContinuousSymmetry):
+        return {"kind": "continuous", "axis": [float(a) for a in symmetry.axis], "flip": bool(symmetry.flip)}
+    if isinstance(symmetry, sym.FiniteSymmetry):
+        return {"kind": "finite", "elements": np.asarray(symmetry.elements).tolist()}
+    raise TypeError(f"symmetry must be a FiniteSymmetry, ContinuousSymmetry or None, got {type(symmetry).__name__}")
+
+
+def _symmetry_from_spec(spec: dict):
+    from .. import symmetry as sym
+
+    if spec["kind"] == "continuous":
+        return sym.ContinuousSymmetry(spec["axis"], flip=spec["flip"])
+    return sym.FiniteSymmetry(np.asarray(spec["elements"], dtype=np.float64))
+
+
+def symmetry_loss(q_pred: torch.Tensor, q_true: torch.Tensor, symmetry) -> torch.Tensor:
+    """Per-sample symmetry-aware orientation loss in ``[0, 1]``.
+
+    Parameters
+    ----------
+    q_pred : Tensor, shape (..., 4)
+        Unit quaternions (either sign), scalar-first.
+    q_true : Tensor, shape (..., 4)
+        Ground truth, broadcastable against ``q_pred``.
+    symmetry : FiniteSymmetry, ContinuousSymmetry or None
+        The object's symmetry (right action, object frame).
+
+    Returns
+    -------
+    Tensor, shape (...)
+        Finite group ``G``: ``min_g 1 - <q_pred, q_true ⊗ g>^2`` (``= sin^2(θ/2)`` of
+        the symmetric rotation angle ``θ``). Continuous symmetry about ``a``:
+        ``(1 - x_pred · x_true) / 2`` with ``x = R(q) a`` (``sin^2(φ/2)`` of the axis
+        angle ``φ``), and ``(1 - |x_pred · x_true|) / 2`` with a flip.
+    """
+    spec = _symmetry_spec(symmetry) if not isinstance(symmetry, dict) else symmetry
+    if spec["kind"] == "continuous":
+        a = torch.as_tensor(spec["axis"], dtype=q_pred.dtype)
+        c = (_rotate(q_pred, a) * _rotate(q_true, a)).sum(-1)
+        if spec["flip"]:
+            c = c.abs()
+        return 0.5 * (1.0 - c)
+    g = torch.as_tensor(np.asarray(spec["elements"]), dtype=q_pred.dtype)
+    targets = _qmul(q_true.unsqueeze(-2), g)  # (..., m, 4)
+    dots = (q_pred.unsqueeze(-2) * targets).sum(-1)
+    return (1.0 - dots.pow(2)).min(dim=-1).values
+
+
+# ----------------------------------------------------------------------------- model
+
+
+class PoseNet(nn.Module):
+    """Convolutional orientation regressor with features, dropout and a hypotheses head.
+
+    Parameters
+    ----------
+    width : int
+        Channels of the first convolution; later ones use ``width`` or ``2 * width``.
+    n_conv : int
+        Number of stride-2 3x3 convolution + ReLU stages.
+    feature_dim : int
+        Size of the penultimate (feature) layer.
+    n_hypotheses : int
+        Number ``K`` of orientation hypotheses of the second head.
+    dropout : float
+        Dropout probability between the features and the heads.
+
+    Notes
+    -----
+    Input: float tensor (n, 3, S, S) as made by :func:`images_to_tensor`; any ``S``
+    divisible by ``2 ** n_conv`` works (the last feature map is average-pooled to 4x4).
+    """
+
+    def __init__(self, width: int = 32, n_conv: int = 4, feature_dim: int = 256, n_hypotheses: int = 8,
+                 dropout: float = 0.2):
+        super().__init__()
+        for name, val in (("width", width), ("n_conv", n_conv), ("feature_dim", feature_dim),
+                          ("n_hypotheses", n_hypotheses)):
+            if not isinstance(val, int) or val < 1:
+                raise ValueError(f"{name} must be an int >= 1, got {val!r}")
+        if not 0.0 <= dropout < 1.0:
+            raise ValueError(f"dropout must lie in [0, 1), got {dropout}")
+        self.config = {"width": width, "n_conv": n_conv, "feature_dim": feature_dim,
+                       "n_hypotheses": n_hypotheses, "dropout": dropout}
+        layers, c_in = [], 3
+        for i in range(n_conv):
+            c_out = width if i < n_conv // 2 else 2 * width
+            layers += [nn.Conv2d(c_in, c_out, 3, stride=2, padding=1), nn.ReLU(inplace=True)]
+            c_in = c_out
+        self.conv = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(4))
+        self.fc = nn.Linear(c_in * 16, feature_dim)
+        self.dropout = nn.Dropout(dropout)
+        self.head_quaternion = nn.Linear(feature_dim, 4)
+        self.head_hypotheses = nn.Linear(feature_dim, 4 * n_hypotheses)
+        self.head_confidence = nn.Linear(feature_dim, n_hypotheses)
+        self.metadata: dict = {}
+
+    @property
+    def n_hypotheses(self) -> int:
+        """Number of hypotheses ``K``."""
+        return int(self.config["n_hypotheses"])
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """Penultimate features (n, feature_dim) of input images (n, 3, S, S)."""
+        return F.relu(self.fc(self.conv(x).flatten(1)))
+
+    def forward(self, x: torch.Tensor) -> dict:
+        """Run the network.
+
+        Returns
+        -------
+        dict
+            ``quaternion`` (n, 4) unit; ``features`` (n, D) (before dropout);
+            ``hypotheses`` (n, K, 4) unit; ``confidences`` (n, K) summing to 1;
+            ``confidence_logits`` (n, K).
+        """
+        return self._heads(self.features(x))
+
+    @torch.no_grad()
+    def predict(self, images, mc_dropout: int = 0, batch_size: int = 256, seed: int = 0) -> dict:
+        """Predict on uint8 images (n, S, S, 3).
+
+        Parameters
+        ----------
+        images : ndarray, shape (n, S, S, 3), uint8
+        mc_dropout : int
+            Number of extra stochastic forward passes with dropout active (0: none).
+        batch_size : int
+        seed : int
+            Seed of the MC-dropout masks.
+
+        Returns
+        -------
+        dict of ndarray
+            ``quaternion`` (n, 4), canonical sign (``w >= 0``); ``features`` (n, D);
+            ``hypotheses`` (n, K, 4) canonical sign; ``confidences`` (n, K); with
+            ``mc_dropout > 0`` also ``mc_quaternions`` (n, mc_dropout, 4).
+        """
+        if not isinstance(mc_dropout, int) or mc_dropout < 0:
+            raise ValueError(f"mc_dropout must be an int >= 0, got {mc_dropout!r}")
+        was_training = self.training
+        self.eval()
+        outs = {k: [] for k in ("quaternion", "features", "hypotheses", "confidences")}
+        mc = []
+        arr = np.asarray(images)
+        try:
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(seed)
+                for s in range(0, len(arr), batch_size):
+                    x = images_to_tensor(arr[s:s + batch_size])
+                    f = self.features(x)
+                    self.dropout.eval()
+                    o = self._heads(f)
+                    for k in outs:
+                        outs[k].append(o[k])
+                    if mc_dropout:
+                        self.dropout.train()
+                        mc.append(torch.stack([self._heads(f)["quaternion"] for _ in range(mc_dropout)], 1))
+                        self.dropout.eval()
+        finally:
+            self.train(was_training)
+        res = {k: torch.cat(v).numpy().astype(np.float64) for k, v in outs.items()}
+        res["quaternion"] = _canon(res["quaternion"])
+        res["hypotheses"] = _canon(res["hypotheses"])
+        if mc_dropout:
+            res["mc_quaternions"] = _canon(torch.cat(mc).numpy().astype(np.float64))
+        return res
+
+    def _heads(self, f: torch.Tensor) -> dict:
+        h = self.dropout(f)
+        q = F.normalize(self.head_quaternion(h), dim=-1)
+        hyp = F.normalize(self.head_hypotheses(h).view(-1, self.n_hypotheses, 4), dim=-1)
+        logits = self.head_confidence(h)
+        return {"quaternion": q, "features": f, "hypotheses": hyp,
+                "confidences": torch.softmax(logits, -1), "confidence_logits": logits}
+
+    def save(self, path) -> tuple[Path, Path]:
+        """Write ``<path>.pt`` (state dict) and ``<path>.json`` (config and metadata)."""
+        base = Path(path)
+        if base.suffix in (".pt", ".json"):
+            base = base.with_suffix("")
+        base.parent.mkdir(parents=True, exist_ok=True)
+        pt, js = base.with_suffix(".pt"), base.with_suffix(".json")
+        torch.save(self.state_dict(), pt)
+        js.write_text(json.dumps({"config": self.config, "metadata": self.metadata}, indent=1))
+        return pt, js
+
+
+def _canon(q: np.ndarray) -> np.ndarray:
+    from .. import quaternion as quat
+
+    return quat.canonical(quat.normalize(q))
+
+
+def load_pose_net(path) -> PoseNet:
+    """Load a :class:`PoseNet` written by :meth:`PoseNet.save` (``weights_only=True``)."""
+    base = Path(path)
+    if base.suffix in (".pt", ".json"):
+        base = base.with_suffix("")
+    js, pt = base.with_suffix(".json"), base.with_suffix(".pt")
+    if not js.exists() or not pt.exists():
+        raise FileNotFoundError(f"need both {pt} and {js}")
+    meta = json.loads(js.read_text())
+    net = PoseNet(**meta["config"])
+    net.load_state_dict(torch.load(pt, weights_only=True))
+    net.metadata = meta.get("metadata", {})
+    net.eval()
+    return net
+
+
+# ----------------------------------------------------------------------------- training
+
+
+def _hypothesis_loss(out: dict, q_true: torch.Tensor, spec: dict, relax: float = 0.1):
+    k = out["hypotheses"].shape[1]
+    per = symmetry_loss(out["hypotheses"], q_true.unsqueeze(1).expand(-1, k, -1), spec)  # (n, K)
+    best = per.argmin(dim=1)
+    wta = (1 - relax) * per.min(dim=1).values + relax * per.mean(dim=1)
+    return wta.mean(), F.cross_entropy(out["confidence_logits"], best)
+
+
+def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None, seed: int = 0,
+                   progress: bool = True, *, batch_size: int = 64, lr: float = 2e-3, weight_decay: float = 1e-4,
+                   net: PoseNet | None = None, **net_kwargs) -> PoseNet:
+    """Train a :class:`PoseNet` on a :class:`~orienttrack.data.PoseDataset`.
+
+    Parameters
+    ----------
+    dataset : PoseDataset
+        Images and ground-truth rotations of one object (its symmetry defines the loss).
+    epochs : int
+        Maximum number of passes over the data.
+    time_budget_s : float, optional
+        Wall-clock budget in seconds; training stops after the batch that exceeds it.
+        The learning rate follows a cosine from ``lr`` to 0 over ``max(step fraction,
+        time fraction)``, so a budget-limited run still anneals.
+    seed : int
+        Seed of the initialisation, batch order and dropout masks.
+    progress : bool
+        Show a progress bar.
+    batch_size, lr, weight_decay
+        Adam(W) settings.
+    net : PoseNet, optional
+        Continue training this network instead of a new one.
+    **net_kwargs
+        Passed to :class:`PoseNet` for a new network.
+
+    Returns
+    -------
+    PoseNet
+        In eval mode; ``metadata`` holds the object, image size, symmetry, the loss per
+        epoch (``history``), the number of epochs and steps run and ``train_time_s``.
+    """
+    from .objects import get_object
+
+    if not isinstance(epochs, int) or epochs < 1:
+        raise ValueError(f"epochs must be an int >= 1, got {epochs!r}")
+    if time_budget_s is not None and not time_budget_s > 0:
+        raise ValueError(f"time_budget_s must be > 0 seconds, got {time_budget_s!r}")
+    obj = get_object(dataset.object_name)
+    spec = _symmetry_spec(obj.symmetry)
+    images = torch.from_numpy(np.ascontiguousarray(dataset.images))
+    q_true = torch.from_numpy(np.asarray(dataset.quaternions, dtype=np.float32))
+    n = len(images)
+    steps_per_epoch = max(1, math.ceil(n / batch_size))
+    total = epochs * steps_per_epoch
+    history, step, ep = [], 0, 0
+    t0 = time.perf_counter()
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        if net is None:
+            net = PoseNet(**net_kwargs)
+        gen = torch.Generator().manual_seed(seed)
+        opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
+        net.train()
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=total, desc=f"train {obj.name}", unit="batch")
+        stop = False
+        for ep in range(epochs):
+            perm = torch.randperm(n, generator=gen)
+            run, cnt = 0.0, 0
+            for s in range(0, n, batch_size):
+                idx = perm[s:s + batch_size]
+                x = images_to_tensor(images[idx])
+                y = q_true[idx]
+                frac = step / total
+                if time_budget_s is not None:
+                    frac = max(frac, (time.perf_counter() - t0) / time_budget_s)
+                for g in opt.param_groups:
+                    g["lr"] = lr * 0.5 * (1 + math.cos(math.pi * min(frac, 1.0)))
+                out = net(x)
+                l_q = symmetry_loss(out["quaternion"], y, spec).mean()
+                l_h, l_c = _hypothesis_loss(out, y, spec)
+                loss = l_q + l_h + 0.1 * l_c
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                run += float(l_q.detach()) * len(idx)
+                cnt += len(idx)
+                step += 1
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(loss=f"{run / cnt:.4f}")
+                if time_budget_s is not None and time.perf_counter() - t0 > time_budget_s:
+                    stop = True
+                    break
+            history.append(run / max(cnt, 1))
+            if stop:
+                break
+        if bar is not None:
+            bar.close()
+    net.eval()
+    net.metadata = {"object": obj.name, "image_size": int(dataset.images.shape[1]), "symmetry": spec,
+                    "history": history, "epochs_run": len(history), "steps": step, "n_train": n,
+                    "train_time_s": time.perf_counter() - t0, "seed": int(seed), "lr": lr,
+                    "batch_size": batch_size}
+    return net
+
+
+def evaluate_pose_net(net: PoseNet, dataset, batch_size: int = 256) -> dict:
+    """Symmetry-aware rotation error of the point estimate on a dataset.
+
+    Returns
+    -------
+    dict
+        ``errors_deg`` (n,) (:func:`orienttrack.symmetry.symmetric_angle` in degrees),
+        ``median_deg``, ``mean_deg`` and ``acc15`` / ``acc30`` (fraction under 15 / 30 degrees).
+    """
+    from .. import symmetry as sym
+    from .objects import get_object
+
+    pred = net.predict(dataset.images, batch_size=batch_size)["quaternion"]
+    err = np.degrees(sym.symmetric_angle(pred, dataset.quaternions, get_object(dataset.object_name).symmetry))
+    return {"errors_deg": err, "median_deg": float(np.median(err)), "mean_deg": float(np.mean(err)),
+            "acc15": float(np.mean(err < 15)), "acc30": float(np.mean(err < 30))}
