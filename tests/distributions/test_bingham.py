@@ -124,7 +124,7 @@ def test_samples_match_moments(Z):
     proj2 = (x @ d.M) ** 2
     m = d.moments()
     # per-axis CLT bound at 5 sigma: false-alarm rate below 1e-5 per comparison
-    sd = np.sqrt(np.maximum(np.mean(proj2**2, axis=0) - m**2, 1e-300) / n)
+    sd = np.sqrt(np.var(proj2, axis=0) / n)
     assert np.all(np.abs(proj2.mean(axis=0) - m) < 5 * sd + 1e-12)
     np.testing.assert_array_equal(x, d.sample(n, rng=18))
 
