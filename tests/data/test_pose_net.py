@@ -1,0 +1,107 @@
+"""Tests of the base pose CNN (torch)."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from orienttrack import quaternion as quat  # noqa: E402
+from orienttrack import symmetry as sym  # noqa: E402
+from orienttrack.data import OBJECTS, make_dataset  # noqa: E402
+from orienttrack.data.pose_net import (PoseNet, evaluate_pose_net, load_pose_net, symmetry_loss,  # noqa: E402
+                                       train_pose_net)
+
+
+def test_importing_the_data_package_does_not_import_torch():
+    code = "import sys, orienttrack.data; assert 'torch' not in sys.modules; print('ok')"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "ok", out.stderr
+
+
+def test_forward_shapes_and_normalisation():
+    net = PoseNet(width=8, feature_dim=32, n_hypotheses=5)
+    out = net(torch.zeros(3, 3, 32, 32))
+    assert out["quaternion"].shape == (3, 4) and out["features"].shape == (3, 32)
+    assert out["hypotheses"].shape == (3, 5, 4) and out["confidences"].shape == (3, 5)
+    torch.testing.assert_close(out["quaternion"].norm(dim=-1), torch.ones(3))
+    torch.testing.assert_close(out["confidences"].sum(-1), torch.ones(3))
+    # 128x128 input gives the same feature size
+    assert net(torch.zeros(1, 3, 128, 128))["features"].shape == (1, 32)
+
+
+@pytest.mark.parametrize("name", ["mug", "block", "cube", "can", "bowl"])
+def test_symmetry_loss_against_the_symmetric_angle(name):
+    """loss = sin^2(theta/2) with theta the core's symmetric angle (closed form)."""
+    o = OBJECTS[name]
+    p, t = quat.random(64, rng=0), quat.random(64, rng=1)
+    loss = symmetry_loss(torch.as_tensor(p), torch.as_tensor(t), o.symmetry).numpy()
+    theta = sym.symmetric_angle(p, t, o.symmetry)
+    np.testing.assert_allclose(loss, np.sin(theta / 2) ** 2, atol=1e-9)
+    # zero at any symmetric copy of the truth, either sign
+    g = o.symmetry_elements(4, rng=2)
+    tt = np.array(np.broadcast_to(t[0], g.shape))
+    z = symmetry_loss(torch.as_tensor(-quat.multiply(tt, g)), torch.as_tensor(tt), o.symmetry)
+    assert float(z.abs().max()) < 1e-9
+
+
+def test_training_decreases_the_loss_and_save_load_round_trips(tmp_path):
+    ds = make_dataset("box", 96, seed=0, size=32, clean=True, progress=False)
+    net = train_pose_net(ds, epochs=6, seed=0, progress=False, width=8, feature_dim=32, batch_size=16, lr=3e-3)
+    h = net.metadata["history"]
+    assert len(h) == 6 and h[-1] < h[0]
+    assert net.metadata["object"] == "box" and net.metadata["image_size"] == 32
+    pred = net.predict(ds.images[:5], mc_dropout=3, seed=1)
+    assert pred["quaternion"].shape == (5, 4) and (pred["quaternion"][:, 0] >= 0).all()
+    assert pred["mc_quaternions"].shape == (5, 3, 4)
+    assert np.ptp(pred["mc_quaternions"], axis=1).max() > 0  # dropout is active
+    again = net.predict(ds.images[:5], mc_dropout=3, seed=1)
+    np.testing.assert_array_equal(again["mc_quaternions"], pred["mc_quaternions"])
+    pt, js = net.save(tmp_path / "box_net")
+    assert pt.suffix == ".pt" and js.suffix == ".json"
+    loaded = load_pose_net(tmp_path / "box_net.pt")
+    out = loaded.predict(ds.images[:5])
+    for k in ("quaternion", "features", "hypotheses", "confidences"):
+        np.testing.assert_array_equal(out[k], pred[k])
+    assert loaded.metadata["history"] == h
+    # the state dict alone loads with weights_only=True
+    state = torch.load(pt, weights_only=True)
+    assert set(state) == set(net.state_dict())
+
+
+def test_training_is_seeded_and_respects_the_time_budget():
+    ds = make_dataset("mug", 32, seed=0, size=32, clean=True, progress=False)
+    kw = dict(epochs=2, progress=False, width=4, feature_dim=16, batch_size=16)
+    a = train_pose_net(ds, seed=3, **kw)
+    b = train_pose_net(ds, seed=3, **kw)
+    np.testing.assert_array_equal(a.predict(ds.images)["quaternion"], b.predict(ds.images)["quaternion"])
+    c = train_pose_net(ds, seed=3, epochs=1000, time_budget_s=0.5, progress=False, width=4, feature_dim=16)
+    assert c.metadata["epochs_run"] < 1000
+
+
+def test_evaluate_reports_symmetric_errors():
+    ds = make_dataset("block", 16, seed=0, size=32, progress=False)
+    net = PoseNet(width=4, feature_dim=16)
+    r = evaluate_pose_net(net, ds)
+    assert r["errors_deg"].shape == (16,) and 0 <= r["median_deg"] <= 180
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="width"):
+        PoseNet(width=0)
+    with pytest.raises(ValueError, match="dropout"):
+        PoseNet(dropout=1.0)
+    net = PoseNet(width=4, feature_dim=8)
+    with pytest.raises(ValueError, match="images"):
+        net.predict(np.zeros((2, 16, 16), np.uint8))
+    with pytest.raises(TypeError, match="uint8"):
+        net.predict(np.zeros((2, 16, 16, 3)))
+    with pytest.raises(ValueError, match="mc_dropout"):
+        net.predict(np.zeros((2, 16, 16, 3), np.uint8), mc_dropout=-1)
+    ds = make_dataset("mug", 4, seed=0, size=16, progress=False)
+    with pytest.raises(ValueError, match="epochs"):
+        train_pose_net(ds, epochs=0)
+    with pytest.raises(FileNotFoundError):
+        load_pose_net("/nonexistent/net")
