@@ -22,8 +22,14 @@ __all__ = ["Particles", "rule_of_thumb_bandwidth"]
 _LOG2 = math.log(2.0)
 #: Kernel values below this fraction of the kernel peak are neglected in the sparse path.
 _KERNEL_CUTOFF = 1e-16
-#: Largest number of (query, particle) pairs held at once.
-_BLOCK = 1 << 21
+#: (query, particle) pairs per dense block (small enough to stay in cache).
+_BLOCK = 1 << 16
+#: Up to this many pairs in all, the sum is done densely without a KD-tree.
+_DENSE_DIRECT = 1 << 20
+#: Below this many particles a dense sum is always cheaper than a range search.
+_SPARSE_MIN_PARTICLES = 4096
+#: Largest number of (query, particle) pairs held at once by the range search.
+_PAIRS = 1 << 21
 #: Bandwidth limits (kappa): the kernel stays wider than about 1e-3 rad.
 _KAPPA_MAX = 2.0e6
 _KAPPA_MIN = 1e-6
@@ -188,9 +194,11 @@ class Particles(Distribution):
             self._support = (self._q[pos], np.log(self._w[pos]))
         return self._support
 
-    def _reach(self) -> float:
-        """``1 - c^2`` below which the kernel is above the cutoff; >= 1 means everywhere."""
-        return -math.log(_KERNEL_CUTOFF) / self._kappa
+    def _tree_of_support(self) -> cKDTree:
+        if self._tree is None:
+            pts, _ = self._support_set()
+            self._tree = cKDTree(np.concatenate([pts, -pts], axis=0))
+        return self._tree
 
     def log_prob(self, q) -> np.ndarray:
         """Log KDE density at ``q`` (..., 4), either sign; shape (...)."""
@@ -199,61 +207,83 @@ class Particles(Distribution):
         flat = q.reshape(-1, 4)
         pts, logw = self._support_set()
         peak = _LOG2 - self._log_norm  # log K at the kernel's mode (Z shifted to max 0)
-        reach = self._reach()
-        out = np.full(flat.shape[0], -np.inf)
-        # cap fraction of the rotation volume within reach: (t - sin t) / pi
-        if reach < 1.0:
-            t = 2.0 * math.asin(math.sqrt(reach))
-            frac = (t - math.sin(t)) / math.pi
+        if pts.shape[0] < _SPARSE_MIN_PARTICLES or flat.shape[0] * pts.shape[0] <= _DENSE_DIRECT:
+            out = self._log_sum_dense(flat, pts, logw)
         else:
-            frac = 1.0
-        if frac < 0.05 and flat.shape[0] * pts.shape[0] > _BLOCK:
-            done = self._log_prob_sparse(flat, pts, logw, reach, out)
-            rest = np.nonzero(~done)[0]
-        else:
-            rest = np.arange(flat.shape[0])
-        if rest.size:
-            out[rest] = self._log_prob_dense(flat[rest], pts, logw)
+            out = self._log_sum_adaptive(flat, pts, logw)
         return (out + peak).reshape(batch)
 
-    def _log_prob_dense(self, x, pts, logw):
-        """``log Σ_i w_i exp(kappa (c_i^2 - 1))`` for each row of ``x``, in blocks."""
+    def _log_sum_dense(self, x, pts, logw):
+        """``log Σ_i w_i exp(kappa (c_i^2 - 1))`` for each row of ``x``, ``c_i = <x, q_i>``, in blocks."""
         kappa = self._kappa
         res = np.empty(x.shape[0])
+        shift = logw - kappa
         block = max(1, _BLOCK // pts.shape[0])
         for s in range(0, x.shape[0], block):
             c = x[s : s + block] @ pts.T
-            a = kappa * (c * c - 1.0) + logw
-            amax = a.max(axis=1)
-            res[s : s + block] = amax + np.log(np.exp(a - amax[:, None]).sum(axis=1))
+            np.square(c, out=c)
+            c *= kappa
+            c += shift
+            top = c.max(axis=1)
+            c -= top[:, None]
+            np.exp(c, out=c)
+            res[s : s + block] = top + np.log(c.sum(axis=1))
         return res
 
-    def _log_prob_sparse(self, x, pts, logw, reach, out):
-        """Sum over particles within reach (KD-tree); returns mask of rows answered."""
-        if self._tree is None:
-            self._tree = cKDTree(np.concatenate([pts, -pts], axis=0))
+    def _log_sum_adaptive(self, x, pts, logw):
+        """As :meth:`_log_sum_dense`, neglecting terms below 1e-16 of each query's largest.
+
+        With ``i1`` the particle nearest to ``x`` (KD-tree) and ``s^2 = 1 - c^2``, a term
+        ``w_i exp(kappa c_i^2)`` is below ``1e-16`` times the ``i1`` term whenever
+        ``s_i^2 > s_1^2 + (log(1e16) + log(w_max / w_i1)) / kappa``; only particles inside
+        that per-query cap are summed (range search in groups of similar radius), so the
+        relative error is below ``n * 1e-16``. Queries whose cap covers most particles are
+        summed densely.
+        """
+        kappa = self._kappa
+        tree = self._tree_of_support()
         m = pts.shape[0]
-        cmin = math.sqrt(max(1.0 - reach, 0.0))
-        radius = math.sqrt(max(2.0 - 2.0 * cmin, 0.0)) * (1.0 + 1e-9) + 1e-12
-        w = np.exp(logw)
-        done = np.zeros(x.shape[0], dtype=bool)
-        # expected pairs per query ~ 2 m frac; keep blocks near _BLOCK pairs
-        t = 2.0 * math.asin(math.sqrt(min(reach, 1.0)))
-        per_query = max(1.0, m * (t - math.sin(t)) / math.pi)
-        block = int(max(1, _BLOCK // per_query))
-        for s in range(0, x.shape[0], block):
-            xb = x[s : s + block]
-            pairs = cKDTree(xb).sparse_distance_matrix(self._tree, radius, output_type="ndarray")
-            qi = pairs["i"].astype(np.int64)
-            pj = pairs["j"].astype(np.int64) % m
-            c = np.einsum("ij,ij->i", xb[qi], pts[pj])
-            val = w[pj] * np.exp(self._kappa * (c * c - 1.0))
-            total = np.bincount(qi, weights=val, minlength=xb.shape[0])
-            ok = total > 0
-            with np.errstate(divide="ignore"):
-                out[s : s + block][ok] = np.log(total[ok])
-            done[s : s + block] = ok
-        return done
+        chord1, i1 = tree.query(x, k=1)
+        i1 = i1 % m
+        c1 = np.clip(1.0 - 0.5 * chord1**2, 0.0, 1.0)
+        reach = (1.0 - c1 * c1) + (-math.log(_KERNEL_CUTOFF) + (logw.max() - logw[i1])) / kappa
+        out = np.empty(x.shape[0])
+        dense = reach >= 1.0
+        cmin = np.sqrt(np.clip(1.0 - reach, 0.0, 1.0))
+        radius = np.sqrt(np.maximum(2.0 - 2.0 * cmin, 0.0)) * (1.0 + 1e-9) + 1e-12
+        todo = np.nonzero(~dense)[0]
+        todo = todo[np.argsort(radius[todo], kind="stable")]
+        w = np.exp(logw - logw.max())
+        # groups of queries whose radii agree within 20 percent share one range search
+        pos = 0
+        while pos < todo.size:
+            r_lo = radius[todo[pos]]
+            stop = int(np.searchsorted(radius[todo], 1.2 * r_lo, side="right"))
+            group = todo[pos:stop]
+            pos = stop
+            r = float(radius[group[-1]])
+            probe = group[:: max(1, group.size // 32)]
+            per_query = float(np.mean(tree.query_ball_point(x[probe], r, return_length=True)))
+            if per_query > m / 20.0:
+                dense[group] = True
+                continue
+            block = int(max(1, _PAIRS // max(per_query, 1.0)))
+            for s in range(0, group.size, block):
+                g = group[s : s + block]
+                xb = x[g]
+                pairs = cKDTree(xb).sparse_distance_matrix(tree, r, output_type="ndarray")
+                qi = pairs["i"].astype(np.int64)
+                pj = pairs["j"].astype(np.int64) % m
+                c = np.einsum("ij,ij->i", xb[qi], pts[pj])
+                ref = c1[g][qi]
+                # term relative to the nearest particle's kernel: w_i exp(kappa (c_i^2 - c_1^2))
+                val = w[pj] * np.exp(kappa * (c * c - ref * ref))
+                total = np.bincount(qi, weights=val, minlength=g.size)
+                out[g] = np.log(total) + kappa * (c1[g] ** 2 - 1.0) + logw.max()
+        idx = np.nonzero(dense)[0]
+        if idx.size:
+            out[idx] = self._log_sum_dense(x[idx], pts, logw)
+        return out
 
     # ----------------------------------------------------------------- sampling
     def sample(self, n, rng=None, smooth: bool = False) -> np.ndarray:
