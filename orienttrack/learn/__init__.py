@@ -1,0 +1,56 @@
+"""Learned per-frame orientation-distribution estimators (torch) and the paper's baselines.
+
+Importing :mod:`orienttrack.learn` imports torch; ``import orienttrack`` does not import this
+package. Public names are loaded on first access.
+
+Inputs are plain arrays (:class:`EstimatorInputs`, :class:`GridFeatures`); every estimator
+has ``fit(train, val=None, ...)``, ``predict(batch)``, ``log_likelihood(batch)``,
+``save(path)`` and ``load(path)`` (:mod:`orienttrack.learn.base`).
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "EstimatorInputs": "record",
+    "GridFeatures": "record",
+    "Estimator": "base",
+    "TorchEstimator": "base",
+    "load_estimator": "base",
+    "LIKELIHOOD_CLIP": "base",
+    "knn_weights": "losses",
+    "histogram_log_likelihood": "losses",
+    "histogram_log_likelihood_from_logits": "losses",
+    "knn_loss": "losses",
+    "knn_loss_from_logits": "losses",
+    "grid_log_likelihood": "losses",
+    "IsotropicBinghamRegression": "bingham_regression",
+    "FullBinghamRegression": "bingham_regression",
+    "LearnedComparisonHistogram": "comparison",
+    "UniformEstimator": "baselines",
+    "FixedIsotropicBingham": "baselines",
+    "IsotropicBinghamMixture": "baselines",
+    "MCDropoutBingham": "baselines",
+    "ConfusionMatrixHistogram": "baselines",
+    "DirectHistogramRegression": "baselines",
+    "CosineSimilarityHistogram": "baselines",
+    "sobol_search": "baselines",
+    "SyntheticFeatures": "synthetic",
+    "sample_isotropic_bingham": "synthetic",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'orienttrack.learn' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -1,0 +1,369 @@
+"""The shape every learned orientation-distribution estimator shares: fit, predict, save, load.
+
+An estimator turns a base pose estimator's per-frame outputs (an
+:class:`~orienttrack.learn.record.EstimatorInputs`) into one orientation distribution per
+frame. Every estimator has
+
+- ``fit(train, val=None, *, epochs, time_budget_s, seed, progress)`` on records with ground
+  truth, with early stopping on the validation log-likelihood (the training record's when
+  ``val`` is omitted) and the best epoch's weights restored;
+- ``predict(batch)``: a list of :class:`~orienttrack.distributions.base.Distribution`, one
+  per frame;
+- ``log_likelihood(batch)``: the vectorised log density of ``batch.truth`` under the
+  predictions, shape ``(n,)``, equal to ``[d.log_prob(t) for d, t in zip(predict(batch),
+  batch.truth)]`` without building the distributions;
+- ``save(path)`` / ``load(path)``: one file holding the tensors (state dict) and JSON
+  metadata, read back with ``torch.load(weights_only=True)`` (no pickle).
+
+Log densities are w.r.t. the volume-``pi**2`` rotation measure (uniform: ``-2.2895``).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import sys
+import time
+from abc import ABC, abstractmethod
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .record import EstimatorInputs, GridFeatures
+
+__all__ = ["Estimator", "TorchEstimator", "load_estimator", "register_estimator", "LIKELIHOOD_CLIP"]
+
+#: The paper clips likelihoods to at least this value when averaging log-likelihoods.
+LIKELIHOOD_CLIP = 1e-6
+
+_FORMAT = "orienttrack.learn.estimator"
+_VERSION = 1
+_REGISTRY: dict[str, type] = {}
+
+
+def register_estimator(cls):
+    """Class decorator: make ``cls`` loadable by :func:`load_estimator` under ``cls.__name__``."""
+    _REGISTRY[cls.__name__] = cls
+    return cls
+
+
+def _check_record(batch, name: str, need_truth: bool = False) -> EstimatorInputs:
+    if not isinstance(batch, EstimatorInputs):
+        raise TypeError(f"{name} must be an EstimatorInputs, got {type(batch).__name__}")
+    if need_truth:
+        batch.require("truth", who=f"{name} (ground truth is needed here)")
+    return batch
+
+
+def _check_fit_args(epochs, time_budget_s, seed):
+    if isinstance(epochs, bool) or not isinstance(epochs, (int, np.integer)) or epochs < 1:
+        raise ValueError(f"epochs must be a positive integer, got {epochs!r}")
+    if time_budget_s is not None and not (isinstance(time_budget_s, (int, float)) and time_budget_s > 0):
+        raise ValueError(f"time_budget_s must be a positive number or None, got {time_budget_s!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seed must be an int, got {type(seed).__name__}")
+
+
+def _grid_to_state(grid, prefix: str, state: dict, meta: dict) -> None:
+    state[prefix + "vertices"] = torch.as_tensor(np.array(grid.vertices), dtype=torch.float64)
+    meta[prefix + "grid"] = {"name": grid.name, "level": grid.level}
+
+
+def _grid_from_state(prefix: str, state: dict, meta: dict):
+    from ..grids import Grid
+
+    g = meta[prefix + "grid"]
+    return Grid(state[prefix + "vertices"].numpy(), g["name"], g["level"])
+
+
+class Estimator(ABC):
+    """Base class of the learned and baseline orientation-distribution estimators.
+
+    Subclasses set :attr:`requires` (the optional :class:`EstimatorInputs` fields they read)
+    and implement :meth:`fit`, :meth:`predict`, :meth:`log_likelihood`, :meth:`_config`,
+    :meth:`_get_state` and :meth:`_set_state`.
+    """
+
+    #: Optional EstimatorInputs fields this estimator reads (besides features and point).
+    requires: tuple = ()
+
+    def __init__(self):
+        self._fitted = False
+        self.history_: list[dict] = []
+
+    # ---------------------------------------------------------------- protocol
+    @abstractmethod
+    def fit(self, train: EstimatorInputs, val: EstimatorInputs | None = None, *, epochs: int = 100,
+            time_budget_s: float | None = None, seed: int = 0, progress: bool = True) -> "Estimator":
+        """Fit on ``train`` (with ``truth``); select by validation log-likelihood on ``val``.
+
+        Parameters
+        ----------
+        train, val : EstimatorInputs
+            Records with ground truth. ``val`` defaults to ``train``.
+        epochs : int
+            Maximum number of passes over ``train`` (network estimators).
+        time_budget_s : float, optional
+            Stop training after this many seconds (network estimators).
+        seed : int
+            Seeds initialisation, shuffling, dropout and any random search.
+        progress : bool
+            Show a progress bar (on stderr) while training.
+
+        Returns
+        -------
+        self
+        """
+
+    @abstractmethod
+    def predict(self, batch: EstimatorInputs) -> list:
+        """One :class:`~orienttrack.distributions.base.Distribution` per frame of ``batch``."""
+
+    @abstractmethod
+    def log_likelihood(self, batch: EstimatorInputs) -> np.ndarray:
+        """Log density of ``batch.truth`` under each frame's prediction, shape (n,)."""
+
+    def mean_log_likelihood(self, batch: EstimatorInputs, clip: float | None = LIKELIHOOD_CLIP, **kwargs) -> float:
+        """Mean of :meth:`log_likelihood` with likelihoods clipped below at ``clip`` (the paper's metric)."""
+        ll = self.log_likelihood(batch, **kwargs)
+        if clip is not None:
+            ll = np.maximum(ll, math.log(clip))
+        return float(np.mean(ll))
+
+    # ------------------------------------------------------------ validation
+    def _check_fitted(self):
+        if not self._fitted:
+            raise RuntimeError(f"{type(self).__name__} is not fitted: call fit() or load() first")
+
+    def _check_batch(self, batch, name: str = "batch", need_truth: bool = False) -> EstimatorInputs:
+        batch = _check_record(batch, name, need_truth)
+        batch.require(*self.requires, who=type(self).__name__)
+        return batch
+
+    # ----------------------------------------------------------- persistence
+    @abstractmethod
+    def _config(self) -> dict:
+        """Constructor keyword arguments (JSON types)."""
+
+    @abstractmethod
+    def _get_state(self) -> tuple[dict, dict]:
+        """``(tensors, metadata)`` describing the fitted state."""
+
+    @abstractmethod
+    def _set_state(self, tensors: dict, meta: dict) -> None:
+        """Restore the fitted state from :meth:`_get_state` output."""
+
+    def save(self, path) -> Path:
+        """Write the fitted estimator to ``path`` (a torch file of tensors and JSON strings).
+
+        The file is read by :meth:`load` / :func:`load_estimator` with
+        ``torch.load(weights_only=True)``.
+        """
+        self._check_fitted()
+        tensors, meta = self._get_state()
+        payload = {
+            "format": _FORMAT,
+            "version": _VERSION,
+            "class": type(self).__name__,
+            "config": json.dumps(self._config()),
+            "meta": json.dumps(meta),
+            "history": json.dumps(self.history_),
+            "state": {k: v.detach().cpu().clone() for k, v in tensors.items()},
+        }
+        path = Path(path)
+        torch.save(payload, path)
+        return path
+
+    @classmethod
+    def load(cls, path) -> "Estimator":
+        """Read an estimator written by :meth:`save` (of this class or, from the base class, any)."""
+        est = load_estimator(path)
+        if cls is not Estimator and not isinstance(est, cls):
+            raise TypeError(f"{path} holds a {type(est).__name__}, not a {cls.__name__}")
+        return est
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self._config().items())
+        return f"{type(self).__name__}({args})"
+
+
+def load_estimator(path) -> Estimator:
+    """Read any estimator written by :meth:`Estimator.save`."""
+    from . import baselines, bingham_regression, comparison  # noqa: F401  (register the classes)
+
+    payload = torch.load(Path(path), map_location="cpu", weights_only=True)
+    if not isinstance(payload, dict) or payload.get("format") != _FORMAT:
+        raise ValueError(f"{path} is not an orienttrack estimator file")
+    name = payload["class"]
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown estimator class {name!r} in {path}; known: {sorted(_REGISTRY)}")
+    est = _REGISTRY[name](**json.loads(payload["config"]))
+    est._set_state(dict(payload["state"]), json.loads(payload["meta"]))
+    est.history_ = json.loads(payload.get("history", "[]"))
+    est._fitted = True
+    return est
+
+
+class TorchEstimator(Estimator):
+    """An estimator with a torch network trained by minibatch Adam on a per-frame negative log-likelihood.
+
+    Subclasses implement :meth:`_build` (create ``self.net`` for the training data),
+    :meth:`_tensors` (the per-frame tensors a loss needs) and :meth:`_frame_log_likelihood`
+    (differentiable log-likelihood of the truth per frame, float32 during training).
+    Features are standardised with the training mean and standard deviation (kept with the
+    weights).
+
+    Parameters
+    ----------
+    lr : float
+        Adam learning rate.
+    weight_decay : float
+        Adam (L2) weight decay.
+    batch_size : int
+        Frames per minibatch.
+    patience : int
+        Stop after this many epochs without a better validation log-likelihood.
+    """
+
+    def __init__(self, lr: float = 1e-3, weight_decay: float = 0.0, batch_size: int = 64, patience: int = 10):
+        super().__init__()
+        if not lr > 0:
+            raise ValueError(f"lr must be positive, got {lr}")
+        if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
+            raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
+        if isinstance(patience, bool) or not isinstance(patience, (int, np.integer)) or patience < 1:
+            raise ValueError(f"patience must be a positive integer, got {patience!r}")
+        self.lr = float(lr)
+        self.weight_decay = float(weight_decay)
+        self.batch_size = int(batch_size)
+        self.patience = int(patience)
+        self.net: torch.nn.Module | None = None
+        self._feat_mean = None
+        self._feat_std = None
+
+    def _train_config(self) -> dict:
+        return {"lr": self.lr, "weight_decay": self.weight_decay, "batch_size": self.batch_size,
+                "patience": self.patience}
+
+    # ----------------------------------------------------------------- hooks
+    @abstractmethod
+    def _build(self, train: EstimatorInputs) -> torch.nn.Module:
+        """A freshly initialised network for ``train`` (uses the global torch RNG)."""
+
+    @abstractmethod
+    def _tensors(self, batch: EstimatorInputs, dtype=torch.float32) -> dict:
+        """Per-frame tensors (first axis ``n``) for :meth:`_frame_log_likelihood`."""
+
+    @abstractmethod
+    def _frame_log_likelihood(self, tensors: dict) -> torch.Tensor:
+        """Log-likelihood of the truth per frame, shape (n,), differentiable."""
+
+    def _build_meta(self) -> dict:
+        """JSON metadata needed to rebuild the network in :meth:`_set_state`."""
+        return {}
+
+    def _rebuild(self, meta: dict) -> torch.nn.Module:
+        raise NotImplementedError
+
+    # -------------------------------------------------------------- features
+    def _standardize(self, features: np.ndarray, dtype=torch.float32) -> torch.Tensor:
+        x = torch.tensor(np.asarray(features), dtype=torch.float64)
+        return ((x - self._feat_mean) / self._feat_std).to(dtype)
+
+    def _set_feature_scaling(self, features: np.ndarray) -> None:
+        x = torch.tensor(np.asarray(features), dtype=torch.float64)
+        self._feat_mean = x.mean(dim=0)
+        std = x.std(dim=0, unbiased=False) if x.shape[0] > 1 else torch.ones_like(self._feat_mean)
+        self._feat_std = torch.where(std > 1e-12, std, torch.ones_like(std))
+
+    # ---------------------------------------------------------------- fitting
+    def fit(self, train, val=None, *, epochs: int = 100, time_budget_s=None, seed: int = 0, progress: bool = True):
+        train = self._check_batch(train, "train", need_truth=True)
+        val = train if val is None else self._check_batch(val, "val", need_truth=True)
+        _check_fit_args(epochs, time_budget_s, seed)
+        if val.n_features != train.n_features:
+            raise ValueError(f"val has {val.n_features} features per frame but train has {train.n_features}")
+        start = time.perf_counter()
+        self.history_ = []
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(int(seed))
+            self._set_feature_scaling(train.features)
+            self.net = self._build(train)
+            gen = torch.Generator().manual_seed(int(seed))
+            tr = self._tensors(train)
+            va = self._tensors(val)
+            opt = torch.optim.Adam(self.net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
+            best_ll, best_state, best_epoch, stale = -math.inf, None, -1, 0
+            bar = None
+            if progress:
+                from tqdm.auto import tqdm
+
+                bar = tqdm(total=int(epochs), desc=type(self).__name__, file=sys.stderr, leave=False)
+            n = len(train)
+            try:
+                for epoch in range(int(epochs)):
+                    self.net.train()
+                    perm = torch.randperm(n, generator=gen)
+                    total = 0.0
+                    for s in range(0, n, self.batch_size):
+                        idx = perm[s:s + self.batch_size]
+                        mb = {k: v[idx] for k, v in tr.items()}
+                        loss = -self._frame_log_likelihood(mb).mean()
+                        opt.zero_grad(set_to_none=True)
+                        loss.backward()
+                        opt.step()
+                        total += loss.item() * len(idx)
+                    val_ll = self._evaluate(va)
+                    rec = {"epoch": epoch, "train_nll": total / n, "val_log_likelihood": val_ll,
+                           "seconds": time.perf_counter() - start}
+                    self.history_.append(rec)
+                    if val_ll > best_ll:
+                        best_ll, best_epoch, stale = val_ll, epoch, 0
+                        best_state = copy.deepcopy(self.net.state_dict())
+                    else:
+                        stale += 1
+                    if bar is not None:
+                        bar.update(1)
+                        bar.set_postfix(train_nll=f"{rec['train_nll']:.3f}", val_ll=f"{val_ll:.3f}")
+                    if stale >= self.patience:
+                        break
+                    if time_budget_s is not None and time.perf_counter() - start > time_budget_s:
+                        break
+            finally:
+                if bar is not None:
+                    bar.close()
+            if best_state is not None:
+                self.net.load_state_dict(best_state)
+            self.net.eval()
+        self.best_epoch_ = best_epoch
+        self._fitted = True
+        return self
+
+    def _evaluate(self, tensors: dict) -> float:
+        """Mean log-likelihood (unclipped) in eval mode, in minibatches."""
+        self.net.eval()
+        n = next(iter(tensors.values())).shape[0]
+        total = 0.0
+        with torch.no_grad():
+            for s in range(0, n, max(self.batch_size, 256)):
+                mb = {k: v[s:s + max(self.batch_size, 256)] for k, v in tensors.items()}
+                total += float(self._frame_log_likelihood(mb).double().sum())
+        ll = total / n
+        return ll if math.isfinite(ll) else -math.inf
+
+    # ------------------------------------------------------------ persistence
+    def _get_state(self):
+        tensors = {"net." + k: v for k, v in self.net.state_dict().items()}
+        tensors["feature_mean"] = self._feat_mean
+        tensors["feature_std"] = self._feat_std
+        meta = self._build_meta()
+        return tensors, meta
+
+    def _set_state(self, tensors, meta):
+        self._feat_mean = tensors["feature_mean"]
+        self._feat_std = tensors["feature_std"]
+        self.net = self._rebuild(meta)
+        self.net.load_state_dict({k[4:]: v for k, v in tensors.items() if k.startswith("net.")})
+        self.net.eval()
