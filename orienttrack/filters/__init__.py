@@ -1,0 +1,47 @@
+"""Filters and smoothers fusing per-frame orientation distributions with a motion model.
+
+Every filter shares one interface (:class:`~orienttrack.filters.base.Filter`):
+``predict(delta=None, noise=..., frame="body"|"world")``, ``update(measurement,
+outlier_weight=None)``, ``belief`` and ``run(measurements, deltas=None)``.
+
+* :class:`BinghamFilter` -- Bingham Kalman filter, batched over ``B`` tracks;
+* :class:`HistogramFilter` -- grid Bayes filter with a forward-backward smoother and the
+  MAP (Viterbi) path;
+* :class:`ParticleFilter` -- particle filter with ESS-triggered resampling and roughening;
+* :func:`fuse_views` -- multi-view fusion of calibrated cameras;
+* :class:`GtsamSmoother` -- batch factor-graph smoother over ``Rot3`` (imports gtsam
+  when first accessed, never at ``import orienttrack.filters``);
+* :func:`simulate_sequence` -- the seeded simulator of tracking sequences, with the
+  evaluation helpers of :mod:`orienttrack.filters.evaluation`.
+"""
+
+from .base import Filter
+from .bingham_filter import BinghamFilter
+from .evaluation import hdr_coverage, mean_angular_error, mean_log_likelihood, point_estimates
+from .fusion import fuse_views
+from .histogram_filter import HistogramFilter
+from .particle_filter import ParticleFilter
+from .simulate import SimulatedSequence, simulate_sequence
+
+__all__ = [
+    "Filter",
+    "BinghamFilter",
+    "HistogramFilter",
+    "ParticleFilter",
+    "GtsamSmoother",
+    "fuse_views",
+    "simulate_sequence",
+    "SimulatedSequence",
+    "mean_angular_error",
+    "mean_log_likelihood",
+    "hdr_coverage",
+    "point_estimates",
+]
+
+
+def __getattr__(name):
+    if name == "GtsamSmoother":
+        from .gtsam_smoother import GtsamSmoother
+
+        return GtsamSmoother
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

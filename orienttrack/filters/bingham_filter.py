@@ -75,43 +75,55 @@ def _normalizer():
 # Five terms: |error| below 1e-7 (relative, in the moments) for l_i >= 50, checked against the
 # exact normaliser in the tests.
 _ASYMPTOTIC_FROM = 50.0
-_SERIES = np.array([1.0, 1 / 2, 3 / 8, 5 / 16, 35 / 128, 63 / 256])
 _LOG_GAUSS = _LOG2 + 1.5 * math.log(math.pi)
 
 
-def _series(lam, moments: bool):
-    """``log S`` (...) and, if asked, ``E[y_i²]`` (..., 3) of the series above."""
-    t = 0.5 / lam  # σ_i², shape (..., 3)
-    t2 = t * t
-    t3 = t2 * t
-    t4 = t2 * t2
-    k1 = t.sum(-1)
-    k2 = 2.0 * t2.sum(-1)
-    k3 = 8.0 * t3.sum(-1)
-    k4 = 48.0 * t4.sum(-1)
-    k5 = 384.0 * (t4 * t).sum(-1)
+def _series_terms(t1, t2, t3, moments: bool, log):
+    """The series for per-axis variances ``t_i = 1 / (2 l_i)``: plain arithmetic, so it runs
+    on numpy arrays (a batch) and on Python floats (one track, without array overhead)."""
+    a1, a2, a3 = t1 * t1, t2 * t2, t3 * t3
+    b1, b2, b3 = a1 * t1, a2 * t2, a3 * t3
+    c1, c2, c3 = a1 * a1, a2 * a2, a3 * a3
+    k1 = t1 + t2 + t3
+    k2 = 2.0 * (a1 + a2 + a3)
+    k3 = 8.0 * (b1 + b2 + b3)
+    k4 = 48.0 * (c1 + c2 + c3)
+    k5 = 384.0 * (c1 * t1 + c2 * t2 + c3 * t3)
     k1s = k1 * k1
     m2 = k2 + k1s
     m3 = k3 + 3.0 * k2 * k1 + k1s * k1
     m4 = k4 + 4.0 * k3 * k1 + 3.0 * k2 * k2 + 6.0 * k2 * k1s + k1s * k1s
     m5 = (k5 + 5.0 * k4 * k1 + 10.0 * k3 * k2 + 10.0 * k3 * k1s + 15.0 * k2 * k2 * k1
           + 10.0 * k2 * k1s * k1 + k1s * k1s * k1)
-    c = _SERIES
-    S = c[0] + c[1] * k1 + c[2] * m2 + c[3] * m3 + c[4] * m4 + c[5] * m5
+    S = 1.0 + 0.5 * k1 + 0.375 * m2 + 0.3125 * m3 + 0.2734375 * m4 + 0.24609375 * m5
     if not moments:
-        return np.log(S), None
+        return log(S), None
     # dS/dk_n, then dk_n/dt_i = b_n n t_i^(n-1) with b = (1, 2, 8, 48, 384)
-    d1 = (c[1] + c[2] * 2.0 * k1 + c[3] * (3.0 * k2 + 3.0 * k1s)
-          + c[4] * (4.0 * k3 + 12.0 * k2 * k1 + 4.0 * k1s * k1)
-          + c[5] * (5.0 * k4 + 20.0 * k3 * k1 + 15.0 * k2 * k2 + 30.0 * k2 * k1s + 5.0 * k1s * k1s))
-    d2 = c[2] + c[3] * 3.0 * k1 + c[4] * (6.0 * k2 + 6.0 * k1s) + c[5] * (10.0 * k3 + 30.0 * k2 * k1 + 10.0 * k1s * k1)
-    d3 = c[3] + c[4] * 4.0 * k1 + c[5] * (10.0 * k2 + 10.0 * k1s)
-    d4 = c[4] + c[5] * 5.0 * k1
-    d5 = c[5]
-    dS_dt = (d1[..., None] + (2.0 * 2.0) * d2[..., None] * t + (8.0 * 3.0) * d3[..., None] * t2
-             + (48.0 * 4.0) * d4[..., None] * t3 + (384.0 * 5.0) * d5 * t4)
-    # E[y_i²] = -d log F / d l_i = t_i - (dS/dt_i)(dt_i/dl_i)/S with dt/dl = -2 t²
-    return np.log(S), t + 2.0 * t2 * dS_dt / S[..., None]
+    d1 = (0.5 + 0.75 * k1 + 0.3125 * (3.0 * k2 + 3.0 * k1s)
+          + 0.2734375 * (4.0 * k3 + 12.0 * k2 * k1 + 4.0 * k1s * k1)
+          + 0.24609375 * (5.0 * k4 + 20.0 * k3 * k1 + 15.0 * k2 * k2 + 30.0 * k2 * k1s + 5.0 * k1s * k1s))
+    d2 = (0.375 + 0.9375 * k1 + 0.2734375 * (6.0 * k2 + 6.0 * k1s)
+          + 0.24609375 * (10.0 * k3 + 30.0 * k2 * k1 + 10.0 * k1s * k1))
+    d3 = 0.3125 + 0.2734375 * 4.0 * k1 + 0.24609375 * (10.0 * k2 + 10.0 * k1s)
+    d4 = 0.2734375 + 0.24609375 * 5.0 * k1
+    d5 = 0.24609375
+    out = []
+    for t, a, b, c in ((t1, a1, b1, c1), (t2, a2, b2, c2), (t3, a3, b3, c3)):
+        dS = d1 + 4.0 * d2 * t + 24.0 * d3 * a + 192.0 * d4 * b + 1920.0 * d5 * c
+        # E[y_i²] = -d log F / d l_i = t_i - (dS/dt_i)(dt_i/dl_i)/S with dt/dl = -2 t²
+        out.append(t + 2.0 * a * dS / S)
+    return log(S), out
+
+
+def _series(lam, moments: bool):
+    """``log S`` (...) and, if asked, ``E[y_i²]`` (..., 3) of the series above."""
+    if lam.shape[0] == 1 and lam.ndim == 2:  # one track: Python floats are ~20x faster
+        l1, l2, l3 = (float(v) for v in lam[0])
+        logS, m = _series_terms(0.5 / l1, 0.5 / l2, 0.5 / l3, moments, math.log)
+        return np.array([logS]), (None if m is None else np.array([m]))
+    t = 0.5 / lam
+    logS, m = _series_terms(t[..., 0], t[..., 1], t[..., 2], moments, np.log)
+    return logS, (None if m is None else np.stack(m, axis=-1))
 
 
 def _asymptotic_log_normalizer(lam):

@@ -1,0 +1,284 @@
+"""Particle filter over one orientation, with vectorised resamplers and roughening.
+
+* **predict** moves every particle by the motion model, ``q_i ⊗ delta ⊗ w_i`` (body frame)
+  or ``w_i ⊗ delta ⊗ q_i`` (world frame), with one independent noise draw ``w_i`` per
+  particle;
+* **update** multiplies the weights by the likelihood at the particles (log space), then
+  resamples when the effective sample size ``1 / Σ w_i²`` falls below
+  ``ess_threshold · n``, and roughens the resampled set.
+
+Resampling
+----------
+The resamplers here (:func:`systematic_resample`, :func:`stratified_resample`,
+:func:`residual_resample`, :func:`multinomial_resample`) are vectorised (one ``cumsum``
+and one ``searchsorted``) and draw from a ``numpy.random.Generator``. They are used instead
+of ``filterpy.monte_carlo``'s: those loop in Python over the particles (about 100 ms at
+10^5 particles against about 1-2 ms here, see ``benchmarks/bench_filters.py``), draw from
+numpy's global random state (so a filter seeded with ``rng=`` would not be reproducible),
+and filterpy's ``residual_resample`` forms the residuals as ``w - floor(N w)`` instead of
+``N w - floor(N w)``.
+
+Roughening
+----------
+After resampling, duplicated particles are spread by a small random rotation in the body
+frame, ``q_i ⊗ exp(s · e_i)`` with ``e_i ~ N(0, I_3)`` and
+``s = roughening · sigma · n^(-1/3)`` (Gordon, Salmond and Smith, 1993), ``sigma`` being
+the per-axis standard deviation (radians) of the particles' rotation vectors about their
+mean before resampling. ``roughening=0`` switches it off.
+
+Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions acting actively;
+densities are w.r.t. the rotation measure of total volume ``pi**2``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import quaternion as Q
+from .._validation import as_finite_array, as_positive_int, as_rng
+from ..distributions.base import Distribution
+from ..distributions.particles import Particles
+from ..distributions.uniform import Uniform
+from .base import Filter, as_delta
+
+__all__ = [
+    "ParticleFilter",
+    "systematic_resample",
+    "stratified_resample",
+    "residual_resample",
+    "multinomial_resample",
+    "RESAMPLERS",
+]
+
+_LOG_PI2 = math.log(math.pi**2)
+
+
+def _check_weights(weights) -> np.ndarray:
+    w = as_finite_array(weights, "weights")
+    if w.ndim != 1 or w.size == 0:
+        raise ValueError(f"weights must have shape (n,) with n >= 1, got {w.shape}")
+    if np.any(w < 0) or not w.sum() > 0:
+        raise ValueError("weights must be non-negative with a positive sum")
+    return w / w.sum()
+
+
+def _search(weights, positions):
+    c = np.cumsum(weights)
+    c[-1] = 1.0
+    return np.minimum(np.searchsorted(c, positions, side="right"), len(weights) - 1)
+
+
+def systematic_resample(weights, rng=None) -> np.ndarray:
+    """Systematic resampling: positions ``(u + i) / n`` with one uniform ``u``.
+
+    Parameters
+    ----------
+    weights : array_like of shape (n,)
+        Non-negative, positive sum (normalised here).
+    rng : None, int or numpy.random.Generator
+
+    Returns
+    -------
+    numpy.ndarray of int64, shape (n,)
+        Indices of the selected particles, non-decreasing.
+    """
+    w = _check_weights(weights)
+    n = w.size
+    return _search(w, (as_rng(rng).random() + np.arange(n)) / n)
+
+
+def stratified_resample(weights, rng=None) -> np.ndarray:
+    """Stratified resampling: one uniform draw in each stratum ``[i/n, (i+1)/n)``. See :func:`systematic_resample`."""
+    w = _check_weights(weights)
+    n = w.size
+    return _search(w, (as_rng(rng).random(n) + np.arange(n)) / n)
+
+
+def multinomial_resample(weights, rng=None) -> np.ndarray:
+    """Multinomial resampling: ``n`` independent draws (sorted). See :func:`systematic_resample`."""
+    w = _check_weights(weights)
+    return _search(w, np.sort(as_rng(rng).random(w.size)))
+
+
+def residual_resample(weights, rng=None) -> np.ndarray:
+    """Residual resampling: ``floor(n w_i)`` copies of each particle, the rest multinomially
+    from the residuals ``n w_i - floor(n w_i)``. See :func:`systematic_resample`."""
+    w = _check_weights(weights)
+    n = w.size
+    nw = n * w
+    copies = np.floor(nw).astype(np.int64)
+    base = np.repeat(np.arange(n), copies)
+    rest = n - base.size
+    if rest == 0:
+        return base
+    resid = nw - copies
+    extra = _search(resid / resid.sum(), np.sort(as_rng(rng).random(rest)))
+    return np.sort(np.concatenate([base, extra]))
+
+
+#: Resamplers by name.
+RESAMPLERS = {
+    "systematic": systematic_resample,
+    "stratified": stratified_resample,
+    "residual": residual_resample,
+    "multinomial": multinomial_resample,
+}
+
+
+class ParticleFilter(Filter):
+    """Bootstrap particle filter over one orientation.
+
+    Parameters
+    ----------
+    prior : Distribution, optional
+        Initial belief; ``n_particles`` are drawn from it (``Uniform()`` by default). A
+        :class:`~orienttrack.distributions.Particles` prior of exactly ``n_particles`` is
+        taken as is (particles and weights).
+    n_particles : int
+        Number of particles ``n``.
+    noise : Distribution, optional
+        Default process noise (anything with ``sample``).
+    outlier_weight : float, optional
+        Default outlier weight ``eps`` in ``[0, 1)`` of :meth:`update`.
+    frame : {"body", "world"}
+        Default frame of the motion model.
+    resampler : {"systematic", "stratified", "residual", "multinomial"}
+    ess_threshold : float
+        Resample when the effective sample size drops below ``ess_threshold · n``
+        (in ``[0, 1]``; 1 resamples after every update, 0 never).
+    roughening : float
+        Roughening constant ``K >= 0`` (see the module notes).
+    bandwidth : float, optional
+        Kernel concentration of the :class:`Particles` belief (``None``: rule of thumb).
+    rng : None, int or numpy.random.Generator
+    """
+
+    def __init__(self, prior=None, n_particles: int = 1000, noise=None, outlier_weight=None,
+                 frame: str = "body", resampler: str = "systematic", ess_threshold: float = 0.5,
+                 roughening: float = 0.2, bandwidth=None, rng=None):
+        super().__init__(noise=noise, outlier_weight=outlier_weight, frame=frame)
+        self.n_particles = as_positive_int(n_particles, "n_particles")
+        if resampler not in RESAMPLERS:
+            raise ValueError(f"resampler must be one of {sorted(RESAMPLERS)}, got {resampler!r}")
+        self.resampler = resampler
+        if not (isinstance(ess_threshold, (int, float)) and 0.0 <= ess_threshold <= 1.0):
+            raise ValueError(f"ess_threshold must be a number in [0, 1], got {ess_threshold!r}")
+        self.ess_threshold = float(ess_threshold)
+        if not (isinstance(roughening, (int, float)) and math.isfinite(roughening) and roughening >= 0):
+            raise ValueError(f"roughening must be a finite number >= 0, got {roughening!r}")
+        self.roughening = float(roughening)
+        self.bandwidth = bandwidth
+        self.rng = as_rng(rng)
+        self.n_resamples = 0
+        if prior is None:
+            prior = Uniform()
+        if not isinstance(prior, Distribution):
+            raise TypeError(f"prior must be a Distribution, got {type(prior).__name__}")
+        if isinstance(prior, Particles) and len(prior) == self.n_particles:
+            self._q = np.array(prior.quats)
+            self._w = np.array(prior.weights)
+        else:
+            self._q = Q.as_quaternion(prior.sample(self.n_particles, rng=self.rng), "prior samples")
+            self._w = np.full(self.n_particles, 1.0 / self.n_particles)
+
+    # ----------------------------------------------------------------- state
+    @property
+    def particles(self) -> np.ndarray:
+        """Particle rotations (n, 4) (a copy)."""
+        return self._q.copy()
+
+    @property
+    def weights(self) -> np.ndarray:
+        """Normalised weights (n,) (a copy)."""
+        return self._w.copy()
+
+    @property
+    def effective_sample_size(self) -> float:
+        """``1 / Σ w_i²``."""
+        return float(1.0 / np.dot(self._w, self._w))
+
+    @property
+    def belief(self) -> Particles:
+        """The belief as :class:`~orienttrack.distributions.Particles` (KDE density)."""
+        return Particles(self._q, self._w, bandwidth=self.bandwidth)
+
+    def to_bingham(self):
+        """Maximum-likelihood Bingham fitted to the weighted particles."""
+        from ..distributions.bingham import Bingham
+
+        return Bingham.fit(self._q, self._w)
+
+    def mean(self) -> np.ndarray:
+        """Weighted mean rotation (principal eigenvector of the weighted scatter), (4,)."""
+        return Q.average(self._q, self._w)
+
+    # --------------------------------------------------------------- predict
+    def predict(self, delta=None, noise=None, frame=None) -> None:
+        """Move every particle: ``q_i ⊗ delta ⊗ w_i`` (body) or ``w_i ⊗ delta ⊗ q_i`` (world).
+
+        See :meth:`Filter.predict`; ``noise`` may be any distribution with ``sample``.
+        ``Uniform`` noise redraws every particle uniformly.
+        """
+        frame = self._frame(frame)
+        noise = self._noise(noise)
+        d = as_delta(delta, "delta")
+        q = self._q
+        if d is not None:
+            q = Q._raw_multiply(q, d) if frame == "body" else Q._raw_multiply(d, q)
+        if noise is not None:
+            if isinstance(noise, Uniform):
+                q = Q.random(self.n_particles, rng=self.rng)
+                self._w = np.full(self.n_particles, 1.0 / self.n_particles)
+            else:
+                w = np.asarray(noise.sample(self.n_particles, rng=self.rng), dtype=float)
+                q = Q._raw_multiply(q, w) if frame == "body" else Q._raw_multiply(w, q)
+        self._q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+    # ---------------------------------------------------------------- update
+    def update(self, measurement, outlier_weight=None) -> None:
+        """Reweight by the likelihood, resample if the ESS is low, roughen. See :meth:`Filter.update`."""
+        eps = self._eps(outlier_weight)
+        if measurement is None or isinstance(measurement, Uniform):
+            return
+        if not isinstance(measurement, Distribution):
+            raise TypeError(f"measurement must be a Distribution or None, got {type(measurement).__name__}")
+        ll = np.asarray(measurement.log_prob(self._q), dtype=float)
+        if np.any(np.isnan(ll)) or np.any(ll == np.inf):
+            raise ValueError("measurement log density must not be NaN or +inf at the particles")
+        if eps > 0.0:
+            ll = np.logaddexp(ll + math.log1p(-eps), math.log(eps) - _LOG_PI2)
+        with np.errstate(divide="ignore"):
+            lw = np.log(self._w) + ll
+        top = lw.max()
+        if top == -np.inf:
+            raise ValueError("the measurement gives every particle zero likelihood")
+        w = np.exp(lw - top)
+        self._w = w / w.sum()
+        if self.effective_sample_size < self.ess_threshold * self.n_particles:
+            self.resample()
+
+    def resample(self) -> None:
+        """Resample with the configured resampler, then roughen (weights become equal)."""
+        sigma = self._spread() if self.roughening > 0 else 0.0
+        idx = RESAMPLERS[self.resampler](self._w, rng=self.rng)
+        q = self._q[idx]
+        if sigma > 0:
+            s = self.roughening * sigma * self.n_particles ** (-1.0 / 3.0)
+            jitter = Q.from_rotvec(s * self.rng.standard_normal((self.n_particles, 3)))
+            q = Q._raw_multiply(q, jitter)
+        self._q = q
+        self._w = np.full(self.n_particles, 1.0 / self.n_particles)
+        self.n_resamples += 1
+
+    def _spread(self) -> float:
+        """Per-axis std (radians) of the weighted rotation vectors about the weighted mean."""
+        mean = Q.average(self._q, self._w)
+        rel = Q._raw_multiply(mean * np.array([1.0, -1.0, -1.0, -1.0]), self._q)
+        c = np.abs(rel[:, 0])
+        half = np.arctan2(np.linalg.norm(rel[:, 1:], axis=-1), c)
+        return float(np.sqrt(np.dot(self._w, (2.0 * half) ** 2) / 3.0))
+
+    def __repr__(self) -> str:
+        return f"ParticleFilter(n_particles={self.n_particles}, resampler={self.resampler!r})"
