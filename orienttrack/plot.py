@@ -412,9 +412,12 @@ def axis_angle_heatmap(distribution=None, points=None, *, values=None, level: in
     mode_q = _mode_of(distribution, mode)
     truth_q = _marked_rotations(truth, "truth")
     label = ("log density" if log else "density") + " (volume-$\\pi^2$ measure)"
-    finite = shown[coloured][np.isfinite(shown[coloured])]
-    vmin = float(finite.min()) if finite.size else None
+    finite = shown[np.isfinite(shown)]
+    # densities are coloured from 0, log densities over their finite range
+    vmin = (float(finite.min()) if finite.size else None) if log else 0.0
     vmax = float(finite.max()) if finite.size else None
+    if vmax is not None and vmin is not None and vmax <= vmin:
+        vmax = vmin + 1.0
 
     fig, axes = _heatmap_axes(projection, ax, figsize)
     for axis, dims in zip(axes, _PROJECTIONS_2D if projection == "2d" else [(0, 1, 2)]):
@@ -435,7 +438,8 @@ def axis_angle_heatmap(distribution=None, points=None, *, values=None, level: in
             axis.scatter(*[t[:, d] for d in dims], marker="o", s=220, facecolors="none",
                          edgecolors="tab:red", linewidths=2.0, gid="truth", label="truth")
         _ball_outline(axis, dims)
-    fig.colorbar(sc, ax=list(axes), shrink=0.7, label=label)
+    cbar = fig.colorbar(sc, ax=list(axes), shrink=0.7, label=label)
+    cbar.formatter.set_useOffset(False)
     heading = title
     if heading is None and hdr is not None:
         heading = f"{100 * float(hdr):g}% highest-density region (density >= {threshold:.3g})"
