@@ -761,7 +761,7 @@ def _is_trivial(symmetry) -> bool:
 
 def evaluate(distributions, truth, *, symmetry=None, model_points=None, point=None,
              clip: float | None = CLIP_DENSITY, hdr_levels=(0.5, 0.9), hdr_samples: int = 0,
-             rng=None) -> Evaluation:
+             rng=None, mode=None) -> Evaluation:
     """All per-frame metrics of a sequence of distributions against the truth.
 
     Parameters
@@ -782,6 +782,10 @@ def evaluate(distributions, truth, *, symmetry=None, model_points=None, point=No
     hdr_samples : int
         Draws per distribution for HDR coverage; 0 skips it.
     rng : None, int or numpy.random.Generator
+    mode : array_like of shape (n, 4), optional
+        Modes computed by the caller (e.g. a cheaper approximation for mixtures, whose
+        exact :meth:`~orienttrack.distributions.Mixture.mode` runs a local optimisation
+        per distribution); by default each distribution's ``mode()``.
 
     Returns
     -------
@@ -794,8 +798,13 @@ def evaluate(distributions, truth, *, symmetry=None, model_points=None, point=No
         model_points = symmetry.model_points
     g = _symmetry_of(symmetry)
     ll = np.atleast_1d(log_likelihood(dists, t, clip=clip))
-    m = modes(dists)
+    if mode is None:
+        m = modes(dists)
+    else:
+        m = quat.canonical(quat.as_quaternion(mode, "mode"))
     m = np.broadcast_to(m, t.shape) if m.ndim == 1 else m
+    if m.shape != t.shape:
+        raise ValueError(f"mode must have shape {t.shape}, got {m.shape}")
     err = symmetric_angular_error(m, t, g)
     a = a_s = None
     if model_points is not None:

@@ -22,7 +22,6 @@ numbers mean nothing).
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,12 +29,13 @@ from pathlib import Path
 import numpy as np
 
 from .components import get_method, require
+from .figures import heatmap_figure
 from .pipeline import BaseEstimatorSettings, Progress
-from .report import Report, write_json
+from .report import Report
 from .tracking import (TrackingSettings, _TrackSize, per_frame_distributions, prepare_estimator, track_video,
                        tracking_figure, tracking_table)
 
-__all__ = ["DEMO_OBJECTS", "demo_size", "heatmap_figure", "run_demo"]
+__all__ = ["DEMO_OBJECTS", "demo_size", "run_demo"]
 
 #: (object, per-frame estimator) pairs of the demo: a non-symmetric and a symmetric object.
 DEMO_OBJECTS = (("mug", "bingham_regression"), ("block", "comparison"))
@@ -52,34 +52,6 @@ def demo_size(tiny: bool = False, seed: int = 0) -> _TrackSize:
                                             feature_dim=128, seed=seed),
                       n_fit=1200, fit_budget_s=12.0, frames=60,
                       settings=TrackingSettings(histogram_level=2, n_particles=1500, hdr_samples=200))
-
-
-def heatmap_figure(distributions: dict, truth, path, title: str, level: int = 2) -> Path:
-    """Axis-angle heat maps (the paper's view) of several distributions side by side, saved as PNG.
-
-    Parameters
-    ----------
-    distributions : dict
-        ``label -> Distribution``.
-    truth : array_like of shape (4,)
-        Marked with a red ring.
-    path : path
-    title : str
-    level : int
-        Grid level at which non-gridded densities are evaluated.
-    """
-    plot = require("orienttrack.plot", "the demo's heat maps")
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(4.2 * len(distributions), 4.4))
-    for i, (label, dist) in enumerate(distributions.items()):
-        ax = fig.add_subplot(1, len(distributions), i + 1, projection="3d")
-        plot.axis_angle_heatmap(dist, truth=truth, level=level, ax=ax, title=label)
-    fig.suptitle(title)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100, bbox_inches="tight")
-    return path
 
 
 @dataclass

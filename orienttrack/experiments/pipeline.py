@@ -30,7 +30,7 @@ from .. import metrics
 from .components import Method, require
 
 __all__ = ["Progress", "BaseEstimatorSettings", "base_estimator", "estimator_inputs", "grid_features",
-           "fit_method", "predict_method", "evaluate_method", "MethodResult", "models_dir"]
+           "fit_method", "predict_method", "evaluate_method", "fast_modes", "MethodResult", "models_dir"]
 
 
 class Progress:
@@ -226,6 +226,32 @@ def predict_method(method: Method, estimator, batch, *, grid_features_eval=None)
     return estimator.predict(batch)
 
 
+def fast_modes(distributions) -> np.ndarray:
+    """Modes of per-frame distributions, with a cheap rule for mixtures.
+
+    For a :class:`~orienttrack.distributions.Mixture` the mode is taken as the component
+    mode of highest mixture density (its exact :meth:`mode` refines every component mode by
+    a numerical optimisation, about a second per distribution); for any other kind the
+    distribution's own ``mode()``. With well-separated or equally concentrated components
+    the two agree to a small fraction of a degree.
+
+    Returns
+    -------
+    numpy.ndarray of shape (n, 4)
+    """
+    from .. import quaternion as quat
+
+    out = []
+    for d in distributions:
+        comps = getattr(d, "components", None)
+        if comps:
+            cand = np.stack([np.asarray(c.mode(), dtype=np.float64) for c in comps])
+            out.append(cand[int(np.argmax(d.log_prob(cand)))])
+        else:
+            out.append(np.asarray(d.mode(), dtype=np.float64))
+    return quat.canonical(np.stack(out)) if out else np.zeros((0, 4))
+
+
 @dataclass
 class MethodResult:
     """Evaluation of one method on one object's test frames.
@@ -277,7 +303,8 @@ def evaluate_method(method: Method, estimator, test, obj, *, grid_features_eval=
     t = time.perf_counter()
     dists = predict_method(method, estimator, test, grid_features_eval=grid_features_eval)
     predict_time = time.perf_counter() - t
-    ev = metrics.evaluate(dists, test.truth, symmetry=obj, point=test.point, hdr_samples=hdr_samples, rng=seed)
+    ev = metrics.evaluate(dists, test.truth, symmetry=obj, point=test.point, hdr_samples=hdr_samples, rng=seed,
+                          mode=fast_modes(dists))
     summary = ev.summary()
     summary["fit_time_s"] = float(fit_time_s)
     summary["predict_time_s"] = float(predict_time)

@@ -26,7 +26,8 @@ import numpy as np
 from .. import metrics
 from .. import quaternion as quat
 from .components import FILTERS, MissingComponentError, get_method, require
-from .pipeline import BaseEstimatorSettings, Progress, base_estimator, estimator_inputs, fit_method, grid_features
+from .pipeline import (BaseEstimatorSettings, Progress, base_estimator, estimator_inputs, fast_modes, fit_method,
+                       grid_features)
 from .report import Report, markdown_table
 
 __all__ = ["TrackingSettings", "TrackingResult", "noise_concentration", "make_filter", "track_video",
@@ -213,7 +214,7 @@ def track_video(video, measurements, obj, *, method: str, filters=("bingham", "h
         log(f"{obj.name}: {key} filter over {len(measurements)} frames in {res.times_s[key]:.1f} s")
     for name, dists in res.estimates.items():
         res.evaluations[name] = metrics.evaluate(dists, truth, symmetry=obj, hdr_samples=settings.hdr_samples,
-                                                 rng=seed)
+                                                 rng=seed, mode=fast_modes(dists))
     return res
 
 

@@ -1,0 +1,625 @@
+"""``orienttrack reproduce``: the paper's evaluation on orienttrack's synthetic world.
+
+For every object of a profile (grouped, like the paper, into non-symmetric and symmetric
+objects) the pipeline
+
+1. renders training, estimator-fitting and test images (:func:`orienttrack.data.make_dataset`);
+2. trains the base pose estimator (:func:`.pipeline.base_estimator`, cached) and records its
+   point-estimate error;
+3. fits every estimator of the paper (:data:`.components.PAPER_METHODS`) on the base
+   estimator's outputs -- the comparison methods on features of clean renders of the coarse
+   grid (``so3_grid(1)``, about 26 degrees, as the paper) and evaluated on the fine grid
+   (``so3_grid(2)``, 3,240 vertices);
+4. evaluates every method on the test images (:func:`orienttrack.metrics.evaluate`): clipped
+   log-likelihood of the truth, symmetric angular error of the mode and its AUC, ADD / ADD-S
+   AUC of the mode, confidence filtering and HDR calibration;
+5. runs the filters over a rendered video of the first non-symmetric and the first
+   symmetric object (:mod:`.tracking`);
+6. writes a report folder: ``report.md`` (tables laid out like the paper's, a point-by-point
+   comparison with the paper's claims), ``figures/`` and ``results.json`` (every number).
+
+Profiles: ``quick`` (four objects, under ten minutes on two CPU cores), ``full`` (all ten
+objects, larger data and budgets; about two hours on two cores) and ``tiny`` (a smoke test
+of the pipeline in about a minute; its numbers are meaningless).
+
+No number is made up: if a part of the library is missing the run stops before any work,
+naming it (:class:`.components.MissingComponentError`).
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import metrics
+from .components import FILTERS, PAPER_METHODS, get_method, require
+from .figures import filtering_figure, grouped_bar_figure, heatmap_figure
+from .pipeline import (BaseEstimatorSettings, MethodResult, Progress, base_estimator, estimator_inputs,
+                       evaluate_method, fit_method, grid_features)
+from .report import Report, markdown_table, score_table
+from .tracking import TrackingSettings, _TrackSize, default_method, track_video, tracking_figure, tracking_table
+
+__all__ = ["Profile", "PROFILES", "ObjectResult", "preflight", "run_object", "run_reproduce", "PAPER_CLAIMS",
+           "TABLE1_ORDER", "FILTERING_THRESHOLDS"]
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Sizes of one reproduction run.
+
+    Attributes
+    ----------
+    name : str
+    non_symmetric, symmetric : tuple of str
+        Object names of the two groups.
+    base : BaseEstimatorSettings
+        Base pose estimator training.
+    n_fit : int
+        Images on which the distribution estimators are fitted (80%) and validated (20%).
+    n_test : int
+        Test images per object.
+    fit_budget_s : float
+        Training budget of each neural estimator, seconds.
+    epochs : int
+        Maximum epochs of the neural estimators.
+    mc_dropout : int
+        MC-dropout passes per image (the paper uses 50).
+    train_grid_level, eval_grid_level : int
+        Grids of the comparison methods (training and evaluation).
+    hdr_samples : int
+        Draws per distribution for the HDR coverage.
+    video_frames : int
+        Length of the tracking videos (0 skips the tracking section).
+    tracking : TrackingSettings
+    expected_minutes : float
+        Stated wall time on two CPU cores (a guide, not a guarantee).
+    """
+
+    name: str
+    non_symmetric: tuple
+    symmetric: tuple
+    base: BaseEstimatorSettings
+    n_fit: int
+    n_test: int
+    fit_budget_s: float
+    epochs: int
+    mc_dropout: int
+    train_grid_level: int
+    eval_grid_level: int
+    hdr_samples: int
+    video_frames: int
+    tracking: TrackingSettings
+    expected_minutes: float
+
+    @property
+    def objects(self) -> tuple:
+        """Non-symmetric objects, then symmetric ones."""
+        return tuple(self.non_symmetric) + tuple(self.symmetric)
+
+
+PROFILES = {
+    "tiny": Profile("tiny", ("mug",), ("block",),
+                    BaseEstimatorSettings(n_train=96, image_size=32, time_budget_s=3.0, epochs=2, width=8,
+                                          feature_dim=32),
+                    n_fit=120, n_test=40, fit_budget_s=1.5, epochs=3, mc_dropout=4, train_grid_level=1,
+                    eval_grid_level=1, hdr_samples=30, video_frames=8,
+                    tracking=TrackingSettings(histogram_level=1, n_particles=200, hdr_samples=30),
+                    expected_minutes=1.5),
+    "quick": Profile("quick", ("mug", "box"), ("block", "can"),
+                     BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=35.0, epochs=200, width=16,
+                                           feature_dim=128),
+                     n_fit=1000, n_test=300, fit_budget_s=8.0, epochs=200, mc_dropout=20, train_grid_level=1,
+                     eval_grid_level=2, hdr_samples=150, video_frames=50,
+                     tracking=TrackingSettings(histogram_level=2, n_particles=1000, hdr_samples=150),
+                     expected_minutes=10.0),
+    "full": Profile("full", ("mug", "box"),
+                    ("block", "can", "bowl", "tetrahedron", "cube", "icosahedron", "cone", "cylinder"),
+                    BaseEstimatorSettings(n_train=8000, image_size=64, time_budget_s=300.0, epochs=200, width=32,
+                                          feature_dim=256),
+                    n_fit=3000, n_test=1000, fit_budget_s=60.0, epochs=300, mc_dropout=50, train_grid_level=1,
+                    eval_grid_level=2, hdr_samples=500, video_frames=100,
+                    tracking=TrackingSettings(histogram_level=2, n_particles=2000, hdr_samples=500),
+                    expected_minutes=150.0),
+}
+"""Named profiles of :func:`run_reproduce`."""
+
+#: Column order of the paper's Table I (its two methods first, then the baselines).
+TABLE1_ORDER = ("bingham_regression", "comparison", "fixed_bingham", "bingham_mixture", "dropout", "confusion",
+                "cosine", "full_bingham", "histogram_regression")
+
+#: Confidence-filtering thresholds of the paper's Table III, by (method, group).
+FILTERING_THRESHOLDS = {
+    ("comparison", "non-symmetric"): (None, 1.0, 10.0, 50.0, 100.0, 200.0),
+    ("bingham_regression", "non-symmetric"): (None, 1.0, 50.0, 250.0, 1e3, 2e3),
+    ("comparison", "symmetric"): (None, 1.0, 2.0, 5.0, 15.0),
+    ("bingham_regression", "symmetric"): (None, 1.0, 2.0, 5.0, 15.0),
+}
+
+#: Log-likelihood differences below this are reported as ties in the comparison with the paper.
+_MARGIN = 0.1
+
+#: The paper's claims checked by the report (its words, shortened).
+PAPER_CLAIMS = {
+    "uniform": "A uniform distribution obtains a log-likelihood of -2.29.",
+    "bingham_nonsym": "Isotropic Bingham Regression performs best for non-symmetric objects "
+                      "(DenseFusion features; with PoseCNN features MC-Dropout is best, Bingham Regression "
+                      "close).",
+    "comparison_sym": "The Learned Comparison histogram has the best log-likelihood for symmetric objects "
+                      "(PoseCNN features).",
+    "comparison_all": "Overall, the Learned Comparison method best captures the uncertainty across all objects "
+                      "(PoseCNN features: 1.74, best in the All row).",
+    "sym_lower": "Log-likelihoods of symmetric objects are lower than those of non-symmetric objects.",
+    "below_uniform": "Some distributions perform worse than the uniform distribution (over-confident, "
+                     "concentrated on a wrong mode).",
+    "full_vs_iso": "Full Bingham Regression performs similarly to the isotropic version, with little benefit.",
+    "comparison_vs_regression": "Direct Histogram Regression is significantly worse than the Learned Comparison.",
+    "thresholds": "Raising the likelihood threshold lowers the angular error of the kept estimates, at an "
+                  "increasing rejection rate (Table III).",
+}
+
+
+def preflight(methods, filters, need_tracking: bool) -> None:
+    """Import every part the run needs; raise :class:`MissingComponentError` naming the first missing one."""
+    require("orienttrack.data:make_dataset", "orienttrack reproduce (the training and test images)")
+    require("orienttrack.data:render_grid", "orienttrack reproduce (the comparison methods' grid renders)")
+    require("orienttrack.data.pose_net:train_pose_net", "orienttrack reproduce (the base pose estimator)")
+    require("orienttrack.learn.record:EstimatorInputs", "orienttrack reproduce (the estimators' inputs)")
+    for m in methods:
+        m.load()
+    require("orienttrack.plot:axis_angle_heatmap", "orienttrack reproduce (the heat-map figures)")
+    if need_tracking:
+        require("orienttrack.data:make_video", "the tracking section of orienttrack reproduce")
+        for f in filters:
+            f.load()
+
+
+@dataclass
+class ObjectResult:
+    """Everything measured on one object.
+
+    Attributes
+    ----------
+    name : str
+    group : str
+        ``"non-symmetric"`` or ``"symmetric"``.
+    base : dict
+        Base estimator information and its point-estimate error on the test images.
+    methods : dict
+        ``method key -> MethodResult``.
+    fitted : dict
+        ``method key -> fitted estimator`` (kept for the tracking section and figures).
+    net : PoseNet
+    grid_features_eval : GridFeatures or None
+    test : EstimatorInputs
+    time_s : float
+    """
+
+    name: str
+    group: str
+    base: dict
+    methods: dict = field(default_factory=dict)
+    fitted: dict = field(default_factory=dict)
+    net: object = None
+    grid_features_eval: object = None
+    test: object = None
+    time_s: float = 0.0
+
+
+def run_object(name: str, group: str, profile: Profile, methods, *, seed: int = 0, cache: bool = True,
+               progress: Progress | None = None) -> ObjectResult:
+    """Train the base estimator, fit and evaluate every method on one object."""
+    log = progress or Progress(False)
+    data = require("orienttrack.data", "orienttrack reproduce")
+    obj = data.get_object(name)
+    t0 = time.perf_counter()
+    base = BaseEstimatorSettings(**{**profile.base.as_dict(), "seed": seed})
+    net, info = base_estimator(name, base, cache=cache, progress=log)
+    size = base.image_size
+    log(f"{name}: rendering {profile.n_fit} fitting and {profile.n_test} test images")
+    fit_ds = data.make_dataset(name, profile.n_fit, seed=seed + 1, size=size, progress=False, cache=cache)
+    test_ds = data.make_dataset(name, profile.n_test, seed=seed + 2, size=size, progress=False, cache=cache)
+    fit_rec = estimator_inputs(net, fit_ds.images, fit_ds.quaternions, mc_dropout=profile.mc_dropout, seed=seed)
+    test = estimator_inputs(net, test_ds.images, test_ds.quaternions, mc_dropout=profile.mc_dropout, seed=seed + 1)
+    n_val = max(1, len(fit_rec) // 5)
+    train, val = fit_rec[: len(fit_rec) - n_val], fit_rec[len(fit_rec) - n_val:]
+    point_err = np.degrees(metrics.symmetric_angular_error(test.point, test.truth, obj))
+    info = {**info, "test_point_error_median_deg": float(np.median(point_err)),
+            "test_point_error_mean_deg": float(np.mean(point_err)),
+            "test_point_acc30": float(np.mean(point_err < 30))}
+    log(f"{name}: base estimator median error {info['test_point_error_median_deg']:.1f} deg on the test images")
+    gf_train = gf_eval = None
+    if any(m.needs_grid_features for m in methods):
+        log(f"{name}: rendering grids (levels {profile.train_grid_level} and {profile.eval_grid_level})")
+        gf_train = grid_features(net, name, profile.train_grid_level, size)
+        gf_eval = (gf_train if profile.eval_grid_level == profile.train_grid_level
+                   else grid_features(net, name, profile.eval_grid_level, size))
+    res = ObjectResult(name, group, info, net=net, grid_features_eval=gf_eval, test=test)
+    for m in methods:
+        est, fit_time = fit_method(m, train, val, grid_features_train=gf_train, time_budget_s=profile.fit_budget_s,
+                                   epochs=profile.epochs, seed=seed)
+        r = evaluate_method(m, est, test, obj, grid_features_eval=gf_eval, hdr_samples=profile.hdr_samples,
+                            fit_time_s=fit_time, seed=seed)
+        res.methods[m.key] = r
+        res.fitted[m.key] = est
+        log(f"{name}: {m.long_label:<22} loglik {r.summary['mean_log_likelihood']:7.2f}  "
+            f"mode err {r.summary['median_mode_error_deg']:6.1f} deg  (fit {fit_time:.1f} s)")
+    res.time_s = time.perf_counter() - t0
+    return res
+
+
+# ------------------------------------------------------------------ aggregation
+
+
+def _pooled(results, group: str | None, key: str, attr: str) -> np.ndarray:
+    arrays = [getattr(r.methods[key].evaluation, attr) for r in results
+              if (group is None or r.group == group) and key in r.methods]
+    return np.concatenate(arrays) if arrays else np.zeros(0)
+
+
+def _group_mean_loglik(results, group, key) -> float:
+    """Mean over objects of the per-object mean log-likelihood (the paper averages per object)."""
+    vals = [r.methods[key].summary["mean_log_likelihood"] for r in results
+            if (group is None or r.group == group) and key in r.methods]
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def _group_auc(results, group, key, attr: str, max_threshold: float) -> float:
+    e = _pooled(results, group, key, attr)
+    return 100.0 * metrics.auc(e, max_threshold) if e.size else float("nan")
+
+
+def _distance_pooled(results, group, key) -> np.ndarray:
+    parts = []
+    for r in results:
+        if (group is None or r.group == group) and key in r.methods:
+            ev = r.methods[key].evaluation
+            parts.append(ev.add_s if ev.symmetric else ev.add)
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def _filtering(results, group, key, multiples):
+    """Confidence filtering over the pooled test frames of a group (point estimate errors)."""
+    ld, ang, dist = [], [], []
+    for r in results:
+        if r.group != group or key not in r.methods:
+            continue
+        ev = r.methods[key].evaluation
+        obj = require("orienttrack.data:get_object", "confidence filtering")(r.name)
+        ld.append(ev.point_log_density)
+        ang.append(np.degrees(ev.point_error))
+        d = (metrics.add_s if ev.symmetric else metrics.add)(r.test.point, r.test.truth, obj)
+        dist.append(d)
+    if not ld:
+        return []
+    return metrics.confidence_filtering(np.concatenate(ld), {"angle_deg": np.concatenate(ang),
+                                                             "distance_m": np.concatenate(dist)}, multiples)
+
+
+def _claims(tables: dict, filtering: dict, methods) -> list:
+    """Point-by-point comparison with the paper: list of dicts (claim, here, verdict)."""
+    keys = [m.key for m in methods]
+    ll = tables["loglik_grouped"]
+    out = []
+
+    def rank_of(row: dict, key: str):
+        vals = {k: v for k, v in row.items() if np.isfinite(v) and k != "uniform"}
+        order = sorted(vals, key=lambda k: -vals[k])
+        return (order.index(key) + 1 if key in order else None), order
+
+    def add(cid, here, verdict):
+        out.append({"id": cid, "paper": PAPER_CLAIMS[cid], "here": here, "verdict": verdict})
+
+    if "uniform" in keys:
+        u = ll["All"]["uniform"]
+        add("uniform", f"Uniform mean log-likelihood {u:.4f} (exactly -log(pi^2) = -2.2895).",
+            "agrees" if abs(u - metrics.LOG_UNIFORM_DENSITY) < 1e-9 else "differs")
+    label = {m.key: m.long_label for m in methods}
+    for cid, group, key in (("bingham_nonsym", "Non-Symmetric", "bingham_regression"),
+                            ("comparison_sym", "Symmetric", "comparison"),
+                            ("comparison_all", "All", "comparison")):
+        if key not in keys or group not in ll:
+            continue
+        rank, order = rank_of(ll[group], key)
+        best = order[0] if order else None
+        here = (f"{label[key]} ranks {rank} of {len(order)} in the {group} row "
+                f"({ll[group][key]:.2f}); best is {label.get(best, best)} ({ll[group][best]:.2f}).")
+        add(cid, here, "agrees" if rank == 1 else ("partly (second)" if rank == 2 else "differs"))
+    if "Non-Symmetric" in ll and "Symmetric" in ll:
+        lower = [k for k in keys if k != "uniform" and ll["Symmetric"][k] < ll["Non-Symmetric"][k]]
+        cand = [k for k in keys if k != "uniform"]
+        add("sym_lower", f"{len(lower)} of {len(cand)} methods score lower on symmetric objects "
+                         f"({', '.join(label[k] for k in cand if k not in lower) or 'none'} do not).",
+            "agrees" if len(lower) == len(cand) else ("mostly" if len(lower) >= len(cand) / 2 else "differs"))
+    below = [k for k in keys if k != "uniform" and ll["All"][k] < metrics.LOG_UNIFORM_DENSITY - _MARGIN]
+    add("below_uniform", "Below uniform in the All row: " + (", ".join(f"{label[k]} ({ll['All'][k]:.2f})"
+                                                                    for k in below) or "none") + ".",
+        "agrees" if below else "differs (no method is below uniform)")
+    if "full_bingham" in keys and "bingham_regression" in keys:
+        d = ll["All"]["full_bingham"] - ll["All"]["bingham_regression"]
+        add("full_vs_iso", f"Full minus isotropic Bingham Regression, All row: {d:+.2f}.",
+            "agrees" if abs(d) < 0.5 else ("differs (full is better)" if d > 0 else "differs (full is worse)"))
+    if "histogram_regression" in keys and "comparison" in keys:
+        d = ll["All"]["comparison"] - ll["All"]["histogram_regression"]
+        add("comparison_vs_regression", f"Learned Comparison minus Histogram Regression, All row: {d:+.2f}.",
+            "agrees" if d > _MARGIN else ("differs" if d < -_MARGIN else f"inconclusive (within {_MARGIN:g})"))
+    trend = []
+    for (key, group), rows in filtering.items():
+        kept = [r for r in rows if r.kept > 0]
+        if len(kept) < 2 or kept[-1].rejection == 0.0:
+            continue
+        first, last = kept[0], kept[-1]
+        trend.append((key, group, first.errors["angle_deg"], last.errors["angle_deg"], last.multiple,
+                      100 * last.rejection))
+    if trend:
+        lowers = [t for t in trend if t[3] < t[2]]
+        here = "; ".join(f"{label[k]} ({g}): {a:.1f} -> {b:.1f} deg at {m:g}x uniform, {rj:.0f}% rejected"
+                         for k, g, a, b, m, rj in trend)
+        add("thresholds", here + ".", "agrees" if len(lowers) == len(trend) else
+            ("partly" if lowers else "differs"))
+    elif filtering:
+        add("thresholds", "No threshold rejected some but not all estimates.", "inconclusive")
+    return out
+
+
+# ------------------------------------------------------------------ report
+
+
+def _claims_markdown(claims) -> str:
+    rows = [[c["paper"], c["here"], c["verdict"]] for c in claims]
+    return markdown_table(["paper's claim", "here", "verdict"], rows)
+
+
+def _write_report(report: Report, profile: Profile, results, methods, tracking_results, seed: int,
+                  wall: float) -> None:
+    keys = [m.key for m in methods]
+    label = {m.key: m.label for m in methods}
+    long_label = {m.key: m.long_label for m in methods}
+    groups = [("Non-Symmetric", "non-symmetric"), ("Symmetric", "symmetric"), ("All", None)]
+    groups = [(g, k) for g, k in groups if k is None or any(r.group == k for r in results)]
+
+    ll_grouped = {g: {k: _group_mean_loglik(results, gk, k) for k in keys} for g, gk in groups}
+    ang_auc = {g: {k: _group_auc(results, gk, k, "mode_error", metrics.ANGLE_MAX_THRESHOLD) for k in keys}
+               for g, gk in groups}
+    dist_auc = {}
+    for g, gk in groups:
+        dist_auc[g] = {}
+        for k in keys:
+            e = _distance_pooled(results, gk, k)
+            dist_auc[g][k] = 100.0 * metrics.add_auc(e) if e.size else float("nan")
+    hdr = {g: {} for g, _ in groups}
+    for g, gk in groups:
+        for k in keys:
+            ranks = [r.methods[k].evaluation.hdr.ranks for r in results
+                     if (gk is None or r.group == gk) and k in r.methods and r.methods[k].evaluation.hdr is not None]
+            if ranks:
+                rr = np.concatenate(ranks)
+                hdr[g][k] = [float(np.mean(rr < 0.5)), float(np.mean(rr < 0.9))]
+            else:
+                hdr[g][k] = [float("nan"), float("nan")]
+    filtering = {}
+    for (key, group), mult in FILTERING_THRESHOLDS.items():
+        if key in keys and any(r.group == group for r in results):
+            filtering[(key, group)] = _filtering(results, group, key, mult)
+    tables = {"loglik_grouped": ll_grouped}
+    claims = _claims(tables, filtering, methods)
+
+    report.text(
+        f"Profile **{profile.name}**: non-symmetric objects {', '.join(profile.non_symmetric)}; symmetric objects "
+        f"{', '.join(profile.symmetric)}. Seed {seed}. Wall time {wall / 60:.1f} min on "
+        f"{platform.machine()} ({_cores()} cores) (stated for this profile: about "
+        f"{profile.expected_minutes:g} min on 2 cores). Base estimator: {profile.base.n_train} images of "
+        f"{profile.base.image_size} px, trained for at most {profile.base.time_budget_s:g} s per object; distribution "
+        f"estimators fitted on {profile.n_fit} further images (20% validation) and tested on {profile.n_test} "
+        f"images per object; neural estimators trained for at most {profile.fit_budget_s:g} s; "
+        f"MC-dropout with {profile.mc_dropout} passes; comparison methods trained on so3_grid({profile.train_grid_level})"
+        f" and evaluated on so3_grid({profile.eval_grid_level})."
+        + (" **Tiny profile: a smoke test, the numbers are meaningless.**" if profile.name == "tiny" else ""))
+    report.text("Densities are w.r.t. the rotation measure of volume pi^2 (uniform: 1/pi^2 = 0.101, log -2.29). "
+                "Log-likelihoods are clipped at a density of 1e-6, as in the paper. Group rows average the "
+                "per-object means (log-likelihood) or pool the test frames (AUC, coverage).")
+
+    report.heading("Base pose estimator")
+    report.table(markdown_table(
+        ["object", "group", "median error (deg)", "mean error (deg)", "< 30 deg", "train time (s)", "cached"],
+        [[r.name, r.group, r.base["test_point_error_median_deg"], r.base["test_point_error_mean_deg"],
+          r.base["test_point_acc30"], r.base.get("train_time_s"), str(r.base.get("cached"))] for r in results]))
+
+    report.heading("Mean log-likelihood of the ground-truth orientation (Table I)")
+    order = [k for k in TABLE1_ORDER if k in keys]
+    report.table(score_table([g for g, _ in groups], [long_label[k] for k in order],
+                             [[ll_grouped[g][k] for k in order] for g, _ in groups], corner="Objects"),
+                 "Best per row in bold, second best in italics (the paper's Table I layout, one feature set).")
+    report.heading("Mean log-likelihood per object", 3)
+    rows = [r.name for r in results] + ["All"]
+    vals = [[r.methods[k].summary["mean_log_likelihood"] if k in r.methods else np.nan for k in keys]
+            for r in results] + [[ll_grouped["All"][k] for k in keys]]
+    report.table(score_table(rows, [label[k] for k in keys], vals, corner="Objects"))
+    fig = grouped_bar_figure([g for g, _ in groups], [label[k] for k in keys],
+                             [[ll_grouped[g][k] for k in keys] for g, _ in groups],
+                             report.figure_dir / "loglik.png", "mean log-likelihood",
+                             "Mean log-likelihood of the truth", reference=metrics.LOG_UNIFORM_DENSITY,
+                             reference_label="uniform (-2.29)")
+    report.figure(fig, "Mean log-likelihood by group")
+
+    report.heading("AUC of symmetric angular error of the distribution mode")
+    report.table(score_table([g for g, _ in groups], [label[k] for k in keys],
+                             [[ang_auc[g][k] for k in keys] for g, _ in groups], corner="Objects"),
+                 "Percent; thresholds 0 to 180 degrees of symmetric rotation angle (the paper does not state "
+                 "its range).")
+    report.heading("AUC of ADD (non-symmetric) and ADD-S (symmetric) of the distribution mode")
+    rows, vals = [], []
+    for r in results:
+        rows.append(f"{r.name} ({'ADD-S' if r.group == 'symmetric' else 'ADD'})")
+        vals.append([r.methods[k].summary.get("distance_auc", np.nan) if k in r.methods else np.nan for k in keys])
+    for g, _ in groups:
+        rows.append(g)
+        vals.append([dist_auc[g][k] for k in keys])
+    report.table(score_table(rows, [label[k] for k in keys], vals, corner="Objects"),
+                 "Percent; thresholds 0 to 0.1 m as in PoseCNN; orientation only (true translation).")
+
+    report.heading("Confidence filtering (Table III)")
+    report.text("Estimates whose density at the base estimator's point estimate is below a multiple of the "
+                "uniform density are rejected; errors are those of the kept point estimates (symmetric angle; "
+                "ADD for non-symmetric, ADD-S for symmetric objects), pooled over the group's test frames.")
+    curves = {}
+    for (key, group), rows_f in filtering.items():
+        dist_name = "ADD-S (m)" if group == "symmetric" else "ADD (m)"
+        report.table(markdown_table(
+            ["Threshold", "Ang Error (deg)", dist_name, "Reject (%)"],
+            [["-" if r.multiple is None else ("Uniform" if r.multiple == 1 else f"{r.multiple:g}x Uniform"),
+              r.errors["angle_deg"], f"{r.errors['distance_m']:.4f}" if r.kept else None, 100 * r.rejection]
+             for r in rows_f]), f"{long_label[key]}, {group} objects")
+        curves[f"{label[key]} ({group})"] = rows_f
+    if curves:
+        fig = filtering_figure(curves, report.figure_dir / "filtering.png", "Confidence filtering")
+        report.figure(fig, "Error of the kept estimates and rejection rate against the threshold")
+
+    report.heading("Calibration of highest-density regions")
+    report.text("Fraction of test frames whose truth lies in the estimate's own 50% / 90% highest-density region "
+                "(estimated from the distribution's samples). A calibrated estimator scores 0.50 / 0.90; lower "
+                "means over-confident, higher under-confident. The paper does not report this.")
+    report.table(markdown_table(["method"] + [f"{g} {a}" for g, _ in groups for a in ("50%", "90%")],
+                                [[long_label[k]] + [v for g, _ in groups for v in hdr[g][k]] for k in keys]))
+
+    shown = _heatmap_example(results, report)
+    if shown:
+        report.figure(shown[0], shown[1])
+
+    if tracking_results:
+        report.heading("Filters on videos")
+        report.text("Per-frame distributions of the learned estimator (Bingham Regression for the non-symmetric "
+                    "object, Learned Comparison for the symmetric one) fused by each filter with a random-walk "
+                    "motion model (process noise from the video's mean angular speed, outlier weight "
+                    f"{profile.tracking.outlier_weight:g}). Errors are symmetric rotation angles of the mode.")
+        report.table(tracking_table(tracking_results))
+        for tr in tracking_results:
+            fig = tracking_figure(tr, report.figure_dir / f"tracking-{tr.object_name}.png")
+            report.figure(fig, f"{tr.object_name}: error and log-likelihood over time")
+
+    report.heading("Comparison with the paper's claims")
+    report.text("The paper evaluates on YCB-Video with PoseCNN and DenseFusion features; here every object, image "
+                "and feature is synthetic and the base estimator is small, so absolute values differ. Each row "
+                "states the paper's claim, what this run measured, and whether they agree.")
+    report.table(_claims_markdown(claims))
+
+    report.results = {
+        "profile": profile.name, "seed": seed, "wall_time_s": wall,
+        "settings": {"base": profile.base.as_dict(), "n_fit": profile.n_fit, "n_test": profile.n_test,
+                     "fit_budget_s": profile.fit_budget_s, "mc_dropout": profile.mc_dropout,
+                     "train_grid_level": profile.train_grid_level, "eval_grid_level": profile.eval_grid_level,
+                     "hdr_samples": profile.hdr_samples, "video_frames": profile.video_frames},
+        "objects": {r.name: {"group": r.group, "base_estimator": r.base, "time_s": r.time_s,
+                             "methods": {k: {"summary": m.summary, "filtering": [f.as_dict() for f in m.filtering]}
+                                         for k, m in r.methods.items()}} for r in results},
+        "grouped": {"mean_log_likelihood": ll_grouped, "angular_auc": ang_auc, "distance_auc": dist_auc,
+                    "hdr_coverage": hdr},
+        "confidence_filtering": {f"{k}/{g}": [r.as_dict() for r in rows_f] for (k, g), rows_f in filtering.items()},
+        "tracking": {tr.object_name: {"method": tr.method, "summary": tr.summary()} for tr in tracking_results},
+        "claims": claims,
+    }
+
+
+def _cores() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _heatmap_example(results, report: Report):
+    """Heat maps of one symmetric test frame: Learned Comparison vs Bingham Regression (the paper's Fig. 4)."""
+    for r in results:
+        if r.group != "symmetric" or "comparison" not in r.methods or "bingham_regression" not in r.methods:
+            continue
+        i = 0
+        test_one = r.test[i]
+        comp = r.fitted["comparison"].predict(test_one, grid_features=r.grid_features_eval)[0]
+        bing = r.fitted["bingham_regression"].predict(test_one)[0]
+        path = heatmap_figure({"Learned Comparison": comp, "Bingham Regression": bing}, r.test.truth[i],
+                              report.figure_dir / f"heatmap-{r.name}.png",
+                              f"{r.name}, test frame {i}: axis-angle heat maps (red ring: truth)")
+        return path, f"{r.name}: a multi-modal histogram against a uni-modal Bingham on the same frame"
+    return None
+
+
+def _tracking_section(results, profile: Profile, seed: int, cache: bool, log: Progress) -> list:
+    data = require("orienttrack.data", "the tracking section")
+    from .pipeline import predict_method
+
+    out = []
+    picks = []
+    for group in ("non-symmetric", "symmetric"):
+        for r in results:
+            if r.group == group:
+                picks.append(r)
+                break
+    for r in picks:
+        obj = data.get_object(r.name)
+        key = default_method(obj)
+        if key not in r.fitted:
+            continue
+        method = get_method(key)
+        log(f"{r.name}: rendering a {profile.video_frames}-frame video for the filters")
+        video = data.make_video(r.name, n_frames=profile.video_frames, seed=seed + 100, size=profile.base.image_size,
+                                occlusion_events=1 if profile.video_frames >= 20 else 0, cache=cache)
+        rec = estimator_inputs(r.net, video.frames, mc_dropout=0, seed=seed)
+        dists = predict_method(method, r.fitted[key], rec, grid_features_eval=r.grid_features_eval)
+        out.append(track_video(video, dists, obj, method=key, settings=profile.tracking, seed=seed, progress=log))
+    return out
+
+
+def run_reproduce(profile: str = "quick", out=None, objects=None, seed: int = 0, progress: bool = True,
+                  cache: bool = True) -> dict:
+    """Run the paper's evaluation on the synthetic world and write the report folder.
+
+    Parameters
+    ----------
+    profile : {"quick", "full", "tiny"}
+    out : path, optional
+        Report folder (default ``./orienttrack-report`` or ``./orienttrack-report-<profile>``).
+    objects : sequence of str, optional
+        Override the profile's objects (grouped by their symmetry).
+    seed : int
+    progress : bool
+    cache : bool
+
+    Returns
+    -------
+    dict
+        The contents of ``results.json``.
+    """
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {', '.join(PROFILES)}, got {profile!r}")
+    prof = PROFILES[profile]
+    if objects:
+        data = require("orienttrack.data", "orienttrack reproduce")
+        nonsym, sym_ = [], []
+        for name in objects:
+            o = data.get_object(name)
+            (nonsym if getattr(o.symmetry, "order", None) == 1 else sym_).append(o.name)
+        prof = Profile(**{**prof.__dict__, "non_symmetric": tuple(nonsym), "symmetric": tuple(sym_)})
+    out = Path(out) if out is not None else Path("orienttrack-report" + ("" if profile == "full" else f"-{profile}"))
+    methods = list(PAPER_METHODS)
+    log = Progress(progress)
+    preflight(methods, FILTERS, prof.video_frames > 0)
+    log(f"reproduce ({prof.name}): {len(prof.objects)} objects x {len(methods)} methods; report -> {out}")
+    t0 = time.perf_counter()
+    results = []
+    for group, names in (("non-symmetric", prof.non_symmetric), ("symmetric", prof.symmetric)):
+        for name in names:
+            results.append(run_object(name, group, prof, methods, seed=seed, cache=cache, progress=log))
+    tracking_results = _tracking_section(results, prof, seed, cache, log) if prof.video_frames > 0 else []
+    wall = time.perf_counter() - t0
+    report = Report(out, f"orienttrack reproduce: the paper's evaluation on synthetic objects ({prof.name})")
+    _write_report(report, prof, results, methods, tracking_results, seed, wall)
+    path = report.write()
+    ll = report.results["grouped"]["mean_log_likelihood"]
+    label = {m.key: m.label for m in methods}
+    print(markdown_table(["group"] + [label[m.key] for m in methods],
+                         [[g] + [ll[g][m.key] for m in methods] for g in ll]))
+    print(f"reproduce ({prof.name}) finished in {wall / 60:.1f} min; report: {path}")
+    return report.results
