@@ -42,10 +42,10 @@ def _mp_reference(Z, weight=None, dps=30):
                     * mp.besseli(0, u * a1) * mp.exp(-u * a1)
                     * mp.besseli(0, (1 - u) * a2) * mp.exp(-(1 - u) * a2))
 
-        scales = [abs(z1 - z2), abs(a1), abs(a2), 1]
+        scales = [abs(z1 - z2), abs(a1), abs(a2)]
         pts = {mp.mpf(0), mp.mpf(1)}
         for sc in scales:
-            for k in (0.03, 0.3, 1, 3, 10, 30, 100):
+            for k in (0.1, 1, 10, 100):
                 t = mp.mpf(k) / max(sc, 1e-30)
                 if 0 < t < 1:
                     pts.add(t)
