@@ -106,16 +106,19 @@ def kgm_acceptance_rate(Z) -> float:
     float in ``(0, 1]``
     """
     Z = _check_Z(Z)
+    return _acceptance_rate(Z, kgm_envelope_parameter(Z))
+
+
+def _acceptance_rate(Z: np.ndarray, b: float) -> float:
     lam = Z.max() - Z
-    b = kgm_envelope_parameter(Z)
     log_rate = (
-        float(bingham_log_normalizer(Z - Z.max()))
+        float(bingham_log_normalizer(-lam))
         + 0.5 * float(np.sum(np.log1p(2.0 * lam / b)))
         + 0.5 * (4.0 - b)
         + 2.0 * math.log(b / 4.0)
         - _LOG_2PI2
     )
-    return math.exp(log_rate)
+    return min(math.exp(log_rate), 1.0)
 
 
 def _kgm(M, Z, total, rng):
@@ -133,7 +136,7 @@ def _kgm(M, Z, total, rng):
     filled = 0
     proposed = 0
     accepted_total = 0
-    rate = 0.5
+    rate = max(_acceptance_rate(Z, b), 0.05)
     while filled < total:
         need = total - filled
         batch = int(min(max(need / rate * 1.1 + 16, 64), 4 * total + 1024))
@@ -147,7 +150,6 @@ def _kgm(M, Z, total, rng):
         good = x[accept][:need]
         out[filled : filled + len(good)] = good
         filled += len(good)
-        rate = max(np.count_nonzero(accept) / batch, 0.05)
     return out @ M.T, accepted_total, proposed
 
 

@@ -51,7 +51,7 @@ _N_NODES = 48
 _SCALE = 2.5  # sinh-map scale, in units of the peak width 1/sqrt(c)
 _TRUNC = 36.0  # integrate only where e^{-v d} >= e^{-36}
 _MU_MIN = 0.05
-_CHUNK = 4096
+_CHUNK = 2048
 _ASYMPTOTIC_FROM = 200.0  # above it Bessel differences use their asymptotic series
 
 
