@@ -199,7 +199,7 @@ def _relative(vi: np.ndarray, vj: np.ndarray, side: str) -> np.ndarray:
 
 
 def _build_kernel(grid: Grid, noise, side: str, tol: float) -> sp.csr_matrix:
-    from .bingham import Bingham
+    from .bingham import Bingham, IsotropicBingham
 
     V = grid.vertices
     n = V.shape[0]
@@ -209,12 +209,13 @@ def _build_kernel(grid: Grid, noise, side: str, tol: float) -> sp.csr_matrix:
         kappa_weak = -float(noise.Z[2])
         mode = noise.mode()
         centres = Q._raw_multiply(V, mode) if side == "right" else Q._raw_multiply(mode, V)
-        # the vertex nearest to each centre is always kept; its value bounds the column max
-        near = grid.nearest(centres, k=1)[0][:, 0]
         peak = float(noise.log_prob(mode))
+        near = grid.nearest(centres, k=1)[0][:, 0]
         lp_near = noise.log_prob(_relative(V[near], V, side))
-        # an entry >= tol * column max is >= exp(-reach) * peak, and the density there
-        # satisfies kappa_weak * sin^2(theta/2) <= reach, theta the angle to the centre
+        # Column j's largest entry is >= its nearest vertex's, so an entry kept by the
+        # relative threshold has density >= peak * exp(-reach); since
+        # log p <= peak - kappa_weak sin^2(theta/2), theta the angle to the centre, it lies
+        # in the cap kappa_weak sin^2(theta/2) <= reach, which holds the nearest vertex too.
         reach = -log_tol + max(peak - float(np.min(lp_near)), 0.0)
         if kappa_weak > reach:
             cmin = math.sqrt(1.0 - reach / kappa_weak)
@@ -222,21 +223,29 @@ def _build_kernel(grid: Grid, noise, side: str, tol: float) -> sp.csr_matrix:
             pairs = cKDTree(centres).sparse_distance_matrix(
                 _signed_tree(grid), radius, output_type="ndarray"
             )
-            cols = np.concatenate([pairs["i"].astype(np.int64), np.arange(n)])
-            rows = np.concatenate([pairs["j"].astype(np.int64) % n, near])
-            pair_key = np.unique(rows * n + cols)
-            rows, cols = pair_key // n, pair_key % n
-            logp = noise.log_prob(_relative(V[rows], V[cols], side))
+            cols = pairs["i"].astype(np.int64)
+            rows = pairs["j"].astype(np.int64) % n
+            del pairs
+            if type(noise) is IsotropicBingham:
+                # p(x) ∝ exp(kappa (mean·x)^2) and mean·(v_j* v_i) = <v_j mean, v_i>
+                c = np.einsum("ij,ij->i", centres[cols], V[rows])
+                logp = peak + noise.kappa * (c * c - 1.0)
+            else:
+                logp = noise.log_prob(_relative(V[rows], V[cols], side))
     if rows is None:
         rows, cols, logp = _dense_pairs(V, noise, side, log_tol)
-    colmax = np.full(n, -np.inf)
-    np.maximum.at(colmax, cols, logp)
+    order = np.argsort(cols, kind="stable")
+    rows, cols, logp = rows[order], cols[order], logp[order]
+    starts = np.searchsorted(cols, np.arange(n))
+    colmax = np.maximum.reduceat(logp, starts)
     keep = logp >= colmax[cols] + log_tol
     rows, cols, logp = rows[keep], cols[keep], logp[keep]
     vals = np.exp(logp - colmax[cols])
     colsum = np.bincount(cols, weights=vals, minlength=n)
-    vals = vals / colsum[cols]
-    kernel = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+    vals /= colsum[cols]
+    # entries are sorted by column: build the CSC form directly, then convert
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=n))])
+    kernel = sp.csc_matrix((vals, rows, indptr), shape=(n, n)).tocsr()
     kernel.sort_indices()
     for arr in (kernel.data, kernel.indices, kernel.indptr):
         arr.flags.writeable = False
