@@ -375,8 +375,8 @@ def fit_bingham_concentrations(moments, *, max_concentration: float = MAX_CONCEN
     n = s.shape[0]
     lo = -float(max_concentration)
 
-    # Initial guess: Gaussian limit z_i ≈ -1/(2 s_i), blended with the near-uniform
-    # linearisation z - mean(z) ≈ 12 (s - 1/4).
+    # Initial guess: the Gaussian limit z_i ≈ -1/(2 s_i) for small moments, the near-uniform
+    # linearisation z_i - z_j ≈ 12 (s_i - s_j) (Hessian (I - 11ᵀ/4)/12 at Z = 0) otherwise.
     with np.errstate(divide="ignore"):
         gauss = -0.5 / s[:, 1:] + 0.5 / s[:, :1]
     lin = 12.0 * (s[:, 1:] - s[:, :1])
@@ -408,7 +408,6 @@ def fit_bingham_concentrations(moments, *, max_concentration: float = MAX_CONCEN
         free = ~at_bound
         g_free = np.where(free, g, 0.0)
         Hf = np.where(free[:, :, None] & free[:, None, :], Hk, 0.0)
-        diag = np.einsum("bii->bi", Hf)
         diag_fix = np.where(free, 0.0, 1.0)
         Hf = Hf + diag_fix[:, :, None] * np.eye(3)
         scale = 1.0 / np.sqrt(np.maximum(np.einsum("bii->bi", Hf), 1e-300))
