@@ -267,6 +267,15 @@ class TorchEstimator(Estimator):
     def _rebuild(self, meta: dict) -> torch.nn.Module:
         raise NotImplementedError
 
+    def _check_batch(self, batch, name: str = "batch", need_truth: bool = False) -> EstimatorInputs:
+        batch = super()._check_batch(batch, name, need_truth)
+        if self._fitted and self._feat_mean is not None and batch.n_features != self._feat_mean.shape[0]:
+            raise ValueError(
+                f"{name} has {batch.n_features} features per frame, the estimator was fitted with "
+                f"{self._feat_mean.shape[0]}"
+            )
+        return batch
+
     # -------------------------------------------------------------- features
     def _standardize(self, features: np.ndarray, dtype=torch.float32) -> torch.Tensor:
         x = torch.tensor(np.asarray(features), dtype=torch.float64)
