@@ -93,8 +93,7 @@ def main() -> None:
     out = output_dir()
     fig.savefig(out / "symmetric_object.png", dpi=110)
     fig = plot.axis_angle_heatmap(posteriors["histogram filter"][t], truth=Q.multiply(truth[t], symmetry.elements),
-                                  hdr=0.9, point_size=40.0,
-                                  title=f"histogram-filter belief at frame {t}: {symmetry.order} symmetric modes")
+                                  hdr=0.9, title=f"histogram-filter belief at frame {t}: {symmetry.order} symmetric modes")
     fig.savefig(out / "symmetric_object_belief.png", dpi=110)
     print(f"\nfigures in {out}/")
 

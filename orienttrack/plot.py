@@ -331,7 +331,7 @@ _AXIS_NAMES = ("x", "y", "z")
 def axis_angle_heatmap(distribution=None, points=None, *, values=None, level: int = _DEFAULT_LEVEL,
                        n_samples: int = 2000, rng=None, projection: str = "3d", log: bool = False,
                        truth=None, mode=True, hdr: float | None = None, hide_below: float | None = None,
-                       cmap: str = "viridis", point_size: float = 6.0, ax=None, title: str | None = None,
+                       cmap: str = "viridis", point_size: float | None = None, ax=None, title: str | None = None,
                        figsize=None):
     """The paper's axis-angle heat map of a distribution over rotations.
 
@@ -364,8 +364,9 @@ def axis_angle_heatmap(distribution=None, points=None, *, values=None, level: in
         Leave out points whose density is below this fraction of the largest density.
     cmap : str
         Colormap name.
-    point_size : float
-        Marker area in points^2.
+    point_size : float, optional
+        Marker area in points^2; by default ``3000 / n`` for ``n`` coloured points, clipped
+        to ``[6, 60]`` (small markers for a fine grid, large ones for a few HDR points).
     ax : mpl_toolkits.mplot3d.axes3d.Axes3D, optional
         Draw into this 3-D axes (``projection="3d"`` only) instead of a new figure.
     title : str, optional
@@ -419,6 +420,8 @@ def axis_angle_heatmap(distribution=None, points=None, *, values=None, level: in
     if vmax is not None and vmin is not None and vmax <= vmin:
         vmax = vmin + 1.0
 
+    if point_size is None:
+        point_size = float(np.clip(3000.0 / max(coloured.size, 1), 6.0, 60.0))
     fig, axes = _heatmap_axes(projection, ax, figsize)
     for axis, dims in zip(axes, _PROJECTIONS_2D if projection == "2d" else [(0, 1, 2)]):
         def xyz(idx):
@@ -427,8 +430,9 @@ def axis_angle_heatmap(distribution=None, points=None, *, values=None, level: in
         if faint.size:
             axis.scatter(*xyz(faint), s=point_size * 0.5, c="0.8", alpha=0.15, linewidths=0,
                          gid="outside_hdr")
+        extra = {} if len(dims) == 2 else {"depthshade": False}  # true colours at any depth
         sc = axis.scatter(*xyz(coloured), c=shown[coloured], cmap=cmap, vmin=vmin, vmax=vmax,
-                          s=point_size, linewidths=0, gid="density")
+                          s=point_size, linewidths=0, gid="density", **extra)
         if mode_q is not None:
             m = axis_angle_coordinates(mode_q)
             axis.scatter(*[m[:, d] for d in dims], marker="*", s=160, c="k", edgecolors="w",
@@ -450,10 +454,10 @@ def axis_angle_heatmap(distribution=None, points=None, *, values=None, level: in
     return fig
 
 
-def _new_figure(figsize):
+def _new_figure(figsize, layout=None):
     from matplotlib.figure import Figure
 
-    return Figure(figsize=figsize)
+    return Figure(figsize=figsize, layout=layout)
 
 
 def _heatmap_axes(projection: str, ax, figsize):
@@ -471,7 +475,7 @@ def _heatmap_axes(projection: str, ax, figsize):
         for setter, name in zip((axis.set_xlabel, axis.set_ylabel, axis.set_zlabel), _AXIS_NAMES):
             setter(f"angle · axis$_{name}$ (rad)")
         return fig, [axis]
-    fig = _new_figure(figsize or (13.0, 4.4))
+    fig = _new_figure(figsize or (13.0, 4.4), layout="constrained")
     axes = fig.subplots(1, 3)
     for axis, (i, j) in zip(axes, _PROJECTIONS_2D):
         axis.set_aspect("equal")
@@ -731,7 +735,7 @@ def tracking(errors=None, log_likelihoods=None, *, posteriors=None, estimates=No
     (n,) = lengths
     x = np.arange(n) if times is None else _as_series(times, "times", n)
     rows = [kind for kind, data in (("error", errs), ("loglik", lls)) if data]
-    fig = _new_figure(figsize or (8.0, 2.8 * len(rows) + 0.6))
+    fig = _new_figure(figsize or (8.0, 2.8 * len(rows) + 0.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(rows), 1, sharex=True, squeeze=False)[:, 0])
     names = list(dict.fromkeys(list(errs) + list(lls)))
     colours = {name: f"C{i % 10}" for i, name in enumerate(names)}
