@@ -53,6 +53,8 @@ _LOG_PI2 = math.log(math.pi**2)
 _E = Q.left_matrix(np.eye(4))
 # collapse a mixture exactly onto one component when the others weigh less than this
 _EXACT_WEIGHT = 1.0 - 1e-12
+# progressive update: smallest factor l^g / max l^g allowed at a sigma point in one step
+_PROGRESSIVE_RATIO = 0.8
 # smallest scatter eigenvalue handed to the concentration fit (caps |Z| near 1e9)
 _MIN_MOMENT = 1e-10
 
@@ -264,7 +266,7 @@ def _noise_scatter(noise) -> np.ndarray:
     )
 
 
-def sigma_points(M, Z, spread: float = 0.5):
+def sigma_points(M, Z, spread: float = 0.4):
     """Deterministic samples of Bingham distributions matching their scatter matrices.
 
     The ``2·3 + 1 = 7`` points of Gilitschenski et al. (2016): the mode ``m = M[:, -1]``
@@ -325,7 +327,11 @@ class BinghamFilter(Filter):
         Number of tracks when ``prior`` is a single distribution.
     spread : float
         Centre weight of the sigma points used for non-Bingham likelihoods
-        (see :func:`sigma_points`).
+        (see :func:`sigma_points`). 0.4 makes each progressive step exact in the Gaussian
+        (concentrated) limit.
+    max_progressive_steps : int
+        Most reweighting steps of the progressive sigma-point update (1: the plain
+        one-step update of the Unscented Bingham Filter).
 
     Attributes
     ----------
@@ -343,13 +349,17 @@ class BinghamFilter(Filter):
     """
 
     def __init__(self, prior=None, noise=None, outlier_weight=None, frame: str = "body",
-                 n_tracks: int | None = None, spread: float = 0.5):
+                 n_tracks: int | None = None, spread: float = 0.4, max_progressive_steps: int = 50):
         super().__init__(noise=noise, outlier_weight=outlier_weight, frame=frame)
         if noise is not None:
             self._check_noise_kind(noise)
         if not (isinstance(spread, (int, float)) and 0.0 < spread < 1.0):
             raise ValueError(f"spread must be a number in (0, 1), got {spread!r}")
         self.spread = float(spread)
+        if (isinstance(max_progressive_steps, bool) or not isinstance(max_progressive_steps, (int, np.integer))
+                or max_progressive_steps < 1):
+            raise ValueError(f"max_progressive_steps must be a positive integer, got {max_progressive_steps!r}")
+        self.max_progressive_steps = int(max_progressive_steps)
         if prior is None:
             prior = Uniform()
         if isinstance(prior, Distribution):
@@ -608,23 +618,48 @@ class BinghamFilter(Filter):
         self._M, self._Z = M_new, Z_new
 
     def _update_unscented(self, likelihood, eps):
-        """Deterministic-sampling update (Unscented Bingham Filter) for any likelihood."""
-        points, weights = sigma_points(self._M, self._Z, self.spread)  # (B,7,4), (B,7)
-        loglik = np.asarray(likelihood.log_prob(points), dtype=float)
-        if loglik.shape != weights.shape:
-            raise ValueError(f"measurement.log_prob returned shape {loglik.shape}, expected {weights.shape}")
-        if eps > 0.0:
-            loglik = np.logaddexp(loglik + math.log1p(-eps), math.log(eps) - _LOG_PI2)
-        if not np.all(np.isfinite(loglik) | (loglik == -np.inf)) or np.any(loglik == np.inf):
-            raise ValueError("measurement log density must be finite or -inf at the sigma points")
-        dead = np.all(loglik == -np.inf, axis=1)
-        loglik = np.where(dead[:, None], 0.0, loglik)  # zero likelihood everywhere: keep the prior
-        logw = np.log(weights) + loglik
-        logw -= logw.max(axis=1, keepdims=True)
-        w = np.exp(logw)
-        w /= w.sum(axis=1, keepdims=True)
-        S = np.einsum("bn,bni,bnj->bij", w, points, points)
-        self._M, self._Z = _fit(S)
+        """Deterministic-sampling update (Unscented Bingham Filter) for any likelihood, progressive.
+
+        Each step reweights the 7 sigma points of the current belief by ``l^g`` and refits;
+        the exponents ``g`` add up to 1 and are chosen per track so that no sigma point's
+        factor falls below ``_PROGRESSIVE_RATIO`` of the largest (Hanebeck's progressive
+        update). With the centre weight 0.4 the Gaussian limit of a step adds exactly the
+        likelihood's precision, so the steps compose to the exact product there.
+        """
+        B = self.n_tracks
+        remaining = np.ones(B)
+        log_ratio = math.log(_PROGRESSIVE_RATIO)
+        for _ in range(self.max_progressive_steps):
+            active = remaining > 1e-12
+            if not np.any(active):
+                break
+            points, weights = sigma_points(self._M, self._Z, self.spread)  # (B,7,4), (B,7)
+            loglik = np.asarray(likelihood.log_prob(points), dtype=float)
+            if loglik.shape != weights.shape:
+                raise ValueError(f"measurement.log_prob returned shape {loglik.shape}, expected {weights.shape}")
+            if np.any(np.isnan(loglik)) or np.any(loglik == np.inf):
+                raise ValueError("measurement log density must not be NaN or +inf at the sigma points")
+            if eps > 0.0:
+                loglik = np.logaddexp(loglik + math.log1p(-eps), math.log(eps) - _LOG_PI2)
+            top = loglik.max(axis=1, keepdims=True)
+            dead = ~np.isfinite(top[:, 0])  # zero likelihood at every sigma point: keep the belief
+            rel = np.where(dead[:, None], 0.0, loglik - np.where(dead[:, None], 0.0, top))
+            spread_ll = -rel.min(axis=1)  # >= 0, +inf if a point has zero likelihood
+            with np.errstate(divide="ignore"):
+                g = np.where(spread_ll > 0, np.minimum(remaining, -log_ratio / spread_ll), remaining)
+            if self.max_progressive_steps == 1:
+                g = remaining
+            g = np.where(active & ~dead, g, 0.0)
+            with np.errstate(invalid="ignore"):
+                logw = np.log(weights) + np.where(g[:, None] > 0, g[:, None] * rel, 0.0)
+            w = np.exp(logw - logw.max(axis=1, keepdims=True))
+            w /= w.sum(axis=1, keepdims=True)
+            S = np.einsum("bn,bni,bnj->bij", w, points, points)
+            M_new, Z_new = _fit(S)
+            moved = g > 0
+            self._M = np.where(moved[:, None, None], M_new, self._M)
+            self._Z = np.where(moved[:, None], Z_new, self._Z)
+            remaining = np.where(dead, 0.0, remaining - g)
 
     def __repr__(self) -> str:
         return f"BinghamFilter(n_tracks={self.n_tracks})"

@@ -35,7 +35,7 @@ from .._validation import as_positive_int, as_rng
 from ..distributions.bingham import Bingham, IsotropicBingham
 from ..trajectory import random_trajectory
 
-__all__ = ["SimulatedSequence", "simulate_sequence", "likelihood_of"]
+__all__ = ["SimulatedSequence", "simulate_sequence", "likelihood_of", "anisotropic_noise"]
 
 _MODELS = ("isotropic", "anisotropic")
 
@@ -88,9 +88,13 @@ class SimulatedSequence:
         return [None if m is None else symmetrize(m, self.symmetry) for m in self.measurements]
 
 
-def _anisotropic_noise(kappa, rng) -> Bingham:
-    """Bingham noise about the identity with concentrations ``kappa · (1, r1, r2)``, ``r ~ U(0.1, 1)``,
-    along random orthonormal tangent directions."""
+def anisotropic_noise(kappa, rng=None) -> Bingham:
+    """Bingham noise about the identity with random anisotropic axes.
+
+    Concentrations ``-kappa · (1, r1, r2)`` with ``r ~ U(0.1, 1)`` along random orthonormal
+    tangent directions (the columns of a random rotation matrix); mode the identity.
+    """
+    rng = as_rng(rng)
     R = Q.to_matrix(Q.random(rng=rng))
     axes = np.zeros((4, 4))
     axes[0, 3] = 1.0  # mode: identity
@@ -190,7 +194,7 @@ def simulate_sequence(n_frames: int = 100, rng=None, *, angular_speed: float = 0
             estimates[t] = z
             measurements.append(IsotropicBingham(z, kappas[t]))
         else:
-            noise = _anisotropic_noise(kappas[t], gen)
+            noise = anisotropic_noise(kappas[t], gen)
             z = Q.canonical(Q.multiply(centre, noise.sample(1, rng=gen)[0]))
             estimates[t] = z
             measurements.append(likelihood_of(z, noise))
