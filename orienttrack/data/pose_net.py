@@ -29,7 +29,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-__all__ = ["PoseNet", "symmetry_loss", "train_pose_net", "evaluate_pose_net", "load_pose_net",
+__all__ = ["PoseNet", "symmetry_loss", "rotation_loss", "train_pose_net", "evaluate_pose_net", "load_pose_net",
            "images_to_tensor"]
 
 
@@ -64,6 +64,62 @@ def _rotate(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
     w, u = q[..., :1], q[..., 1:]
     t = 2.0 * torch.cross(u, v.expand_as(u), dim=-1)
     return v + w * t + torch.cross(u, t, dim=-1)
+
+
+def _quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4)."""
+    w, x, y, z = q.unbind(-1)
+    return torch.stack([
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1).reshape(q.shape[:-1] + (3, 3))
+
+
+def _six_d_to_matrix(x: torch.Tensor) -> torch.Tensor:
+    """Gram-Schmidt map of the continuous 6-D representation (Zhou et al. 2019) to (..., 3, 3)."""
+    a1, a2 = x[..., :3], x[..., 3:]
+    b1 = F.normalize(a1, dim=-1)
+    b2 = F.normalize(a2 - (b1 * a2).sum(-1, keepdim=True) * b1, dim=-1)
+    b3 = torch.cross(b1, b2, dim=-1)
+    return torch.stack([b1, b2, b3], dim=-1)
+
+
+def _matrix_to_quaternion(R: torch.Tensor) -> torch.Tensor:
+    """Unit quaternions (..., 4), scalar-first, of rotation matrices (..., 3, 3) (Shepperd's method)."""
+    m = R
+    t = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    cands = torch.stack([
+        torch.stack([1 + t, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
+        torch.stack([m[..., 2, 1] - m[..., 1, 2], 1 + 2 * m[..., 0, 0] - t, m[..., 0, 1] + m[..., 1, 0],
+                     m[..., 0, 2] + m[..., 2, 0]], -1),
+        torch.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 + 2 * m[..., 1, 1] - t,
+                     m[..., 1, 2] + m[..., 2, 1]], -1),
+        torch.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1],
+                     1 + 2 * m[..., 2, 2] - t], -1)], -2)  # (..., 4 candidates, 4)
+    diag = torch.stack([t, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1)
+    best = diag.argmax(-1, keepdim=True)
+    q = torch.gather(cands, -2, best.unsqueeze(-1).expand(best.shape + (4,))).squeeze(-2)
+    return F.normalize(q, dim=-1)
+
+
+def rotation_loss(R_pred: torch.Tensor, q_true: torch.Tensor, symmetry) -> torch.Tensor:
+    """:func:`symmetry_loss` computed from predicted rotation matrices (..., 3, 3).
+
+    Finite group: ``min_g (3 - tr(R_pred^T R(q_true ⊗ g))) / 4``, which equals
+    ``min_g 1 - <q_pred, q_true ⊗ g>^2 = sin^2(θ/2)``; continuous symmetry: the axis loss
+    of :func:`symmetry_loss` with ``x_pred = R_pred a``.
+    """
+    spec = _symmetry_spec(symmetry) if not isinstance(symmetry, dict) else symmetry
+    if spec["kind"] == "continuous":
+        a = torch.as_tensor(spec["axis"], dtype=R_pred.dtype)
+        c = ((R_pred @ a) * _rotate(q_true, a)).sum(-1)
+        if spec["flip"]:
+            c = c.abs()
+        return 0.5 * (1.0 - c)
+    g = torch.as_tensor(np.asarray(spec["elements"]), dtype=R_pred.dtype)
+    Rt = _quat_to_matrix(_qmul(q_true.unsqueeze(-2), g))  # (..., m, 3, 3)
+    tr = (R_pred.unsqueeze(-3) * Rt).sum((-1, -2))
+    return ((3.0 - tr) / 4.0).min(dim=-1).values
 
 
 def _symmetry_spec(symmetry) -> dict:
@@ -138,6 +194,12 @@ class PoseNet(nn.Module):
         Number ``K`` of orientation hypotheses of the second head.
     dropout : float
         Dropout probability between the features and the heads.
+    rotation : {"6d", "quaternion"}
+        Output parameterisation of the heads: the continuous 6-D representation mapped
+        to a rotation matrix by Gram-Schmidt (trains faster), or a normalised 4-vector.
+        Either way the outputs are also returned as unit quaternions.
+    batch_norm : bool
+        Batch normalisation after each convolution.
 
     Notes
     -----
@@ -146,7 +208,7 @@ class PoseNet(nn.Module):
     """
 
     def __init__(self, width: int = 32, n_conv: int = 4, feature_dim: int = 256, n_hypotheses: int = 8,
-                 dropout: float = 0.2):
+                 dropout: float = 0.2, rotation: str = "6d", batch_norm: bool = False):
         super().__init__()
         for name, val in (("width", width), ("n_conv", n_conv), ("feature_dim", feature_dim),
                           ("n_hypotheses", n_hypotheses)):
@@ -154,18 +216,25 @@ class PoseNet(nn.Module):
                 raise ValueError(f"{name} must be an int >= 1, got {val!r}")
         if not 0.0 <= dropout < 1.0:
             raise ValueError(f"dropout must lie in [0, 1), got {dropout}")
+        if rotation not in ("6d", "quaternion"):
+            raise ValueError(f"rotation must be '6d' or 'quaternion', got {rotation!r}")
         self.config = {"width": width, "n_conv": n_conv, "feature_dim": feature_dim,
-                       "n_hypotheses": n_hypotheses, "dropout": dropout}
+                       "n_hypotheses": n_hypotheses, "dropout": dropout, "rotation": rotation,
+                       "batch_norm": bool(batch_norm)}
+        dim = 6 if rotation == "6d" else 4
         layers, c_in = [], 3
         for i in range(n_conv):
             c_out = width if i < n_conv // 2 else 2 * width
-            layers += [nn.Conv2d(c_in, c_out, 3, stride=2, padding=1), nn.ReLU(inplace=True)]
+            layers.append(nn.Conv2d(c_in, c_out, 3, stride=2, padding=1, bias=not batch_norm))
+            if batch_norm:
+                layers.append(nn.BatchNorm2d(c_out))
+            layers.append(nn.ReLU(inplace=True))
             c_in = c_out
         self.conv = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(4))
         self.fc = nn.Linear(c_in * 16, feature_dim)
         self.dropout = nn.Dropout(dropout)
-        self.head_quaternion = nn.Linear(feature_dim, 4)
-        self.head_hypotheses = nn.Linear(feature_dim, 4 * n_hypotheses)
+        self.head_rotation = nn.Linear(feature_dim, dim)
+        self.head_hypotheses = nn.Linear(feature_dim, dim * n_hypotheses)
         self.head_confidence = nn.Linear(feature_dim, n_hypotheses)
         self.metadata: dict = {}
 
@@ -184,8 +253,9 @@ class PoseNet(nn.Module):
         Returns
         -------
         dict
-            ``quaternion`` (n, 4) unit; ``features`` (n, D) (before dropout);
-            ``hypotheses`` (n, K, 4) unit; ``confidences`` (n, K) summing to 1;
+            ``quaternion`` (n, 4) unit and ``rotation`` (n, 3, 3) (the same estimate);
+            ``features`` (n, D) (before dropout); ``hypotheses`` (n, K, 4) unit and
+            ``hypothesis_rotations`` (n, K, 3, 3); ``confidences`` (n, K) summing to 1;
             ``confidence_logits`` (n, K).
         """
         return self._heads(self.features(x))
@@ -242,10 +312,16 @@ class PoseNet(nn.Module):
 
     def _heads(self, f: torch.Tensor) -> dict:
         h = self.dropout(f)
-        q = F.normalize(self.head_quaternion(h), dim=-1)
-        hyp = F.normalize(self.head_hypotheses(h).view(-1, self.n_hypotheses, 4), dim=-1)
+        raw = self.head_rotation(h)
+        raw_h = self.head_hypotheses(h).view(len(h), self.n_hypotheses, -1)
+        if self.config["rotation"] == "6d":
+            R, R_h = _six_d_to_matrix(raw), _six_d_to_matrix(raw_h)
+            q, hyp = _matrix_to_quaternion(R), _matrix_to_quaternion(R_h)
+        else:
+            q, hyp = F.normalize(raw, dim=-1), F.normalize(raw_h, dim=-1)
+            R, R_h = _quat_to_matrix(q), _quat_to_matrix(hyp)
         logits = self.head_confidence(h)
-        return {"quaternion": q, "features": f, "hypotheses": hyp,
+        return {"quaternion": q, "rotation": R, "features": f, "hypotheses": hyp, "hypothesis_rotations": R_h,
                 "confidences": torch.softmax(logits, -1), "confidence_logits": logits}
 
     def save(self, path) -> tuple[Path, Path]:
@@ -287,7 +363,7 @@ def load_pose_net(path) -> PoseNet:
 
 def _hypothesis_loss(out: dict, q_true: torch.Tensor, spec: dict, relax: float = 0.1):
     k = out["hypotheses"].shape[1]
-    per = symmetry_loss(out["hypotheses"], q_true.unsqueeze(1).expand(-1, k, -1), spec)  # (n, K)
+    per = rotation_loss(out["hypothesis_rotations"], q_true.unsqueeze(1).expand(-1, k, -1), spec)  # (n, K)
     best = per.argmin(dim=1)
     wta = (1 - relax) * per.min(dim=1).values + relax * per.mean(dim=1)
     return wta.mean(), F.cross_entropy(out["confidence_logits"], best)
@@ -366,7 +442,7 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
                 for g in opt.param_groups:
                     g["lr"] = lr * 0.5 * (1 + math.cos(math.pi * min(frac, 1.0)))
                 out = net(x)
-                l_q = symmetry_loss(out["quaternion"], y, spec).mean()
+                l_q = rotation_loss(out["rotation"], y, spec).mean()
                 l_h, l_c = _hypothesis_loss(out, y, spec)
                 loss = l_q + l_h + 0.1 * l_c
                 opt.zero_grad(set_to_none=True)

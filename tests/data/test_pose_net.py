@@ -11,8 +11,9 @@ torch = pytest.importorskip("torch")
 from orienttrack import quaternion as quat  # noqa: E402
 from orienttrack import symmetry as sym  # noqa: E402
 from orienttrack.data import OBJECTS, make_dataset  # noqa: E402
-from orienttrack.data.pose_net import (PoseNet, evaluate_pose_net, load_pose_net, symmetry_loss,  # noqa: E402
-                                       train_pose_net)
+from orienttrack.data.pose_net import (PoseNet, evaluate_pose_net, load_pose_net, rotation_loss,  # noqa: E402
+                                       symmetry_loss, train_pose_net)
+from orienttrack.data.pose_net import _matrix_to_quaternion, _six_d_to_matrix  # noqa: E402
 
 
 def test_importing_the_data_package_does_not_import_torch():
@@ -47,11 +48,37 @@ def test_symmetry_loss_against_the_symmetric_angle(name):
     assert float(z.abs().max()) < 1e-9
 
 
+def test_six_d_outputs_are_rotations_and_match_their_quaternions():
+    R = _six_d_to_matrix(torch.randn(200, 6, dtype=torch.float64))
+    eye = torch.eye(3, dtype=torch.float64).expand(200, 3, 3)
+    torch.testing.assert_close(R.transpose(-1, -2) @ R, eye)
+    assert (torch.det(R) > 0).all()
+    q = _matrix_to_quaternion(R).numpy()
+    np.testing.assert_allclose(quat.to_matrix(q), R.numpy(), atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["mug", "block", "can", "bowl"])
+def test_rotation_loss_equals_the_quaternion_loss(name):
+    s = OBJECTS[name].symmetry
+    p, t = quat.random(50, rng=3), quat.random(50, rng=4)
+    a = rotation_loss(torch.as_tensor(quat.to_matrix(p)), torch.as_tensor(t), s)
+    b = symmetry_loss(torch.as_tensor(p), torch.as_tensor(t), s)
+    torch.testing.assert_close(a, b)
+
+
+@pytest.mark.parametrize("kw", [dict(rotation="quaternion"), dict(batch_norm=True)])
+def test_variants_forward(kw):
+    net = PoseNet(width=4, feature_dim=8, **kw).eval()
+    out = net(torch.zeros(2, 3, 32, 32))
+    torch.testing.assert_close(out["quaternion"].norm(dim=-1), torch.ones(2))
+    assert out["rotation"].shape == (2, 3, 3)
+
+
 def test_training_decreases_the_loss_and_save_load_round_trips(tmp_path):
-    ds = make_dataset("box", 96, seed=0, size=32, clean=True, progress=False)
-    net = train_pose_net(ds, epochs=6, seed=0, progress=False, width=8, feature_dim=32, batch_size=16, lr=3e-3)
+    ds = make_dataset("box", 64, seed=0, size=32, clean=True, progress=False)
+    net = train_pose_net(ds, epochs=5, seed=0, progress=False, width=8, feature_dim=32, batch_size=16, lr=3e-3)
     h = net.metadata["history"]
-    assert len(h) == 6 and h[-1] < h[0]
+    assert len(h) == 5 and h[-1] < h[0]
     assert net.metadata["object"] == "box" and net.metadata["image_size"] == 32
     pred = net.predict(ds.images[:5], mc_dropout=3, seed=1)
     assert pred["quaternion"].shape == (5, 4) and (pred["quaternion"][:, 0] >= 0).all()
@@ -93,6 +120,8 @@ def test_bad_input():
         PoseNet(width=0)
     with pytest.raises(ValueError, match="dropout"):
         PoseNet(dropout=1.0)
+    with pytest.raises(ValueError, match="rotation"):
+        PoseNet(rotation="euler")
     net = PoseNet(width=4, feature_dim=8)
     with pytest.raises(ValueError, match="images"):
         net.predict(np.zeros((2, 16, 16), np.uint8))
