@@ -101,7 +101,7 @@ class HistogramFilter(Filter):
     """
 
     def __init__(self, prior=None, grid=None, noise=None, outlier_weight=None, frame: str = "body",
-                 k: int = 4, tol: float = 1e-8):
+                 k: int = 4, tol: float = 1e-6):
         super().__init__(noise=noise, outlier_weight=outlier_weight, frame=frame)
         if prior is None:
             prior = Uniform()
