@@ -127,9 +127,10 @@ def _symmetry_of(symmetry):
     """Accept a symmetry group, ``None``, or anything with a ``.symmetry`` attribute."""
     if symmetry is None or isinstance(symmetry, (sym.FiniteSymmetry, sym.ContinuousSymmetry)):
         return symmetry
-    inner = getattr(symmetry, "symmetry", None)
-    if isinstance(inner, (sym.FiniteSymmetry, sym.ContinuousSymmetry)):
-        return inner
+    if hasattr(symmetry, "symmetry"):
+        inner = symmetry.symmetry
+        if inner is None or isinstance(inner, (sym.FiniteSymmetry, sym.ContinuousSymmetry)):
+            return inner
     raise TypeError(
         "symmetry must be a FiniteSymmetry, a ContinuousSymmetry, None, or an object with a "
         f".symmetry attribute, got {type(symmetry).__name__}"

@@ -375,3 +375,14 @@ def test_evaluate_collects_everything():
     assert ev0.summary()["mean_log_likelihood"] == pytest.approx(M.LOG_UNIFORM_DENSITY)
     with pytest.raises(ValueError, match="point must have shape"):
         M.evaluate(dists, truth, point=point[:3])
+
+
+def test_evaluate_accepts_precomputed_modes_and_objects_without_symmetry():
+    truth = quat.random(5, rng=21)
+    dists = [IsotropicBingham(t, 20.0) for t in truth]
+    given = quat.random(5, rng=22)
+    ev = M.evaluate(dists, truth, symmetry=FakeObject(None, np.ones((3, 3))), mode=given)
+    np.testing.assert_allclose(ev.mode_error, quat.angle(given, truth), atol=1e-10)
+    assert not ev.symmetric and ev.add is not None
+    with pytest.raises(ValueError, match=r"mode must have shape \(5, 4\)"):
+        M.evaluate(dists, truth, mode=given[:2])

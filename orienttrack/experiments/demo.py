@@ -23,16 +23,16 @@ numbers mean nothing).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from .components import get_method, require
 from .figures import heatmap_figure
-from .pipeline import BaseEstimatorSettings, Progress
+from .pipeline import Progress
 from .report import Report
-from .tracking import (TrackingSettings, _TrackSize, per_frame_distributions, prepare_estimator, track_video,
+from .tracking import (_TrackSize, _track_size, per_frame_distributions, prepare_estimator, track_video,
                        tracking_figure, tracking_table)
 
 __all__ = ["DEMO_OBJECTS", "demo_size", "run_demo"]
@@ -42,16 +42,13 @@ DEMO_OBJECTS = (("mug", "bingham_regression"), ("block", "comparison"))
 
 
 def demo_size(tiny: bool = False, seed: int = 0) -> _TrackSize:
-    """Data, training and filter sizes of the demo (``tiny``: a seconds-long smoke run)."""
-    if tiny:
-        return _TrackSize(BaseEstimatorSettings(n_train=96, image_size=32, time_budget_s=3.0, epochs=2, width=8,
-                                                feature_dim=32, seed=seed),
-                          n_fit=96, fit_budget_s=2.0, frames=8,
-                          settings=TrackingSettings(histogram_level=1, n_particles=300, hdr_samples=50))
-    return _TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=40.0, epochs=200, width=16,
-                                            feature_dim=128, seed=seed),
-                      n_fit=1200, fit_budget_s=12.0, frames=60,
-                      settings=TrackingSettings(histogram_level=2, n_particles=1500, hdr_samples=200))
+    """Data, training and filter sizes of the demo (``tiny``: a seconds-long smoke run).
+
+    The same base estimator and estimator settings as ``orienttrack track`` (so the two share
+    the cache), with 60-frame videos (8 with ``tiny``).
+    """
+    size = _track_size(tiny, seed)
+    return replace(size, frames=8 if tiny else 60)
 
 
 @dataclass

@@ -266,16 +266,22 @@ class _TrackSize:
     fit_budget_s: float
     frames: int
     settings: TrackingSettings
+    fit_epochs: int = 60
 
 
 def _track_size(tiny: bool, seed: int) -> _TrackSize:
+    """Sizes of ``orienttrack track`` and the demo (``tiny``: a seconds-long smoke run)."""
     if tiny:
-        return _TrackSize(BaseEstimatorSettings(n_train=96, image_size=32, time_budget_s=3.0, epochs=2, width=8,
+        return _TrackSize(BaseEstimatorSettings(n_train=64, image_size=32, time_budget_s=1.5, epochs=1, width=8,
                                                 feature_dim=32, seed=seed),
-                          n_fit=96, fit_budget_s=2.0, frames=8,
-                          settings=TrackingSettings(histogram_level=1, n_particles=300, hdr_samples=50))
-    return _TrackSize(BaseEstimatorSettings(seed=seed), n_fit=1500, fit_budget_s=25.0, frames=100,
-                      settings=TrackingSettings())
+                          n_fit=64, fit_budget_s=1.0, frames=8,
+                          settings=TrackingSettings(histogram_level=1, n_particles=300, hdr_samples=50),
+                          fit_epochs=2)
+    return _TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=40.0, epochs=200, width=16,
+                                            feature_dim=128, seed=seed),
+                      n_fit=1200, fit_budget_s=12.0, frames=100,
+                      settings=TrackingSettings(histogram_level=2, n_particles=1500, hdr_samples=200),
+                      fit_epochs=60)
 
 
 def prepare_estimator(obj_name: str, method_key: str, size, *, seed: int = 0, cache: bool = True,
@@ -299,10 +305,11 @@ def prepare_estimator(obj_name: str, method_key: str, size, *, seed: int = 0, ca
     if method.needs_grid_features:
         log(f"{obj_name}: rendering the grid for {method.long_label}")
         gf_train = grid_features(net, obj_name, 1, size.base.image_size)
-        gf_eval = grid_features(net, obj_name, size.settings.histogram_level, size.base.image_size)
+        gf_eval = (gf_train if size.settings.histogram_level == 1
+                   else grid_features(net, obj_name, size.settings.histogram_level, size.base.image_size))
     log(f"{obj_name}: fitting {method.long_label}")
     est, fit_time = fit_method(method, train, val, grid_features_train=gf_train, time_budget_s=size.fit_budget_s,
-                               seed=seed)
+                               epochs=size.fit_epochs, seed=seed)
     info = {**info, "fit_time_s": fit_time, "method": method.key}
     return net, est, gf_eval, info
 

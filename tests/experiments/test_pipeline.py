@@ -1,0 +1,33 @@
+"""Tests of orienttrack.experiments.pipeline helpers that need no training."""
+
+import io
+
+import numpy as np
+
+from orienttrack import quaternion as quat
+from orienttrack.distributions.bingham import IsotropicBingham
+from orienttrack.distributions.mixture import Mixture
+from orienttrack.experiments.pipeline import Progress, fast_modes
+
+
+def test_fast_modes_match_exact_modes():
+    rng = np.random.default_rng(0)
+    dists = []
+    for _ in range(3):
+        means = quat.random(4, rng=rng)
+        dists.append(Mixture([IsotropicBingham(m, 40.0) for m in means], rng.uniform(0.5, 1.5, 4)))
+    dists.append(IsotropicBingham(quat.random(rng=rng), 10.0))
+    fast = fast_modes(dists)
+    exact = np.stack([d.mode() for d in dists])
+    # separated equal-concentration components: the component mode is the mixture mode to < 1 degree
+    assert np.all(np.degrees(quat.angle(fast, exact)) < 1.0)
+    assert fast_modes([]).shape == (0, 4)
+
+
+def test_progress_prints_timestamped_lines():
+    buf = io.StringIO()
+    log = Progress(True, stream=buf)
+    log("hello")
+    Progress(False, stream=buf)("hidden")
+    out = buf.getvalue()
+    assert out.endswith("] hello\n") and out.startswith("[") and "hidden" not in out
