@@ -408,6 +408,15 @@ class GridHistogram(Distribution):
     def __len__(self) -> int:
         return len(self._grid)
 
+    def _same_support(self, other: "GridHistogram") -> bool:
+        """Whether both histograms have the same support points in the same order."""
+        same_grid = other._grid is self._grid or _fingerprint(other._grid) == _fingerprint(self._grid)
+        return (
+            same_grid
+            and np.array_equal(other._left, self._left)
+            and np.array_equal(other._right, self._right)
+        )
+
     def _push(self, x: np.ndarray) -> np.ndarray:
         return Q._raw_multiply(Q._raw_multiply(self._left, x), self._right)
 
@@ -524,6 +533,12 @@ class GridHistogram(Distribution):
             return self
         if not isinstance(other, Distribution):
             raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
+        if isinstance(other, GridHistogram) and self._same_support(other):
+            # the other interpolant at shared vertices is exactly its vertex values
+            prod = self._probs * other._probs
+            if not prod.any():
+                raise ValueError("the product of these histograms is zero at every grid vertex")
+            return GridHistogram._from_parts(self._grid, prod, self._k, self._left, self._right)
         with np.errstate(divide="ignore"):
             lv = np.log(self._probs) + np.asarray(other.log_prob(self.vertices), dtype=float)
         try:

@@ -103,11 +103,12 @@ class Particles(Distribution):
     The density is the kernel density estimate
     ``p(q) = Σ_i w_i K(q; q_i)`` with ``K(q; q_i) = 2 exp(kappa (q_i·q)^2) / F(kappa)`` the
     isotropic Bingham density with mean ``q_i`` (antipodally symmetric; ``F`` the normaliser
-    over the full S^3, so each kernel integrates to 1 over rotations). Evaluation is exact
-    up to neglected kernel tails below ``1e-16`` of the kernel peak: for a narrow kernel the
-    particles within the kernel's reach are found with a KD-tree, otherwise (and for queries
-    with no particle in reach) the sum is done densely in blocks of at most about 2 million
-    (query, particle) pairs, in log space.
+    over the full S^3, so each kernel integrates to 1 over rotations). The sum is evaluated
+    in log space and never holds more than about 2 million (query, particle) pairs at once:
+    densely in cache-sized blocks, or, for 4,096 particles or more, with a KD-tree range
+    search per query that drops only the terms below ``1e-16`` times that query's largest
+    term (relative error below ``n * 1e-16``, even far from every particle). Queries whose
+    range covers most particles are summed densely.
     """
 
     kind = "particles"
@@ -132,13 +133,15 @@ class Particles(Distribution):
             w = w / total
         self._init(Q.canonical(q), w, _check_bandwidth(bandwidth))
 
-    def _init(self, q, w, bandwidth):
+    def _init(self, q, w, bandwidth, kappa=None):
         self._q = np.ascontiguousarray(q)
         self._q.flags.writeable = False
         self._w = np.asarray(w, dtype=float)
         self._w.flags.writeable = False
         self._bandwidth_arg = bandwidth
-        self._kappa = bandwidth if bandwidth is not None else rule_of_thumb_bandwidth(self._q, self._w)
+        if kappa is None:
+            kappa = bandwidth if bandwidth is not None else rule_of_thumb_bandwidth(self._q, self._w)
+        self._kappa = kappa
         self._log_norm = float(bingham_log_normalizer(np.array([-self._kappa] * 3 + [0.0])))
         self._tree = None
         self._support = None
@@ -305,13 +308,13 @@ class Particles(Distribution):
         n = as_positive_int(n, "n")
         gen = as_rng(rng)
         idx = gen.choice(len(self), size=n, p=self._w)
-        out = self._q[idx]
+        out = self._q[idx]  # stored with canonical sign
         if smooth:
             from .bingham import IsotropicBingham
 
             jitter = IsotropicBingham(Q.identity(), self._kappa).sample(n, rng=gen)
-            out = Q.multiply(out, jitter)
-        return Q.canonical(out)
+            out = Q.canonical(Q._raw_multiply(out, jitter))
+        return out
 
     def resample(self, n=None, rng=None, smooth: bool = False) -> "Particles":
         """Equally weighted :class:`Particles` drawn with :meth:`sample` (default ``n = len(self)``).
@@ -344,12 +347,15 @@ class Particles(Distribution):
         """
         left = as_rotation_or_identity(left, "left")
         right = as_rotation_or_identity(right, "right")
-        q = Q.multiply(Q.multiply(left, self._q), right)
-        obj = Particles.__new__(Particles)
-        obj._init(Q.canonical(q), self._w, self._bandwidth_arg)
-        if self._bandwidth_arg is None:
-            obj._kappa = self._kappa  # the rule of thumb is rotation invariant
-            obj._log_norm = self._log_norm
+        q = Q._raw_multiply(Q._raw_multiply(left, self._q), right)
+        # the rule of thumb is rotation invariant: keep the bandwidth in use
+        return Particles._trusted(Q.canonical(q), self._w, self._bandwidth_arg, self._kappa)
+
+    @classmethod
+    def _trusted(cls, q, w, bandwidth_arg, kappa=None) -> "Particles":
+        """Build from already validated unit quaternions and normalised weights."""
+        obj = cls.__new__(cls)
+        obj._init(q, w, bandwidth_arg, kappa)
         return obj
 
     def compose(self, other: Distribution, rng=None) -> Distribution:
@@ -369,8 +375,8 @@ class Particles(Distribution):
             raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
         if isinstance(other, Uniform):
             return Uniform()
-        draws = other.sample(len(self), rng=as_rng(rng))
-        return Particles(Q.multiply(self._q, draws), self._w, bandwidth=self._bandwidth_arg)
+        draws = Q.as_quaternion(other.sample(len(self), rng=as_rng(rng)), "draws")
+        return Particles._trusted(Q.canonical(Q._raw_multiply(self._q, draws)), self._w, self._bandwidth_arg)
 
     def _compose_left(self, left: Distribution, rng=None) -> Distribution:
         """Particles ``d_i ⊗ q_i`` with ``d_i ~ left`` (called by ``left.compose(self)``)."""
@@ -380,8 +386,8 @@ class Particles(Distribution):
             raise TypeError(f"left must be a Distribution, got {type(left).__name__}")
         if isinstance(left, Uniform):
             return Uniform()
-        draws = left.sample(len(self), rng=as_rng(rng))
-        return Particles(Q.multiply(draws, self._q), self._w, bandwidth=self._bandwidth_arg)
+        draws = Q.as_quaternion(left.sample(len(self), rng=as_rng(rng)), "draws")
+        return Particles._trusted(Q.canonical(Q._raw_multiply(draws, self._q)), self._w, self._bandwidth_arg)
 
     def multiply(self, other: Distribution) -> "Particles":
         """Bayes update: weights ``w_i · other.prob(q_i)``, renormalised (log space).
@@ -403,7 +409,8 @@ class Particles(Distribution):
             raise ValueError(
                 f"the product with {type(other).__name__} gives every particle zero weight"
             )
-        return Particles(self._q, np.exp(lw - lw.max()), bandwidth=self._bandwidth_arg)
+        w = np.exp(lw - lw.max())
+        return Particles._trusted(self._q, w / w.sum(), self._bandwidth_arg)
 
     # ---------------------------------------------------------- serialisation
     def _state(self) -> dict:

@@ -313,6 +313,20 @@ def test_multiply_histogram_on_other_grid(hist, g1):
     np.testing.assert_allclose(prod.probabilities, expected / expected.sum(), rtol=1e-12)
 
 
+def test_multiply_histogram_same_grid(g1):
+    rng = np.random.default_rng(21)
+    a, b = GridHistogram(g1, rng.random(len(g1))), GridHistogram(g1, rng.random(len(g1)))
+    prod = a.multiply(b)
+    expected = a.values * b.prob(g1.vertices)  # the interpolant at its own vertices
+    np.testing.assert_allclose(prod.probabilities, expected / expected.sum(), rtol=1e-10)
+    L = Q.from_rotvec([0.3, 0.2, 0.1])
+    rot = a.rotate(L).multiply(b.rotate(L))
+    np.testing.assert_allclose(rot.probabilities, prod.probabilities, rtol=1e-12)
+    mixed = a.rotate(L).multiply(b)  # different supports: evaluated through b's interpolant
+    expected = a.values * b.prob(a.rotate(L).vertices)
+    np.testing.assert_allclose(mixed.probabilities, expected / expected.sum(), rtol=1e-12)
+
+
 def test_multiply_zero_everywhere_raises(g1):
     f1, f2 = np.zeros(len(g1)), np.zeros(len(g1))
     f1[:10], f2[100:110] = 1.0, 1.0
