@@ -11,10 +11,13 @@ Run ``python benchmarks/bench_normalizer.py``. Prints markdown tables:
    chain with uniform proposals; it is timed on fewer draws and reported per sample).
 
 pyrecest caches its normaliser per ``Z``; the uncached function is timed here.
+``--timer cpu`` measures process CPU time instead of wall-clock time (both libraries are
+single-threaded here), which is steadier on a loaded machine.
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import statistics
@@ -68,13 +71,16 @@ def pyrecest_log_normalizer(Z):
     return math.log(F) + shift if F > 0 and math.isfinite(F) else float("nan")
 
 
+CLOCK = time.perf_counter
+
+
 def median_time(fn, repeats, inner=1):
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         for _ in range(inner):
             fn()
-        times.append((time.perf_counter() - t0) / inner)
+        times.append((CLOCK() - t0) / inner)
     return statistics.median(times)
 
 
@@ -100,6 +106,11 @@ def accuracy_cases(rng):
 
 
 def main():
+    global CLOCK
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--timer", choices=("wall", "cpu"), default="wall")
+    args = parser.parse_args()
+    CLOCK = time.process_time if args.timer == "cpu" else time.perf_counter
     rng = np.random.default_rng(0)
     cases = accuracy_cases(rng)
     ref = np.array([mp_log_normalizer(z) for z in cases])
@@ -136,7 +147,7 @@ def main():
     Zbatch = np.concatenate([np.zeros((100_000, 1)), -(10.0 ** rng.uniform(-2, 5, size=(100_000, 3)))], axis=1)
     t_batch = median_time(lambda: bingham_log_normalizer(Zbatch), 5)
     t_batch_m = median_time(lambda: bingham_moments(Zbatch), 3)
-    print("\n## Time (median of repeats)\n")
+    print(f"\n## Time ({args.timer}-clock, median of repeats)\n")
     print("| task | orienttrack | pyrecest 2.4.2 | ratio (pyrecest / ours) |")
     print("|---|---|---|---|")
     if HAVE_PYRECEST:
@@ -164,7 +175,7 @@ def main():
     if HAVE_PYRECEST:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             try:
                 B = BinghamDistribution.fit_to_moment(np.diag(s_iso))
                 Zp = np.asarray(B.Z, float)
@@ -173,7 +184,7 @@ def main():
                 zp = np.array2string(Zp, precision=4)
             except Exception as exc:  # pragma: no cover
                 zp, err_p = f"failed: {type(exc).__name__}", float("nan")
-            t_p = time.perf_counter() - t0
+            t_p = CLOCK() - t0
         print(f"| pyrecest 2.4.2 | {zp} | {err_p:.1e} | {fmt_t(t_p)} (one run, cold cache) |")
 
     # ---------------------------------------------------------------- sampling
