@@ -159,8 +159,12 @@ def diffusion_kernel(grid, noise, side: str = "right", tol: float = 1e-8) -> sp.
     within the cap where the density can exceed ``tol`` times its peak are evaluated, found
     with a KD-tree range search (the cap uses the weakest concentration); every column
     always keeps at least the vertex nearest to the noise mode's image, so a noise narrower
-    than the grid spacing moves mass to the nearest vertex rather than losing it. Other
-    noise kinds are evaluated densely in blocks (fine up to level 2, 3,240 cells).
+    than the grid spacing moves mass to the nearest vertex rather than losing it. A
+    :class:`~orienttrack.distributions.Mixture` of Binghams gives the weighted sum of its
+    components' kernels (each truncated and normalised on its own). Other noise kinds are
+    evaluated densely in blocks of source columns, ``N^2`` density evaluations (fine up to
+    level 2, 3,240 cells, for closed-form densities; slow for a histogram noise, whose
+    every evaluation is a nearest-vertex search).
 
     Kernels for :class:`~orienttrack.distributions.IsotropicBingham` noise are cached by
     (grid, side, mean, kappa, tol); an isotropic Bingham with identity mean,
@@ -204,6 +208,16 @@ def _build_kernel(grid: Grid, noise, side: str, tol: float) -> sp.csr_matrix:
     V = grid.vertices
     n = V.shape[0]
     log_tol = math.log(tol)
+    from .mixture import Mixture
+
+    if isinstance(noise, Mixture) and all(isinstance(c, Bingham) for c in noise.components):
+        # weighted sum of the (column-stochastic) component kernels, each sparse
+        parts = [w * _build_kernel(grid, c, side, tol) for w, c in zip(noise.weights, noise.components) if w > 0]
+        kernel = sp.csr_matrix(functools.reduce(lambda a, b: a + b, parts))
+        kernel.sort_indices()
+        for arr in (kernel.data, kernel.indices, kernel.indptr):
+            arr.flags.writeable = False
+        return kernel
     rows = cols = logp = None
     if isinstance(noise, Bingham):
         kappa_weak = -float(noise.Z[2])
@@ -299,10 +313,14 @@ class GridHistogram(Distribution):
     vertex values, so its maximum is at the largest vertex (see :meth:`mode`).
 
     The density integrates to 1 exactly only for ``k = 1`` on an equal-area grid (each
-    Voronoi cell of volume ``pi^2/N``). The library grids are only near equal-area; by
-    quasi-Monte-Carlo on the level-2 600-cell grid (3,240 cells) the integral is within
-    about 1e-3 of 1 for ``k = 1`` and within a few 1e-3 for ``k = 4`` for smooth
-    tabulated densities (see the tests for the measured bounds).
+    Voronoi cell of volume ``pi^2/N``); then :attr:`probabilities` are the cell masses. The
+    library grids are only near equal-area: on the level-2 600-cell grid (3,240 cells) the
+    Voronoi volumes have a relative standard deviation of 3.6 % (range 0.84 to 1.10 times
+    ``pi^2/N``), and ``∫ p = Σ_i vol_i p_i`` for ``k = 1``. Measured by scrambled Sobol
+    quasi-Monte-Carlo (2^18 points) for isotropic Bingham tabulations on that grid, the
+    integral minus 1 is 3e-7 / 2e-5 for ``k = 1`` and 6e-6 / -5e-4 for ``k = 4`` at
+    ``kappa = 2 / 10``, and about -6e-3 for both at ``kappa = 30``, which the 13-degree grid
+    no longer resolves.
 
     **Rotation is exact and lazy.** :meth:`rotate` does not re-interpolate: it records a
     pair ``(left, right)`` and the support points become

@@ -358,13 +358,23 @@ def test_kernel_columns_stochastic_and_cached(g2):
 
 
 def test_kernel_sparse_search_matches_dense(g1):
-    # Mixture([noise]) has the same density but no cap search: it is evaluated densely.
+    # a mixture of the noise with a Uniform has a density proportional to the noise plus a
+    # constant; with weight 0 on the uniform it is the noise itself, evaluated densely
     noise = IsotropicBingham(Q.from_rotvec([0.3, -0.2, 0.1]), 60.0)
     for side in ("right", "left"):
         sparse = diffusion_kernel(g1, noise, side=side, tol=1e-6)
-        dense = diffusion_kernel(g1, Mixture([noise]), side=side, tol=1e-6)
+        dense = diffusion_kernel(g1, Mixture([noise, Uniform()], [1.0, 0.0]), side=side, tol=1e-6)
         assert abs(sparse - dense).max() < 1e-13
         assert sparse.nnz == dense.nnz
+
+
+def test_kernel_of_bingham_mixture_is_weighted_sum(g1):
+    a = IsotropicBingham(Q.identity(), 80.0)
+    b = IsotropicBingham(Q.from_rotvec([0.0, 0.0, 0.5]), 30.0)
+    T = diffusion_kernel(g1, Mixture([a, b], [0.25, 0.75]))
+    ref = 0.25 * diffusion_kernel(g1, a) + 0.75 * diffusion_kernel(g1, b)
+    assert abs(T - ref).max() < 1e-15
+    np.testing.assert_allclose(np.asarray(T.sum(axis=0)).ravel(), 1.0, rtol=1e-12)
 
 
 def test_kernel_entries_are_noise_density(g1):
