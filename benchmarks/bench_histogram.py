@@ -128,16 +128,17 @@ def bench_histograms():
         if pr_h is not None:
             m = 2000 if level == 2 else 200
             xs = x[:m]
-            peer = median_time(quiet(lambda: pr_h.pdf(xs))) * (len(x) / m)
+            peer = peer_time(lambda: pr_h.pdf(xs))
+            peer = None if peer is None else peer * (len(x) / m)
         rows.append((f"{tag} prob, 10^6 points, k=4", t4, None, None))
         rows.append((f"{tag} prob, 10^6 points, k=1 (nearest)", t1, peer, "extrap."))
         # tabulation from a Bingham
         t = median_time(lambda: GridHistogram.from_distribution(bingham, grid))
-        peer = median_time(quiet(lambda: HyperhemisphericalGridDistribution.from_distribution(pr_b, n))) if pr_h is not None else None
+        peer = peer_time(lambda: HyperhemisphericalGridDistribution.from_distribution(pr_b, n)) if pr_h is not None else None
         rows.append((f"{tag} from Bingham", t, peer, "incl. grid"))
         # products
         t = median_time(lambda: h4.multiply(h4))
-        peer = median_time(quiet(lambda: pr_h.multiply(pr_h))) if pr_h is not None else None
+        peer = peer_time(lambda: pr_h.multiply(pr_h)) if pr_h is not None else None
         rows.append((f"{tag} multiply histogram × histogram", t, peer, None))
         t = median_time(lambda: h4.multiply(other))
         rows.append((f"{tag} multiply × IsotropicBingham", t, None, None))
@@ -153,7 +154,8 @@ def bench_histograms():
         peer = None
         if pr_h is not None and level == 2:
             np.random.seed(0)
-            peer = median_time(quiet(lambda: pr_h.sample(200)), repeats=1) * (100_000 / 200)
+            peer = peer_time(lambda: pr_h.sample(200), repeats=1)
+            peer = None if peer is None else peer * (100_000 / 200)
         rows.append((f"{tag} sample 10^5", t, peer, "MH, extrap."))
         # composition with isotropic noise
         noise = IsotropicBingham(Q.identity(), 200.0)
@@ -181,7 +183,7 @@ def bench_particles():
     peer_d = None
     if HAVE_PYRECEST:
         peer_d = HyperhemisphericalDiracDistribution(p5.quats, p5.weights)
-        peer = median_time(quiet(lambda: peer_d.sample(1_000_000)))
+        peer = peer_time(lambda: peer_d.sample(1_000_000))
     else:
         peer = None
     rows.append(("sample 10^6 from 10^5 particles (resample)", t, peer, None))
@@ -189,12 +191,12 @@ def bench_particles():
     rows.append(("sample 10^6, smoothed by the kernel", t, None, None))
     lik = IsotropicBingham(Q.from_rotvec([0.1, 0.0, 0.2]), 20.0)
     t = median_time(lambda: p5.multiply(lik))
-    peer = median_time(quiet(lambda: peer_d.reweigh(lambda d: lik.prob(d)))) if peer_d is not None else None
+    peer = peer_time(lambda: peer_d.reweigh(lambda d: lik.prob(d))) if peer_d is not None else None
     rows.append(("multiply (reweight) 10^5 particles × IsotropicBingham", t, peer, None))
     L, R = Q.from_rotvec([0.3, 0.0, -0.4]), Q.from_rotvec([0.0, 1.2, 0.1])
     t = median_time(lambda: p5.rotate(L, R))
     peer = (
-        median_time(quiet(lambda: peer_d.apply_function(lambda d: Q.multiply(Q.multiply(L, d), R)))) if peer_d is not None else None
+        peer_time(lambda: peer_d.apply_function(lambda d: Q.multiply(Q.multiply(L, d), R))) if peer_d is not None else None
     )
     rows.append(("rotate 10^5 particles", t, peer, "apply_function"))
     table("Particles (pyrecest: HyperhemisphericalDiracDistribution)", rows)

@@ -17,7 +17,6 @@ from orienttrack.distributions.particles import Particles, rule_of_thumb_bandwid
 from orienttrack.distributions.uniform import Uniform
 from orienttrack.grids import so3_grid
 
-PI2 = math.pi**2
 
 
 def brute_kde(quats, weights, kappa, q):
