@@ -13,7 +13,6 @@ Functions that take a symmetry also accept ``None`` for the trivial group.
 
 from __future__ import annotations
 
-import numbers
 
 import numpy as np
 
