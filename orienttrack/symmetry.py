@@ -13,9 +13,7 @@ Functions that take a symmetry also accept ``None`` for the trivial group.
 
 from __future__ import annotations
 
-
 import numpy as np
-
 from scipy.spatial import cKDTree
 
 from . import quaternion as quat
