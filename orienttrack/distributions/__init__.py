@@ -5,7 +5,15 @@ density is ``1/pi**2``.
 """
 
 from .base import LOG_UNIFORM_DENSITY, UNIFORM_DENSITY, Distribution, from_dict, load
-from .normalizer import bingham_log_normalizer, bingham_moments
+from .normalizer import (
+    bingham_log_normalizer,
+    bingham_moment_hessian,
+    bingham_moments,
+    fit_bingham_concentrations,
+    fit_isotropic_concentration,
+    isotropic_bingham_log_normalizer,
+)
+from .bingham_sampling import sample_bingham
 from .bingham import Bingham, IsotropicBingham
 from .mixture import Mixture
 from .uniform import Uniform
@@ -22,6 +30,11 @@ __all__ = [
     "Uniform",
     "bingham_log_normalizer",
     "bingham_moments",
+    "bingham_moment_hessian",
+    "fit_bingham_concentrations",
+    "fit_isotropic_concentration",
+    "isotropic_bingham_log_normalizer",
+    "sample_bingham",
     "from_dict",
     "load",
     "UNIFORM_DENSITY",
