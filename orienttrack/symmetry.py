@@ -147,7 +147,8 @@ class FiniteSymmetry:
                            > 1.0 - _GROUP_TOL))
 
     def __hash__(self):
-        return hash(("FiniteSymmetry", self.order, self._name))
+        # Equality compares element sets (names may differ), so only the order is hashed.
+        return hash(("FiniteSymmetry", self.order))
 
     def __reduce__(self):
         return (_rebuild, (np.array(self._elements), self._name))

@@ -64,7 +64,7 @@ def test_order_is_deterministic_and_input_order_free():
     shuffled = np.random.default_rng(0).permutation(g.elements)
     g2 = sym.FiniteSymmetry(-shuffled)
     np.testing.assert_allclose(g2.elements, g.elements, atol=1e-15)
-    assert g2 == g
+    assert g2 == g and hash(g2) == hash(g)
     assert sym.tetrahedral() != g
     assert sym.cyclic(4) != sym.cyclic(4, axis=(1, 0, 0))
 
@@ -364,7 +364,7 @@ def test_symmetrize_trivial_returns_input_and_rejects_continuous():
 
 def test_symmetrize_mixture_of_rotated_copies():
     mixture = pytest.importorskip("orienttrack.distributions.mixture")
-    iso = pytest.importorskip("orienttrack.distributions.isotropic")
+    iso = pytest.importorskip("orienttrack.distributions.bingham")
     mode = quat.from_axis_angle([1, 0, 0], 0.3)
     base = iso.IsotropicBingham(mode, 20.0)
     group = sym.dihedral(2)
