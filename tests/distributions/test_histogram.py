@@ -406,6 +406,10 @@ def test_compose_rotated_histogram_is_consistent(hist):
     b = hist.compose(noise.rotate(left=R, right=Q.conjugate(R))).rotate(L, R)
     q = Q.random(50, rng=16)
     np.testing.assert_allclose(a.prob(q), b.prob(q), rtol=1e-10)
+    # w ⊗ (L X R) = L (L* w L ⊗ X) R
+    c = noise.compose(hist.rotate(L, R))
+    d = noise.rotate(left=Q.conjugate(L), right=L).compose(hist).rotate(L, R)
+    np.testing.assert_allclose(c.prob(q), d.prob(q), rtol=1e-10)
 
 
 def test_compose_with_uniform_and_bad(hist):
