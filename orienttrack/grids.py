@@ -49,7 +49,7 @@ class Grid:
     vertices : array_like of shape (N, 4)
         Scalar-first unit quaternions. They are stored with canonical sign
         (:func:`orienttrack.quaternion.canonical`) in the order given, as a read-only
-        array. No two may represent the same rotation.
+        array. No two should represent the same rotation (not checked here).
     name : str
         Family name of the grid, e.g. ``"so3"`` or ``"healpix"``.
     level : int
