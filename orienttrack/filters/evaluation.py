@@ -111,7 +111,15 @@ def mean_angular_error(beliefs, truth, symmetry=None, estimate: str = "auto") ->
     return float(np.nanmean(e))
 
 
-def mean_log_likelihood(beliefs, truth, missing_as_uniform: bool = True) -> float:
+def _symmetrized(items, symmetry):
+    if symmetry is None:
+        return items
+    from ..symmetry import symmetrize
+
+    return [None if b is None else symmetrize(b, symmetry) for b in items]
+
+
+def mean_log_likelihood(beliefs, truth, missing_as_uniform: bool = True, symmetry=None) -> float:
     """Mean log density of the truth under the beliefs.
 
     Parameters
@@ -121,8 +129,15 @@ def mean_log_likelihood(beliefs, truth, missing_as_uniform: bool = True) -> floa
     missing_as_uniform : bool
         Score a ``None`` belief (a missing frame, no information) as the uniform density
         ``-log(pi^2)``; otherwise skip it.
+    symmetry : FiniteSymmetry, optional
+        Score the density of the truth's symmetry orbit, ``(1/|G|) Σ_g p(truth ⊗ g)``: the
+        density of the symmetrised belief (:func:`orienttrack.symmetry.symmetrize`). A
+        filter with body-frame motion may legitimately break a symmetric object's
+        symmetry (``q ⊗ g ⊗ delta ≠ q ⊗ delta ⊗ g``); this scores it on what the
+        measurements can tell.
     """
     items, t = _beliefs_truth(beliefs, truth)
+    items = _symmetrized(items, symmetry)
     vals = []
     for b, q in zip(items, t):
         if b is None:
@@ -151,7 +166,7 @@ def histogram_hdr_inside(histogram: GridHistogram, truth, levels) -> np.ndarray:
 
 
 def hdr_coverage(beliefs, truth, levels=(0.5, 0.9), n_samples: int = 1000, rng=None,
-                 skip_missing: bool = True) -> np.ndarray:
+                 skip_missing: bool = True, symmetry=None) -> np.ndarray:
     """Fraction of truths inside each belief's HDR of mass ``a``, for each level.
 
     Parameters
@@ -165,6 +180,9 @@ def hdr_coverage(beliefs, truth, levels=(0.5, 0.9), n_samples: int = 1000, rng=N
     skip_missing : bool
         Skip ``None`` beliefs (otherwise they count as uniform: the truth is inside the HDR
         of mass ``a`` with probability ``a``, scored as ``a``).
+    symmetry : FiniteSymmetry, optional
+        Use the symmetrised beliefs (HDRs of the orbit density, by Monte Carlo), as in
+        :func:`mean_log_likelihood`.
 
     Returns
     -------
@@ -172,6 +190,7 @@ def hdr_coverage(beliefs, truth, levels=(0.5, 0.9), n_samples: int = 1000, rng=N
         Coverage fractions; calibrated beliefs give the nominal levels.
     """
     items, t = _beliefs_truth(beliefs, truth)
+    items = _symmetrized(items, symmetry)
     lv = np.atleast_1d(np.asarray(levels, dtype=float))
     if lv.ndim != 1 or np.any(~(lv > 0) | ~(lv < 1)):
         raise ValueError(f"levels must lie in (0, 1), got {levels!r}")

@@ -1,0 +1,168 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from orienttrack import quaternion as Q
+from orienttrack.distributions.bingham import IsotropicBingham
+from orienttrack.distributions.particles import Particles
+from orienttrack.filters import ParticleFilter, evaluation as ev
+from orienttrack.filters import particle_filter as pfm
+
+from .conftest import with_outlier
+
+weights_strategy = st.lists(st.floats(0.0, 1.0), min_size=1, max_size=60).filter(lambda w: sum(w) > 1e-6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(weights_strategy, st.integers(0, 2**31 - 1))
+def test_systematic_and_stratified_counts_are_within_one_of_n_w(w, seed):
+    w = np.asarray(w) / np.sum(w)
+    n = len(w)
+    for name in ("systematic", "residual"):
+        idx = pfm.RESAMPLERS[name](w, rng=seed)
+        counts = np.bincount(idx, minlength=n)
+        assert idx.shape == (n,) and counts.sum() == n
+        assert np.all(counts >= np.floor(n * w) - (name == "systematic"))
+        if name == "systematic":
+            assert np.all(counts <= np.ceil(n * w) + 1e-9)
+    for name in ("stratified", "multinomial"):
+        idx = pfm.RESAMPLERS[name](w, rng=seed)
+        assert idx.shape == (n,) and np.all(w[idx] > 0)
+
+
+def test_systematic_matches_filterpy_for_the_same_offset():
+    filterpy_mc = pytest.importorskip("filterpy.monte_carlo")
+    w = np.random.default_rng(0).random(500)
+    w /= w.sum()
+    np.random.seed(3)
+    theirs = filterpy_mc.systematic_resample(w)
+    np.random.seed(3)
+    u = np.random.random()
+    ours = pfm._search(w, (u + np.arange(500)) / 500)
+    assert np.array_equal(theirs, ours)
+
+
+def test_multinomial_frequencies_follow_the_weights():
+    w = np.array([0.1, 0.2, 0.3, 0.4])
+    idx = np.concatenate([pfm.multinomial_resample(w, rng=s) for s in range(4000)])
+    freq = np.bincount(idx, minlength=4) / idx.size
+    assert np.allclose(freq, w, atol=0.01)
+
+
+def test_resamplers_are_reproducible_and_reject_bad_weights():
+    w = np.random.default_rng(1).random(100)
+    for f in pfm.RESAMPLERS.values():
+        assert np.array_equal(f(w, rng=5), f(w, rng=5))
+    with pytest.raises(ValueError, match="weights must be non-negative with a positive sum"):
+        pfm.systematic_resample([0.0, 0.0])
+    with pytest.raises(ValueError, match="weights must be finite"):
+        pfm.residual_resample([np.nan, 1.0])
+    with pytest.raises(ValueError, match=r"weights must have shape \(n,\)"):
+        pfm.stratified_resample(np.ones((2, 2)))
+
+
+def test_predict_moves_every_particle_by_the_motion_model():
+    prior = IsotropicBingham(Q.identity(), 50.0)
+    d = Q.from_rotvec([0.3, 0.0, -0.1])
+    for frame in ("body", "world"):
+        pf = ParticleFilter(prior, n_particles=50, rng=0)
+        q0 = pf.particles
+        pf.predict(d, frame=frame)
+        expect = Q.multiply(q0, d) if frame == "body" else Q.multiply(d, q0)
+        assert np.allclose(np.abs(np.sum(pf.particles * expect, axis=1)), 1.0)
+    # with noise: the particles' scatter matches the exact composition (Monte Carlo)
+    noise = IsotropicBingham(Q.identity(), 100.0)
+    pf = ParticleFilter(prior, n_particles=20000, noise=noise, rng=1)
+    pf.predict()
+    ref = prior.compose(noise)
+    fit = pf.to_bingham()
+    assert abs(-np.mean(fit.Z[:3]) - ref.kappa) / ref.kappa < 0.05
+
+
+def test_update_reweights_and_ess_triggers_resampling():
+    prior = IsotropicBingham(Q.identity(), 5.0)
+    z = IsotropicBingham(Q.from_rotvec([0.2, 0, 0]), 40.0)
+    pf = ParticleFilter(prior, n_particles=2000, ess_threshold=0.0, rng=2)
+    q = pf.particles
+    pf.update(z)
+    w = z.prob(q)
+    assert np.allclose(pf.weights, w / w.sum()) and pf.n_resamples == 0
+    pf = ParticleFilter(prior, n_particles=2000, ess_threshold=1.0, rng=2)
+    pf.update(z)
+    assert pf.n_resamples == 1 and np.allclose(pf.weights, 1 / 2000)
+
+
+def test_roughening_spreads_duplicates():
+    prior = IsotropicBingham(Q.identity(), 5.0)
+    z = IsotropicBingham(Q.from_rotvec([0.2, 0, 0]), 200.0)
+    plain = ParticleFilter(prior, n_particles=1000, ess_threshold=1.0, roughening=0.0, rng=3)
+    rough = ParticleFilter(prior, n_particles=1000, ess_threshold=1.0, roughening=0.2, rng=3)
+    plain.update(z)
+    rough.update(z)
+    assert len(np.unique(plain.particles.round(12), axis=0)) < 500
+    assert len(np.unique(rough.particles.round(12), axis=0)) == 1000
+    # roughening is small: the cloud's mean barely moves
+    assert np.degrees(Q.angle(plain.mean(), rough.mean())) < 1.0
+
+
+def test_belief_is_particles_and_prior_particles_are_taken_as_is():
+    q = Q.random(30, rng=0)
+    prior = Particles(q, np.arange(30) + 1.0)
+    pf = ParticleFilter(prior, n_particles=30, rng=0)
+    assert np.allclose(pf.weights, prior.weights) and np.allclose(np.abs(np.sum(pf.particles * prior.quats, 1)), 1)
+    assert isinstance(pf.belief, Particles)
+
+
+def test_sequence_properties(seq_robust):
+    seq = seq_robust
+    pf = ParticleFilter(n_particles=3000, noise=seq.motion_noise, outlier_weight=0.05, rng=0)
+    beliefs = pf.run(seq.measurements, seq.deltas)
+    assert ev.mean_angular_error(beliefs, seq.truth) < 0.7 * ev.mean_angular_error(seq.measurements, seq.truth)
+    assert ev.mean_log_likelihood(beliefs, seq.truth) > ev.mean_log_likelihood(seq.measurements, seq.truth)
+    for b in beliefs:
+        assert np.all(np.isfinite(b.quats)) and abs(b.weights.sum() - 1) < 1e-12
+
+
+def test_calibration(seq_clean):
+    seq = seq_clean
+    beliefs = ParticleFilter(n_particles=3000, noise=seq.motion_noise, rng=1).run(seq.measurements, seq.deltas)
+    cov = ev.hdr_coverage(beliefs, seq.truth, levels=(0.5, 0.9), n_samples=500, rng=0)
+    assert np.all(np.abs(cov - [0.5, 0.9]) <= 0.1)
+
+
+def test_lone_outlier_moves_robust_estimate_less_than_5_degrees(seq_robust):
+    seq = seq_robust
+    t = 40
+    missing = list(seq.measurements)
+    missing[t] = None
+    base = ParticleFilter(n_particles=3000, noise=seq.motion_noise, outlier_weight=0.05, rng=4).run(missing, seq.deltas)
+    hit = ParticleFilter(n_particles=3000, noise=seq.motion_noise, outlier_weight=0.05, rng=4).run(with_outlier(seq, t), seq.deltas)
+    for k in (t, t + 1):
+        assert np.degrees(Q.angle(base[k].mean(), hit[k].mean())) < 5.0
+
+
+def test_missing_frame_is_a_pure_predict():
+    noise = IsotropicBingham(Q.identity(), 100.0)
+    d = Q.from_rotvec([0.1, 0, 0])
+    a = ParticleFilter(n_particles=100, noise=noise, rng=7)
+    out = a.run([None, None], deltas=[d])
+    b = ParticleFilter(n_particles=100, noise=noise, rng=7)
+    b.predict(d)
+    assert np.allclose(out[1].quats, Particles(b.particles).quats) and np.allclose(out[1].weights, b.weights)
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="resampler must be one of"):
+        ParticleFilter(resampler="best")
+    with pytest.raises(ValueError, match="ess_threshold must be a number in"):
+        ParticleFilter(ess_threshold=2)
+    with pytest.raises(ValueError, match="roughening must be a finite number"):
+        ParticleFilter(roughening=-1)
+    with pytest.raises(ValueError, match="n_particles must be a positive integer"):
+        ParticleFilter(n_particles=0)
+    with pytest.raises(TypeError, match="rng must be None"):
+        ParticleFilter(rng="seed")
+    pf = ParticleFilter(n_particles=10, rng=0)
+    with pytest.raises(TypeError, match="measurement must be a Distribution or None"):
+        pf.update([1, 0, 0, 0])
