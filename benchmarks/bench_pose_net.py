@@ -32,6 +32,8 @@ def main():
     ap.add_argument("--epochs", type=int, default=40)
     ap.add_argument("--budget", type=float, default=180.0, help="training seconds per object")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=None,
+                    help="torch intra-op threads for training (default: torch's setting)")
     args = ap.parse_args()
 
     import torch
@@ -45,7 +47,8 @@ def main():
         train = make_dataset(name, args.n_train, seed=args.seed, size=args.size, progress=False)
         test = make_dataset(name, args.n_test, seed=args.seed + 1000, size=args.size, progress=False)
         t_data = time.perf_counter() - t
-        net = train_pose_net(train, epochs=args.epochs, time_budget_s=args.budget, seed=args.seed, progress=False)
+        net = train_pose_net(train, epochs=args.epochs, time_budget_s=args.budget, seed=args.seed, progress=False,
+                             num_threads=args.threads)
         m = net.metadata
         r = evaluate_pose_net(net, test)
         pred = net.predict(test.images, mc_dropout=10)
@@ -60,7 +63,7 @@ def main():
         print(f"{name}: median {r['median_deg']:.1f} deg after {m['train_time_s']:.0f} s", flush=True)
 
     print(f"\n### Base pose CNN, {args.size}x{args.size}, budget {args.budget:.0f} s per object, "
-          f"torch threads {torch.get_num_threads()}\n")
+          f"torch threads {args.threads or torch.get_num_threads()}\n")
     print("| object | symmetries | train images | epochs | train time (s) | images/s | median err (deg) | "
           "mean err (deg) | <15 deg | <30 deg | best-of-K median (deg) | MC-dropout spread (deg) | "
           "chance median (deg) | data time (s) |")

@@ -19,6 +19,7 @@ loadable with ``torch.load(weights_only=True)``) next to a JSON file of metadata
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
@@ -34,6 +35,22 @@ __all__ = ["PoseNet", "symmetry_loss", "rotation_loss", "train_pose_net", "evalu
 
 
 # ----------------------------------------------------------------------------- helpers
+
+
+@contextlib.contextmanager
+def _threads(n: int | None):
+    """Temporarily use ``n`` intra-op threads (``None``: leave torch's setting alone)."""
+    if n is None:
+        yield
+        return
+    if not isinstance(n, int) or n < 1:
+        raise ValueError(f"num_threads must be an int >= 1 or None, got {n!r}")
+    old = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
 
 
 def images_to_tensor(images) -> torch.Tensor:
@@ -261,7 +278,8 @@ class PoseNet(nn.Module):
         return self._heads(self.features(x))
 
     @torch.no_grad()
-    def predict(self, images, mc_dropout: int = 0, batch_size: int = 256, seed: int = 0) -> dict:
+    def predict(self, images, mc_dropout: int = 0, batch_size: int = 256, seed: int = 0,
+                num_threads: int | None = None) -> dict:
         """Predict on uint8 images (n, S, S, 3).
 
         Parameters
@@ -272,6 +290,8 @@ class PoseNet(nn.Module):
         batch_size : int
         seed : int
             Seed of the MC-dropout masks.
+        num_threads : int, optional
+            Intra-op threads for this call (default: torch's setting).
 
         Returns
         -------
@@ -288,7 +308,7 @@ class PoseNet(nn.Module):
         mc = []
         arr = np.asarray(images)
         try:
-            with torch.random.fork_rng(devices=[]):
+            with torch.random.fork_rng(devices=[]), _threads(num_threads):
                 torch.manual_seed(seed)
                 for s in range(0, len(arr), batch_size):
                     x = images_to_tensor(arr[s:s + batch_size])
@@ -371,7 +391,7 @@ def _hypothesis_loss(out: dict, q_true: torch.Tensor, spec: dict, relax: float =
 
 def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None, seed: int = 0,
                    progress: bool = True, *, batch_size: int = 64, lr: float = 2e-3, weight_decay: float = 1e-4,
-                   net: PoseNet | None = None, **net_kwargs) -> PoseNet:
+                   net: PoseNet | None = None, num_threads: int | None = None, **net_kwargs) -> PoseNet:
     """Train a :class:`PoseNet` on a :class:`~orienttrack.data.PoseDataset`.
 
     Parameters
@@ -392,6 +412,10 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
         Adam(W) settings.
     net : PoseNet, optional
         Continue training this network instead of a new one.
+    num_threads : int, optional
+        Intra-op threads while training (default: torch's setting, restored afterwards).
+        On a machine whose cores are busy with other work, one thread can be many times
+        faster than several (measured: 646 vs 57 images/s on 2 loaded cores).
     **net_kwargs
         Passed to :class:`PoseNet` for a new network.
 
@@ -416,7 +440,7 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
     total = epochs * steps_per_epoch
     history, step, ep = [], 0, 0
     t0 = time.perf_counter()
-    with torch.random.fork_rng(devices=[]):
+    with torch.random.fork_rng(devices=[]), _threads(num_threads):
         torch.manual_seed(seed)
         if net is None:
             net = PoseNet(**net_kwargs)
@@ -466,7 +490,7 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
     net.metadata = {"object": obj.name, "image_size": int(dataset.images.shape[1]), "symmetry": spec,
                     "history": history, "epochs_run": len(history), "steps": step, "n_train": n,
                     "train_time_s": time.perf_counter() - t0, "seed": int(seed), "lr": lr,
-                    "batch_size": batch_size}
+                    "batch_size": batch_size, "num_threads": num_threads or torch.get_num_threads()}
     return net
 
 
