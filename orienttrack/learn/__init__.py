@@ -36,6 +36,10 @@ _EXPORTS = {
     "DirectHistogramRegression": "baselines",
     "CosineSimilarityHistogram": "baselines",
     "sobol_search": "baselines",
+    "bingham_log_normalizer_torch": "bingham_loss",
+    "isotropic_bingham_log_normalizer_torch": "bingham_loss",
+    "bingham_log_likelihood": "bingham_loss",
+    "isotropic_bingham_log_likelihood": "bingham_loss",
     "SyntheticFeatures": "synthetic",
     "sample_isotropic_bingham": "synthetic",
 }

@@ -1,0 +1,90 @@
+"""The shared estimator machinery: early stopping, budgets, progress, persistence, lazy imports."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+import orienttrack.learn as learn
+from orienttrack.learn.base import Estimator, load_estimator
+from orienttrack.learn.bingham_regression import IsotropicBinghamRegression
+from orienttrack.learn.record import EstimatorInputs
+from orienttrack.learn.synthetic import SyntheticFeatures
+
+
+@pytest.fixture(scope="module")
+def frames():
+    syn = SyntheticFeatures(n_features=4, kappa_easy=50.0, kappa_hard=5.0, seed=0)
+    return syn.frames(200, rng=0), syn.frames(100, rng=1)
+
+
+def test_early_stopping_restores_the_best_epoch(frames):
+    train, val = frames
+    est = IsotropicBinghamRegression(hidden=(16,), lr=3e-2, patience=3).fit(train, val, epochs=200, progress=False)
+    h = [r["val_log_likelihood"] for r in est.history_]
+    assert len(h) < 200  # stopped early
+    best = int(np.argmax(h))
+    assert est.best_epoch_ == best and len(h) == best + 1 + 3
+    assert est.mean_log_likelihood(val, clip=None) == pytest.approx(h[best], abs=1e-4)
+
+
+def test_time_budget_stops_training(frames):
+    train, val = frames
+    est = IsotropicBinghamRegression(hidden=(16,), patience=10**6).fit(train, val, epochs=10**6, time_budget_s=1e-9,
+                                                                       progress=False)
+    assert len(est.history_) == 1
+
+
+def test_progress_bar_runs(frames, capsys):
+    train, val = frames
+    IsotropicBinghamRegression(hidden=(4,)).fit(train, val, epochs=2, progress=True)
+
+
+def test_fit_leaves_the_global_torch_rng_alone(frames):
+    train, val = frames
+    torch.manual_seed(123)
+    expected = torch.rand(3)
+    torch.manual_seed(123)
+    IsotropicBinghamRegression(hidden=(4,)).fit(train, val, epochs=2, progress=False, seed=5)
+    assert torch.equal(torch.rand(3), expected)
+
+
+def test_clipped_mean_log_likelihood(frames):
+    train, val = frames
+    est = learn.FixedIsotropicBingham(kappa=1e4)  # far too confident: many likelihoods below 1e-6
+    ll = est.log_likelihood(val)
+    assert ll.min() < np.log(1e-6)
+    assert est.mean_log_likelihood(val) == pytest.approx(np.mean(np.maximum(ll, np.log(1e-6))))
+
+
+def test_load_rejects_foreign_files(tmp_path):
+    torch.save({"a": torch.zeros(1)}, tmp_path / "x.pt")
+    with pytest.raises(ValueError, match="not an orienttrack estimator"):
+        load_estimator(tmp_path / "x.pt")
+    with pytest.raises(RuntimeError, match="not fitted"):
+        IsotropicBinghamRegression().save(tmp_path / "y.pt")
+    assert issubclass(IsotropicBinghamRegression, Estimator)
+
+
+def test_fit_argument_checks(frames):
+    train, val = frames
+    est = IsotropicBinghamRegression(hidden=(4,))
+    with pytest.raises(ValueError, match="time_budget_s"):
+        est.fit(train, epochs=1, time_budget_s=-1)
+    with pytest.raises(TypeError, match="seed"):
+        est.fit(train, epochs=1, seed=1.5)
+    with pytest.raises(ValueError, match="val has 2 features"):
+        est.fit(train, EstimatorInputs(features=np.zeros((2, 2)), point=val.point[:2], truth=val.truth[:2]), epochs=1)
+    with pytest.raises(ValueError, match="batch_size"):
+        IsotropicBinghamRegression(batch_size=0)
+
+
+def test_import_orienttrack_does_not_import_torch_or_learn():
+    code = "import sys, orienttrack; print('torch' in sys.modules, 'orienttrack.learn' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False"]
+    assert "LearnedComparisonHistogram" in dir(learn)
+    with pytest.raises(AttributeError, match="no attribute"):
+        learn.NotAThing  # noqa: B018
