@@ -151,7 +151,7 @@ class FixedIsotropicBingham(_NonNeuralEstimator):
     search_m : int
         ``2**search_m`` candidates.
     kappa : float, optional
-        Fix the concentration instead of searching.
+        Fix the concentration instead of searching (``fit`` then only checks its inputs).
     """
 
     def __init__(self, log10_range=(-1.0, 5.0), search_m: int = 7, kappa: float | None = None):
@@ -159,16 +159,20 @@ class FixedIsotropicBingham(_NonNeuralEstimator):
         self.log10_range = (float(log10_range[0]), float(log10_range[1]))
         self.search_m = int(search_m)
         self.kappa = None if kappa is None else float(kappa)
+        self._fixed_kappa = self.kappa is not None
         if self.kappa is not None:
             if not (math.isfinite(self.kappa) and self.kappa >= 0):
                 raise ValueError(f"kappa must be finite and >= 0, got {kappa}")
             self._fitted = True
 
     def _config(self):
-        return {"log10_range": list(self.log10_range), "search_m": self.search_m}
+        return {"log10_range": list(self.log10_range), "search_m": self.search_m,
+                "kappa": self.kappa if self._fixed_kappa else None}
 
     def fit(self, train, val=None, *, epochs=1, time_budget_s=None, seed=0, progress=True):
         train, val = self._start_fit(train, val, epochs, time_budget_s, seed)
+        if self._fixed_kappa:
+            return self
         self.kappa, best = sobol_search(lambda k: float(np.mean(_iso_log_likelihood(val.truth, val.point, k))),
                                         self.log10_range, self.search_m, seed)
         self.history_ = [{"kappa": self.kappa, "val_log_likelihood": best}]

@@ -194,3 +194,8 @@ def test_bad_inputs_raise():
         FixedIsotropicBingham(kappa=-1.0)
     with pytest.raises(ValueError, match="features"):
         CosineSimilarityHistogram(SyntheticFeatures(n_features=5).grid_features(so3_grid(0))).fit(bare)
+
+
+def test_fixed_concentration_is_kept_by_fit():
+    fr = SyntheticFeatures(n_features=2).frames(20, rng=0)
+    assert FixedIsotropicBingham(kappa=7.0).fit(fr).kappa == 7.0
