@@ -88,16 +88,27 @@ def as_quaternion(q, name: str = "q") -> np.ndarray:
     """
     if _is_scipy_rotation(q):
         return from_scipy(q)
-    arr = as_finite_array(q, name, last_dim=4)
-    norm = np.linalg.norm(arr, axis=-1, keepdims=True)
-    bad = np.abs(norm - 1.0) > UNIT_TOLERANCE
-    if np.any(bad):
-        worst = float(np.max(np.abs(norm - 1.0)))
-        raise ValueError(
-            f"{name} must be unit quaternions (|q| = 1 within {UNIT_TOLERANCE:g}); "
-            f"largest deviation {worst:.3g}. Call quaternion.normalize first if intended."
-        )
-    return arr / norm
+    try:
+        arr = np.asarray(q, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a numeric array, got {type(q).__name__}") from exc
+    if arr.ndim == 0 or arr.shape[-1] != 4:
+        raise ValueError(f"{name} must have shape (..., 4), got shape {arr.shape}")
+    # one pass: |q|^2 is NaN/inf for non-finite input and fails the comparison
+    n2 = np.einsum("...i,...i->...", arr, arr)
+    dev = np.abs(n2 - 1.0)
+    if not np.all(dev <= 2.0 * UNIT_TOLERANCE):
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite (found NaN or inf)")
+        worst = float(np.max(np.abs(np.sqrt(n2) - 1.0)))
+        if worst > UNIT_TOLERANCE:
+            raise ValueError(
+                f"{name} must be unit quaternions (|q| = 1 within {UNIT_TOLERANCE:g}); "
+                f"largest deviation {worst:.3g}. Call quaternion.normalize first if intended."
+            )
+    if dev.size and float(dev.max()) > 4e-16:
+        arr = arr / np.sqrt(n2)[..., None]
+    return arr
 
 
 def normalize(q) -> np.ndarray:

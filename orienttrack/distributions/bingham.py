@@ -107,6 +107,8 @@ class Bingham(Distribution):
         self._M.flags.writeable = False
         self._Z.flags.writeable = False
         self._log_norm = float(bingham_log_normalizer(self._Z))
+        self._A = (self._M * self._Z) @ self._M.T
+        self._A.flags.writeable = False
 
     # -------------------------------------------------------------- parameters
     @property
@@ -127,7 +129,7 @@ class Bingham(Distribution):
     @property
     def exponent_matrix(self) -> np.ndarray:
         """``A = M diag(Z) Mᵀ`` (4, 4): the density is ``∝ exp(qᵀ A q)``."""
-        return (self._M * self._Z) @ self._M.T
+        return self._A
 
     def moments(self) -> np.ndarray:
         """``E[(M_iᵀ q)^2]`` along each principal axis, shape (4,), summing to 1."""
@@ -144,8 +146,7 @@ class Bingham(Distribution):
     # ---------------------------------------------------------------- density
     def log_prob(self, q) -> np.ndarray:
         q = Q.as_quaternion(q)
-        proj = q @ self._M
-        return _LOG2 - self._log_norm + (proj * proj) @ self._Z
+        return (_LOG2 - self._log_norm) + np.einsum("...i,ij,...j->...", q, self._A, q)
 
     def sample(self, n, rng=None) -> np.ndarray:
         return sample_bingham(self._M, self._Z, n, rng=rng)

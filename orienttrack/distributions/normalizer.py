@@ -413,51 +413,67 @@ def fit_bingham_concentrations(moments, *, max_concentration: float = MAX_CONCEN
         Zf = np.concatenate([np.zeros((yv.shape[0], 1)), yv], axis=1)
         return _chunked(_log_normalizer_sorted_any, Zf, 1) - np.einsum("bi,bi->b", tv, yv)
 
+    def evaluate(yv, tv):
+        """Objective, gradient and Hessian (free block) from one quadrature pass."""
+        Zf = np.concatenate([np.zeros((yv.shape[0], 1)), yv], axis=1)
+        logF, m, H = bingham_moment_hessian(Zf)
+        return logF - np.einsum("bi,bi->b", tv, yv), m[:, 1:] - tv, H[:, 1:, 1:]
+
+    # cached objective, gradient and Hessian at the current iterate of every point
+    f_cur, g_cur, H_cur = evaluate(y, target)
     active = np.ones(n, dtype=bool)
     for _ in range(max_iter):
         idx = np.nonzero(active)[0]
         if idx.size == 0:
             break
-        yi = y[idx]
-        Zf = np.concatenate([np.zeros((idx.size, 1)), yi], axis=1)
-        _, m, H = bingham_moment_hessian(Zf)
-        g = m[:, 1:] - target[idx]
+        yi, g, Hk, ti = y[idx], g_cur[idx], H_cur[idx], target[idx]
         at_bound = (yi <= lo) & (g > 0)
-        conv = np.all((np.abs(g) <= tol * target[idx] + 1e-15) | at_bound, axis=1)
+        conv = np.all((np.abs(g) <= tol * ti + 1e-15) | at_bound, axis=1)
         active[idx[conv]] = False
         keep = ~conv
         if not np.any(keep):
             break
-        idx, yi, g, Hk, at_bound = idx[keep], yi[keep], g[keep], H[keep][:, 1:, 1:], at_bound[keep]
+        idx, yi, g, Hk, at_bound, ti = idx[keep], yi[keep], g[keep], Hk[keep], at_bound[keep], ti[keep]
         # Newton direction on the free variables (bound-active ones are held fixed).
         free = ~at_bound
         g_free = np.where(free, g, 0.0)
         Hf = np.where(free[:, :, None] & free[:, None, :], Hk, 0.0)
-        diag_fix = np.where(free, 0.0, 1.0)
-        Hf = Hf + diag_fix[:, :, None] * np.eye(3)
+        Hf = Hf + np.where(free, 0.0, 1.0)[:, :, None] * np.eye(3)
         scale = 1.0 / np.sqrt(np.maximum(np.einsum("bii->bi", Hf), 1e-300))
         Hs = Hf * scale[:, :, None] * scale[:, None, :]
         step = -scale * np.linalg.solve(Hs, (scale * g_free)[..., None])[..., 0]
         step = np.where(free, step, 0.0)
-        # backtracking line search on the convex objective
-        ti = target[idx]
-        f0 = objective(yi, ti)
+        f0 = f_cur[idx]
         slope = np.einsum("bi,bi->b", g_free, step)
-        t = np.ones(idx.size)
-        accepted = np.zeros(idx.size, dtype=bool)
-        y_new = yi.copy()
-        for _ls in range(30):
-            pending = ~accepted
-            if not np.any(pending):
-                break
-            trial = np.clip(yi[pending] + t[pending, None] * step[pending], lo, None)
-            f1 = objective(trial, ti[pending])
-            ok = f1 <= f0[pending] + 1e-4 * t[pending] * slope[pending] + 1e-13 * np.abs(f0[pending])
-            where = np.nonzero(pending)[0]
-            y_new[where[ok]] = trial[ok]
-            accepted[where[ok]] = True
-            t[where[~ok]] *= 0.5
-        y[idx] = y_new
+
+        def armijo(f1, t, sel):
+            return f1 <= f0[sel] + 1e-4 * t * slope[sel] + 1e-13 * np.abs(f0[sel])
+
+        # full step first, evaluated with its gradient and Hessian (reused when accepted)
+        trial = np.clip(yi + step, lo, None)
+        f1, g1, H1 = evaluate(trial, ti)
+        ok = armijo(f1, 1.0, slice(None))
+        y[idx[ok]] = trial[ok]
+        f_cur[idx[ok]], g_cur[idx[ok]], H_cur[idx[ok]] = f1[ok], g1[ok], H1[ok]
+        # backtracking (cheap objective only) for the rest; re-evaluate where it lands
+        back = np.nonzero(~ok)[0]
+        if back.size:
+            t = np.full(back.size, 0.5)
+            y_new = yi[back].copy()
+            accepted = np.zeros(back.size, dtype=bool)
+            for _ls in range(30):
+                pending = np.nonzero(~accepted)[0]
+                if pending.size == 0:
+                    break
+                sel = back[pending]
+                cand = np.clip(yi[sel] + t[pending, None] * step[sel], lo, None)
+                good = armijo(objective(cand, ti[sel]), t[pending], sel)
+                y_new[pending[good]] = cand[good]
+                accepted[pending[good]] = True
+                t[pending[~good]] *= 0.5
+            rows = idx[back]
+            y[rows] = y_new
+            f_cur[rows], g_cur[rows], H_cur[rows] = evaluate(y_new, ti[back])
     y = np.clip(y, lo, None)
 
     Z_sorted = np.concatenate([np.zeros((n, 1)), y], axis=1)
