@@ -6,6 +6,18 @@ package. Public names are loaded on first access.
 Inputs are plain arrays (:class:`EstimatorInputs`, :class:`GridFeatures`); every estimator
 has ``fit(train, val=None, ...)``, ``predict(batch)``, ``log_likelihood(batch)``,
 ``save(path)`` and ``load(path)`` (:mod:`orienttrack.learn.base`).
+
+Example
+-------
+>>> from orienttrack.grids import so3_grid
+>>> from orienttrack.learn import SyntheticFeatures, LearnedComparisonHistogram
+>>> syn = SyntheticFeatures(n_features=16, seed=0)
+>>> train, val = syn.frames(200, rng=1), syn.frames(50, rng=2)
+>>> est = LearnedComparisonHistogram(syn.grid_features(so3_grid(1)), hidden=32)
+>>> est = est.fit(train, val, epochs=2, progress=False)
+>>> hists = est.predict(val[:3], syn.grid_features(so3_grid(2)))  # any grid level
+>>> len(hists), len(hists[0])
+(3, 3240)
 """
 
 from __future__ import annotations
