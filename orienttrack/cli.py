@@ -13,6 +13,7 @@ Run ``orienttrack <command> --help`` for the options. The same command is availa
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 
 __all__ = ["build_parser", "main"]
@@ -62,15 +63,19 @@ def _cmd_track(args) -> int:
 
 
 def _missing_data_commands(args) -> int:
-    raise SystemExit("orienttrack: error: the data commands need orienttrack.data.add_data_commands, "
-                     "which this installation does not provide")
+    print("orienttrack: error: the data commands need orienttrack.data.cli.add_data_commands, "
+          "which this installation does not provide", file=sys.stderr)
+    return 2
 
 
 def _mount_data_commands(sub) -> None:
-    try:
-        from .data import add_data_commands
-    except ImportError:
-        add_data_commands = None
+    add_data_commands = None
+    for module in ("orienttrack.data", "orienttrack.data.cli"):
+        try:
+            add_data_commands = getattr(importlib.import_module(module), "add_data_commands")
+            break
+        except (ImportError, AttributeError):
+            continue
     if add_data_commands is not None:
         add_data_commands(sub)
         return

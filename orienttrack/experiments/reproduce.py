@@ -506,6 +506,7 @@ def _write_report(report: Report, profile: Profile, results, methods, tracking_r
                 "and feature is synthetic and the base estimator is small, so absolute values differ. Each row "
                 "states the paper's claim, what this run measured, and whether they agree.")
     report.table(_claims_markdown(claims))
+    report.text(_caveats(results, ll_grouped, keys))
 
     report.results = {
         "profile": profile.name, "seed": seed, "wall_time_s": wall,
@@ -522,6 +523,26 @@ def _write_report(report: Report, profile: Profile, results, methods, tracking_r
         "tracking": {tr.object_name: {"method": tr.method, "summary": tr.summary()} for tr in tracking_results},
         "claims": claims,
     }
+
+
+def _caveats(results, ll_grouped, keys) -> str:
+    """Plain statements of where this run cannot support the paper's comparisons."""
+    notes = []
+    weak = [r for r in results if r.base["test_point_error_median_deg"] > 45.0]
+    if weak:
+        notes.append("The base pose estimator is weak on " + ", ".join(
+            f"{r.name} (median error {r.base['test_point_error_median_deg']:.0f} deg)" for r in weak)
+            + ": its features and point estimates carry little information, so every method stays close to "
+              "the uniform distribution there and rankings among methods are not informative. Larger profiles "
+              "train it longer.")
+    near = [k for k in keys if k != "uniform" and abs(ll_grouped["All"][k] - metrics.LOG_UNIFORM_DENSITY) < _MARGIN]
+    if near:
+        notes.append(f"{len(near)} of {len(keys) - 1} methods are within {_MARGIN:g} of the uniform log-likelihood "
+                     "in the All row.")
+    notes.append("The paper's numbers come from YCB-Video with PoseCNN / DenseFusion features; these come from "
+                 "synthetic renders and a small CNN trained here, so only the direction of each comparison, not "
+                 "its size, can be compared.")
+    return "**Where this run differs from the paper's setting.** " + " ".join(notes)
 
 
 def _cores() -> int:
