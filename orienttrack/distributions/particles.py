@@ -59,10 +59,11 @@ def rule_of_thumb_bandwidth(quats, weights) -> float:
     """
     q = Q.as_quaternion(quats, "quats")
     w = np.asarray(weights, dtype=float)
-    mean = Q.average(q, w)
-    rel = Q.multiply(Q.conjugate(mean), q)
-    sq = np.sum(Q.to_rotvec(rel) ** 2, axis=-1)
-    sigma2 = float(np.dot(w, sq)) / 3.0
+    scatter = (q * w[:, None]).T @ q
+    mean = np.linalg.eigh(0.5 * (scatter + scatter.T))[1][:, -1]
+    c = np.minimum(np.abs(q @ mean), 1.0)
+    angle = 2.0 * np.arctan2(np.sqrt(np.maximum(1.0 - c * c, 0.0)), c)  # to the mean rotation
+    sigma2 = float(np.dot(w, angle * angle)) / 3.0
     n_eff = 1.0 / float(np.dot(w, w))
     d = 3
     h2 = sigma2 * (4.0 / ((d + 2) * n_eff)) ** (2.0 / (d + 4))
