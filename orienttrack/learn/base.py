@@ -44,8 +44,15 @@ _REGISTRY: dict[str, type] = {}
 
 
 def register_estimator(cls):
-    """Class decorator: make ``cls`` loadable by :func:`load_estimator` under ``cls.__name__``."""
+    """Class decorator: make ``cls`` loadable by :func:`load_estimator` under ``cls.__name__``.
+
+    Overrides of the protocol methods without a docstring get the base class's.
+    """
     _REGISTRY[cls.__name__] = cls
+    for name in ("fit", "predict", "log_likelihood"):
+        fn = cls.__dict__.get(name)
+        if fn is not None and not (fn.__doc__ or "").strip():
+            fn.__doc__ = getattr(Estimator, name).__doc__
     return cls
 
 
@@ -289,6 +296,15 @@ class TorchEstimator(Estimator):
 
     # ---------------------------------------------------------------- fitting
     def fit(self, train, val=None, *, epochs: int = 100, time_budget_s=None, seed: int = 0, progress: bool = True):
+        """Train by minibatch Adam with early stopping on the validation log-likelihood.
+
+        See :meth:`Estimator.fit` for the parameters. Each epoch visits the training frames
+        once in a seeded random order; after it the mean validation log-likelihood is
+        recorded in :attr:`history_`; training stops after ``patience`` epochs without
+        improvement, after ``epochs`` epochs or when ``time_budget_s`` is spent, and the
+        best epoch's weights are restored (:attr:`best_epoch_`). The global torch RNG is
+        left as it was.
+        """
         train = self._check_batch(train, "train", need_truth=True)
         val = train if val is None else self._check_batch(val, "val", need_truth=True)
         _check_fit_args(epochs, time_budget_s, seed)

@@ -307,4 +307,5 @@ class HistogramNet(nn.Module):
                        dropout_layers=1)
 
     def forward(self, features: torch.Tensor) -> torch.Tensor:
+        """Logits (B, N) from features (B, F)."""
         return self.net(features)
