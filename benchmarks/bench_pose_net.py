@@ -14,6 +14,7 @@ estimator, so there is no peer column.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -41,6 +42,7 @@ def main():
     from orienttrack.data.pose_net import evaluate_pose_net, train_pose_net
 
     rows = []
+    print(f"load average at start: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     for name in args.objects:
         o = OBJECTS[name]
         t = time.perf_counter()

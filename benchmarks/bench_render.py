@@ -9,6 +9,7 @@ pyrecest has no renderer, so there is no peer column here.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -34,6 +35,7 @@ def main():
     ap.add_argument("--objects", nargs="+", default=["mug", "block", "bowl"])
     args = ap.parse_args()
     backends = ["numpy"] + (["gl"] if gl_available() else [])
+    print(f"load average at start: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     if "gl" not in backends:
         print("OpenGL unavailable: numpy rasteriser only")
     q = quat.random(args.n, rng=0)

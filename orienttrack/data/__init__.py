@@ -37,9 +37,11 @@ __all__ = [
     "train_pose_net",
     "load_pose_net",
     "symmetry_loss",
+    "rotation_loss",
+    "evaluate_pose_net",
 ]
 
-_TORCH_NAMES = {"PoseNet", "train_pose_net", "load_pose_net", "symmetry_loss"}
+_TORCH_NAMES = {"PoseNet", "train_pose_net", "load_pose_net", "symmetry_loss", "rotation_loss", "evaluate_pose_net"}
 
 
 def __getattr__(name):

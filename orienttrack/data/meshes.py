@@ -110,7 +110,9 @@ class Mesh:
 
     def sample_surface(self, n: int, rng=None) -> np.ndarray:
         """Points drawn uniformly by area on the surface, shape (n, 3), metres."""
-        gen = np.random.default_rng(rng) if not isinstance(rng, np.random.Generator) else rng
+        from .._validation import as_rng
+
+        gen = as_rng(rng)
         a = self.areas
         idx = gen.choice(len(a), size=n, p=a / a.sum())
         r1, r2 = gen.random((2, n))

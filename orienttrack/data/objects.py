@@ -28,12 +28,14 @@ of the group's rotation axes), so mesh and group agree in whatever frame the gro
 
 from __future__ import annotations
 
+import functools
 import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validation import as_rng
 from . import meshes
 
 __all__ = ["SyntheticObject", "OBJECTS", "get_object", "object_names"]
@@ -78,7 +80,7 @@ class SyntheticObject:
         """Bounding-sphere radius about the origin, metres."""
         return self.mesh.radius
 
-    @property
+    @functools.cached_property
     def diameter(self) -> float:
         """Largest distance between two model points, metres (ADD thresholds use 10%)."""
         p = self.model_points
@@ -113,8 +115,7 @@ class SyntheticObject:
         if rng is None:
             ang = 2 * np.pi * np.arange(n_continuous) / n_continuous
         else:
-            ang = np.random.default_rng(rng).uniform(0, 2 * np.pi, n_continuous) if not isinstance(
-                rng, np.random.Generator) else rng.uniform(0, 2 * np.pi, n_continuous)
+            ang = as_rng(rng).uniform(0, 2 * np.pi, n_continuous)
         rot = quat.from_axis_angle(np.broadcast_to(self.continuous_axis, (n_continuous, 3)), ang)
         if self.continuous_flip:
             rot = np.concatenate([rot, quat.multiply(rot, flip_quaternion(self.continuous_axis))])

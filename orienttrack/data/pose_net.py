@@ -225,7 +225,7 @@ class PoseNet(nn.Module):
     """
 
     def __init__(self, width: int = 32, n_conv: int = 4, feature_dim: int = 256, n_hypotheses: int = 8,
-                 dropout: float = 0.2, rotation: str = "6d", batch_norm: bool = False):
+                 dropout: float = 0.2, rotation: str = "6d", batch_norm: bool = True):
         super().__init__()
         for name, val in (("width", width), ("n_conv", n_conv), ("feature_dim", feature_dim),
                           ("n_hypotheses", n_hypotheses)):

@@ -66,7 +66,7 @@ def test_rotation_loss_equals_the_quaternion_loss(name):
     torch.testing.assert_close(a, b)
 
 
-@pytest.mark.parametrize("kw", [dict(rotation="quaternion"), dict(batch_norm=True)])
+@pytest.mark.parametrize("kw", [dict(rotation="quaternion"), dict(batch_norm=False)])
 def test_variants_forward(kw):
     net = PoseNet(width=4, feature_dim=8, **kw).eval()
     out = net(torch.zeros(2, 3, 32, 32))
@@ -106,6 +106,13 @@ def test_training_is_seeded_and_respects_the_time_budget():
     np.testing.assert_array_equal(a.predict(ds.images)["quaternion"], b.predict(ds.images)["quaternion"])
     c = train_pose_net(ds, seed=3, epochs=1000, time_budget_s=0.5, progress=False, width=4, feature_dim=16)
     assert c.metadata["epochs_run"] < 1000
+    before = torch.get_num_threads()
+    d = train_pose_net(ds, seed=3, num_threads=1, **kw)
+    assert torch.get_num_threads() == before and d.metadata["num_threads"] == 1
+    np.testing.assert_allclose(d.predict(ds.images, num_threads=1)["quaternion"],
+                               a.predict(ds.images)["quaternion"], atol=1e-4)
+    with pytest.raises(ValueError, match="num_threads"):
+        train_pose_net(ds, num_threads=0, **kw)
 
 
 def test_evaluate_reports_symmetric_errors():

@@ -181,3 +181,20 @@ def test_bad_input_raises(kwargs, exc, match):
 def test_auto_backend_resolves():
     assert resolve_backend("auto") in ("gl", "numpy")
     assert resolve_backend("numpy") == "numpy"
+
+
+def test_auto_falls_back_to_numpy_without_opengl(monkeypatch, caplog):
+    from orienttrack.data import renderer_gl
+
+    def broken():
+        raise RuntimeError("OpenGL rendering unavailable: no EGL")
+
+    monkeypatch.setattr(renderer_gl, "get_renderer", broken)
+    with caplog.at_level("INFO", logger="orienttrack.data.render"):
+        assert resolve_backend("auto") == "numpy"
+    assert "numpy rasteriser" in caplog.text
+    assert not any(r.levelname == "WARNING" for r in caplog.records)
+    with pytest.raises(RuntimeError, match="backend='gl'"):
+        resolve_backend("gl")
+    im = render("mug", quat.identity(), size=16, clean=True)  # auto still renders
+    assert im.shape == (16, 16, 3)
