@@ -24,8 +24,24 @@ from pathlib import Path
 
 DOCS = Path(__file__).resolve().parent
 DEFAULT_OUTPUT = DOCS / "_build" / "html"
-#: Module specs handed to pdoc; ``!`` excludes (private helpers are not part of the API).
-MODULES = ("orienttrack", "!orienttrack._validation")
+PACKAGE = "orienttrack"
+
+
+def public_modules(package: str = PACKAGE) -> list[str]:
+    """Every importable module of ``package`` whose dotted name has no ``_``-prefixed part.
+
+    Listed explicitly because pdoc follows a package's ``__all__``, which names the
+    re-exported classes and functions rather than the submodules.
+    """
+    import importlib
+    import pkgutil
+
+    root = importlib.import_module(package)
+    names = [package]
+    for info in pkgutil.walk_packages(root.__path__, prefix=package + "."):
+        if not any(part.startswith("_") for part in info.name.split(".")):
+            names.append(info.name)
+    return sorted(names)
 
 
 def _render_guides(output: Path) -> list[Path]:
@@ -85,7 +101,7 @@ def build(output=DEFAULT_OUTPUT, strict: bool = False) -> Path:
                           footer_text="orienttrack API reference")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        pdoc.pdoc(*MODULES, output_directory=output)
+        pdoc.pdoc(*public_modules(), output_directory=output)
     messages = [str(w.message) for w in caught]
     for m in messages:
         print(f"warning: {m}", file=sys.stderr)
