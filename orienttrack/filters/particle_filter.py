@@ -2,7 +2,8 @@
 
 * **predict** moves every particle by the motion model, ``q_i ⊗ delta ⊗ w_i`` (body frame)
   or ``w_i ⊗ delta ⊗ q_i`` (world frame), with one independent noise draw ``w_i`` per
-  particle;
+  particle (an isotropic Bingham about the identity is drawn by inverse-CDF sampling of its
+  rotation angle, :func:`sample_isotropic_noise`);
 * **update** multiplies the weights by the likelihood at the particles (log space), then
   resamples when the effective sample size ``1 / Σ w_i²`` falls below
   ``ess_threshold · n``, and roughens the resampled set.
@@ -39,6 +40,7 @@ import numpy as np
 from .. import quaternion as Q
 from .._validation import as_finite_array, as_positive_int, as_rng
 from ..distributions.base import Distribution
+from ..distributions.bingham import IsotropicBingham
 from ..distributions.particles import Particles
 from ..distributions.uniform import Uniform
 from .base import Filter, as_delta
@@ -50,6 +52,7 @@ __all__ = [
     "residual_resample",
     "multinomial_resample",
     "RESAMPLERS",
+    "sample_isotropic_noise",
 ]
 
 _LOG_PI2 = math.log(math.pi**2)
@@ -116,6 +119,53 @@ def residual_resample(weights, rng=None) -> np.ndarray:
     resid = nw - copies
     extra = _search(resid / resid.sum(), np.sort(as_rng(rng).random(rest)))
     return np.sort(np.concatenate([base, extra]))
+
+
+_ANGLE_TABLES: dict = {}
+_TABLE_SIZE = 8193
+
+
+def _angle_table(kappa: float):
+    """Inverse CDF of the rotation angle of ``IsotropicBingham(identity, kappa)``, tabulated.
+
+    With Haar measure the angle ``theta`` has density ``(1 - cos theta) / pi`` on ``[0, pi]``,
+    so the isotropic Bingham's angle has density ``∝ sin²(theta/2) exp(kappa cos²(theta/2))``.
+    It is tabulated on ``theta = pi u^2`` (dense near 0, where a concentrated noise lives; 8,193
+    nodes), integrated with the trapezoid rule in log-shifted form and inverted by linear
+    interpolation.
+    """
+    hit = _ANGLE_TABLES.get(kappa)
+    if hit is not None:
+        return hit
+    u = np.linspace(0.0, 1.0, _TABLE_SIZE)
+    theta = np.pi * u * u
+    logp = 2.0 * np.log(np.maximum(np.sin(theta / 2.0), 1e-300)) - kappa * np.sin(theta / 2.0) ** 2
+    p = np.exp(logp - logp.max())
+    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(theta))])
+    cdf /= cdf[-1]
+    if len(_ANGLE_TABLES) > 64:
+        _ANGLE_TABLES.clear()
+    _ANGLE_TABLES[kappa] = (cdf, theta)
+    return cdf, theta
+
+
+def sample_isotropic_noise(kappa: float, n: int, rng=None) -> np.ndarray:
+    """Draw ``n`` rotations from ``IsotropicBingham(identity, kappa)`` (fast path for noise).
+
+    The rotation angle by inverse-CDF sampling from a cached table (see :func:`_angle_table`),
+    the axis uniform on the sphere.
+
+    Returns
+    -------
+    numpy.ndarray of shape (n, 4), canonical sign.
+    """
+    gen = as_rng(rng)
+    cdf, theta = _angle_table(float(kappa))
+    angle = np.interp(gen.random(n), cdf, theta)
+    axis = gen.standard_normal((n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    half = 0.5 * angle
+    return np.concatenate([np.cos(half)[:, None], np.sin(half)[:, None] * axis], axis=1)
 
 
 #: Resamplers by name.
@@ -232,7 +282,10 @@ class ParticleFilter(Filter):
                 q = Q.random(self.n_particles, rng=self.rng)
                 self._w = np.full(self.n_particles, 1.0 / self.n_particles)
             else:
-                w = np.asarray(noise.sample(self.n_particles, rng=self.rng), dtype=float)
+                if isinstance(noise, IsotropicBingham) and abs(abs(noise.mean[0]) - 1.0) < 1e-15:
+                    w = sample_isotropic_noise(noise.kappa, self.n_particles, self.rng)
+                else:
+                    w = np.asarray(noise.sample(self.n_particles, rng=self.rng), dtype=float)
                 q = Q._raw_multiply(q, w) if frame == "body" else Q._raw_multiply(w, q)
         self._q = q / np.linalg.norm(q, axis=-1, keepdims=True)
 

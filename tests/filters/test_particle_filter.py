@@ -166,3 +166,18 @@ def test_bad_input():
     pf = ParticleFilter(n_particles=10, rng=0)
     with pytest.raises(TypeError, match="measurement must be a Distribution or None"):
         pf.update([1, 0, 0, 0])
+
+
+@pytest.mark.parametrize("kappa", [2.0, 400.0, 1e5])
+def test_fast_isotropic_noise_sampler_matches_the_bingham_sampler(kappa):
+    x = pfm.sample_isotropic_noise(kappa, 40000, rng=0)
+    y = IsotropicBingham(Q.identity(), kappa).sample(40000, rng=1)
+    assert np.allclose(np.linalg.norm(x, axis=1), 1.0)
+    ax, ay = Q.angle(x, Q.identity()), Q.angle(y, Q.identity())
+    qs = [0.1, 0.25, 0.5, 0.75, 0.9]
+    assert np.allclose(np.quantile(ax, qs), np.quantile(ay, qs), rtol=0.03)
+    # the axis is uniform: the mean axis-weighted vector vanishes and the scatter is isotropic
+    S = x.T @ x / len(x)
+    assert np.allclose(S[1:, 1:], np.eye(3) * S[1:, 1:].trace() / 3, atol=0.01)
+    fit = IsotropicBingham.fit(x, mode=Q.identity())
+    assert abs(np.log(max(fit.kappa, 1e-9) / kappa)) < 0.05 or kappa < 5
