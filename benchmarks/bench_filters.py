@@ -28,10 +28,10 @@ repeats). Prints markdown tables:
 from __future__ import annotations
 
 import os
-import resource
 import statistics
 import sys
 import time
+import tracemalloc
 import warnings
 
 os.environ.setdefault("PYRECEST_BACKEND", "numpy")
@@ -165,9 +165,13 @@ def _bingham_rows(rows):
     z = Q.random(rng=rng)
     like = IsotropicBingham(z, 100.0)
 
-    for label, noise in (("anisotropic noise", aniso), ("isotropic noise", iso)):
-        f = BinghamFilter(prior, noise=noise)
+    iso_prior = IsotropicBingham(Q.random(rng=rng), 50.0)
+    for label, noise, start in (("anisotropic noise", aniso, prior), ("isotropic noise and prior", iso, iso_prior)):
+        f = BinghamFilter(start, noise=noise)
         delta = Q.from_rotvec([0.01, 0.02, 0.0])
+        one = BinghamFilter(start, noise=noise)
+        one.predict()
+        exact = start.compose(noise)
 
         def ours():
             f.predict(delta)
@@ -178,7 +182,6 @@ def _bingham_rows(rows):
         t_py, note = None, ""
         if HAVE_PYRECEST:
             pf = PyrecestBinghamFilter()
-            pf.filter_state = BinghamDistribution(np.array(prior.Z), np.array(prior.M))
             bw = BinghamDistribution(np.array(noise.Z), np.array(noise.M))
             bv = BinghamDistribution(np.array([-100.0, -100.0, -100.0, 0.0]), np.eye(4)[:, [1, 2, 3, 0]])
 
@@ -189,12 +192,15 @@ def _bingham_rows(rows):
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
+                    pf.filter_state = BinghamDistribution(np.array(start.Z), np.array(start.M))
+                    pf.predict_identity(bw)
+                    z_py = float(np.asarray(pf.filter_state.Z)[0])
+                    note = (f"; after one predict z1: pyrecest {z_py:.1f}, orienttrack {one.Z[0, 0]:.1f}, "
+                            f"Bingham.compose {exact.Z[0]:.1f}")
+                    pf.filter_state = BinghamDistribution(np.array(start.Z), np.array(start.M))
                     theirs()
                     t_py = median_time(theirs)
-                    zs = np.asarray(pf.filter_state.Z)
-                    if label == "isotropic noise":
-                        note = f" (pyrecest's belief after the steps: Z = {np.round(zs, 1).tolist()})"
-            except Exception as exc:  # pyrecest's moment fit with repeated eigenvalues
+            except Exception as exc:  # pragma: no cover
                 note = f" (pyrecest raised {type(exc).__name__})"
         rows.append(f"| Bingham filter predict+update, 1 track, {label}{note} | {ms(t_py)} | {ms(t_ours)} | {ratio(t_py, t_ours)} |")
 
@@ -210,7 +216,7 @@ def _bingham_rows(rows):
             fb.update(A)
 
         step()
-        t = median_time(step, repeats=max(REPEATS, 20))
+        t = median_time(step, repeats=max(REPEATS, 50))
         rows.append(f"| Bingham filter predict+update, {B} batched tracks (isotropic noise) | | {ms(t)} | |")
 
 
@@ -236,14 +242,15 @@ def _histogram_rows(rows):
     rows.append(f"| pyrecest HyperhemisphericalGridFilter, 4,000 cells (dense N x N transition per step) | {ms(t_py)} | | |")
     for name, grid in (("600-cell level 2, 3,240 cells", so3_grid(2)), ("HEALPix level 2, 4,608 cells", healpix_so3_grid(2)),
                        ("600-cell level 3, 25,680 cells", so3_grid(3))):
-        rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        tracemalloc.start()
         t0 = time.perf_counter()
         hf = HistogramFilter(grid=grid, noise=noise)
         hf.predict(delta)  # builds and caches the kernel
         build = time.perf_counter() - t0
         hf.update(like_b)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
         K = hf._kernel(noise, "body", hf._left, hf._right)
-        rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         hist_like = GridHistogram.from_distribution(like_b, grid)
 
         def step_b():
@@ -256,7 +263,8 @@ def _histogram_rows(rows):
 
         t_b = median_time(step_b, repeats=max(REPEATS, 10))
         t_h = median_time(step_h, repeats=max(REPEATS, 5))
-        mem = f"kernel {K.nnz:,} nonzeros ({(K.data.nbytes + K.indices.nbytes + K.indptr.nbytes) / 2**20:.0f} MiB), built once in {build:.1f} s; peak RSS +{(rss1 - rss0) / 1024:.0f} MiB"
+        mem = (f"kernel {K.nnz:,} nonzeros, {(K.data.nbytes + K.indices.nbytes + K.indptr.nbytes) / 2**20:.0f} MiB, "
+               f"built once in {build:.1f} s, peak traced allocation while building {peak / 2**20:.0f} MiB")
         cmp = t_py if "4,608" in name else None
         rows.append(f"| HistogramFilter {name}, Bingham likelihood ({mem}) | {ms(cmp)} | {ms(t_b)} | {ratio(cmp, t_b)} |")
         rows.append(f"| HistogramFilter {name}, histogram likelihood | | {ms(t_h)} | |")
@@ -271,7 +279,7 @@ def _particle_rows(rows):
         prior = IsotropicBingham(Q.from_rotvec([0.1, 0.2, 0.3]), 50.0)
         pf = ParticleFilter(prior, n_particles=n, noise=noise, rng=0)
         for label, like in (("Bingham likelihood", like_b), ("histogram likelihood (level 2)", hist_like)):
-            def step():
+            def step(like=like):
                 pf.predict(delta)
                 pf.update(like)
 

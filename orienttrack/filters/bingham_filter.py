@@ -15,7 +15,21 @@ estimation involving 180 degree symmetry", 2014; as in libDirectional):
   (a histogram, particles) goes through the deterministic-sampling update of the Unscented
   Bingham Filter (Gilitschenski, Kurz, Julier and Hanebeck, "Unscented orientation
   estimation based on the Bingham distribution", 2016): sigma points of the prior whose
-  weights are multiplied by the likelihood, then refitted.
+  weights are multiplied by the likelihood, then refitted. It is applied progressively
+  (Hanebeck's progressive Bayes): the likelihood enters as ``l^g`` in steps sized so that
+  no sigma point's factor drops below 0.8 of the largest, with fresh sigma points each
+  step; with the centre weight 0.4 each step is exact in the concentrated (Gaussian) limit,
+  so a likelihood narrower than the prior does not collapse the belief onto one sigma
+  point. Checked against the exact product: within 3% in the concentrations for
+  likelihoods up to half the prior's concentration, about 9% at five times it.
+
+Speed
+-----
+Concentrated beliefs (every ``|z_i| >= 50``) use an asymptotic series for the normaliser and
+its moments (exact to about 1e-7, see ``_series_terms``), which costs microseconds per track
+instead of a quadrature; broader ones use the exact normaliser
+(:mod:`orienttrack.distributions.normalizer`). Isotropic noise about the identity keeps the
+axes, so its prediction needs no eigendecomposition.
 
 ``B`` independent tracks are filtered as one vectorised filter: the state is the arrays
 ``M`` of shape ``(B, 4, 4)`` and ``Z`` of shape ``(B, 4)`` (ascending, ``Z[:, -1] == 0``,

@@ -275,8 +275,8 @@ class ParticleFilter(Filter):
         noise = self._noise(noise)
         d = as_delta(delta, "delta")
         q = self._q
-        if d is not None:
-            q = Q._raw_multiply(q, d) if frame == "body" else Q._raw_multiply(d, q)
+        if d is not None:  # q ⊗ d = R(d) q, d ⊗ q = L(d) q: one (n, 4) x (4, 4) product
+            q = q @ (Q.right_matrix(d) if frame == "body" else Q.left_matrix(d)).T
         if noise is not None:
             if isinstance(noise, Uniform):
                 q = Q.random(self.n_particles, rng=self.rng)
