@@ -239,6 +239,17 @@ unit4 = st.lists(st.floats(-1, 1, allow_nan=False), min_size=4, max_size=4).filt
 
 
 @settings(max_examples=60, deadline=None)
+@given(unit4)
+def test_axis_angle_coordinates_have_the_rotation_angle_as_radius(v):
+    q = Q.normalize(v)
+    x = plot.axis_angle_coordinates(q)
+    assert np.linalg.norm(x) == pytest.approx(float(Q.to_scipy(q).magnitude()), abs=1e-9)
+    assert np.linalg.norm(x) <= math.pi + 1e-12
+    assert Q.angle(Q.from_rotvec(x), q) < 1e-7  # the point is the rotation itself
+    np.testing.assert_allclose(plot.axis_angle_coordinates(-q), x, atol=1e-12)  # sign-invariant
+
+
+@settings(max_examples=60, deadline=None)
 @given(unit4, st.lists(st.floats(-1, 1, allow_nan=False), min_size=3, max_size=3).filter(
     lambda v: np.linalg.norm(v) > 0.1))
 def test_swing_twist_factorises_the_rotation(v, axis):
@@ -352,6 +363,14 @@ def test_tracking_plots_errors_and_log_likelihoods_of_posteriors(tmp_path):
     np.testing.assert_allclose(ll, [p.log_prob(t) for p, t in zip(posts, truth)])
     assert _line(fig, "uniform").get_ydata()[0] == pytest.approx(-2.2894597, abs=1e-6)
     fig.savefig(tmp_path / "track.png", dpi=40)
+
+
+def test_tracking_accepts_posteriors_of_every_kind(distribution):
+    truth = Q.random(3, rng=9)
+    fig = plot.tracking(posteriors={"d": [distribution] * 3}, truth=truth)
+    np.testing.assert_allclose(_line(fig, "loglik:d").get_ydata(), distribution.log_prob(truth), rtol=1e-9)
+    want = np.degrees(Q.angle(distribution.mode(), truth))
+    np.testing.assert_allclose(_line(fig, "error:d").get_ydata(), want, atol=1e-7)
 
 
 def test_tracking_estimates_with_symmetry_and_radians():
