@@ -1,4 +1,5 @@
-"""The API reference builds from the numpydoc docstrings (skips when pdoc is missing)."""
+"""The API reference builds from the numpydoc docstrings (those tests skip when pdoc is
+missing), and every public name has a docstring."""
 
 from __future__ import annotations
 
@@ -13,11 +14,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 
-pytest.importorskip("pdoc", reason="pdoc is not installed (pip install pdoc): API reference not built")
-
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory) -> Path:
+    pytest.importorskip("pdoc", reason="pdoc is not installed (pip install pdoc): API reference not built")
     out = tmp_path_factory.mktemp("api")
     subprocess.run([sys.executable, str(DOCS / "build.py"), str(out)], check=True, timeout=300,
                    cwd=ROOT, capture_output=True)
@@ -54,3 +54,41 @@ def test_guides_are_rendered(built):
     for guide in ["conventions", "api"]:
         text = (built / "guide" / f"{guide}.html").read_text(encoding="utf-8")
         assert "<h1" in text and "<table>" in text, guide
+
+
+def _public_modules():
+    sys.path.insert(0, str(DOCS))
+    try:
+        from build import public_modules
+    finally:
+        sys.path.remove(str(DOCS))
+    return public_modules()
+
+
+def _undocumented(module_name: str) -> list[str]:
+    import inspect
+
+    mod = importlib.import_module(module_name)
+    missing = [] if (mod.__doc__ or "").strip() else [f"{module_name} (module docstring)"]
+    for name in getattr(mod, "__all__", []):
+        obj = getattr(mod, name)
+        if (inspect.isclass(obj) or inspect.isfunction(obj)) and not (obj.__doc__ or "").strip():
+            missing.append(f"{module_name}.{name}")
+        if not inspect.isclass(obj):
+            continue
+        for attr, value in vars(obj).items():
+            if attr.startswith("_"):
+                continue
+            func = value.fget if isinstance(value, property) else getattr(value, "__func__", value)
+            if not inspect.isfunction(func) or (func.__doc__ or "").strip():
+                continue
+            inherited = any((getattr(getattr(base, attr, None), "__doc__", None) or "").strip()
+                            for base in obj.__mro__[1:])
+            if not inherited:
+                missing.append(f"{module_name}.{name}.{attr}")
+    return missing
+
+
+def test_every_public_name_of_every_module_has_a_docstring():
+    missing = [m for name in _public_modules() for m in _undocumented(name)]
+    assert not missing, "undocumented public names:\n" + "\n".join(missing)
