@@ -4,6 +4,7 @@ missing), and every public name has a docstring."""
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import re
 import subprocess
 import sys
@@ -57,12 +58,10 @@ def test_guides_are_rendered(built):
 
 
 def _public_modules():
-    sys.path.insert(0, str(DOCS))
-    try:
-        from build import public_modules
-    finally:
-        sys.path.remove(str(DOCS))
-    return public_modules()
+    spec = importlib.util.spec_from_file_location("orienttrack_docs_build", DOCS / "build.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.public_modules()
 
 
 def _undocumented(module_name: str) -> list[str]:
