@@ -8,7 +8,8 @@
   the cell masses exactly (cells sorted by density; the truth's cell is its nearest support
   point). For any other kind the HDR level is found by Monte Carlo from the belief's own
   samples' log densities: the truth lies in the HDR of mass ``a`` when the fraction of
-  samples denser than the truth is below ``a``.
+  samples denser than the truth is below ``a`` (for particles the samples are drawn from
+  their kernel density estimate, whose density is the one evaluated).
 
 A calibrated belief has coverage equal to the nominal mass. Angles are in radians;
 densities are w.r.t. the rotation measure of total volume ``pi**2``.
@@ -205,7 +206,12 @@ def hdr_coverage(beliefs, truth, levels=(0.5, 0.9), n_samples: int = 1000, rng=N
         if isinstance(b, GridHistogram):
             rows.append(histogram_hdr_inside(b, q, lv).astype(float))
             continue
-        lp = np.asarray(b.log_prob(b.sample(n_samples, rng=gen)), dtype=float)
+        if isinstance(b, Particles):
+            # draws from the kernel density itself, not the particles (which sit on its peaks)
+            draws = b.sample(n_samples, rng=gen, smooth=True)
+        else:
+            draws = b.sample(n_samples, rng=gen)
+        lp = np.asarray(b.log_prob(draws), dtype=float)
         lt = float(b.log_prob(q))
         above = np.count_nonzero(lp > lt)
         equal = np.count_nonzero(lp == lt)
