@@ -92,8 +92,8 @@ def main() -> None:
     fig = plot.tracking(errors=errors, log_likelihoods=ll, title=f"{OBJECT} ({symmetry.name}): symmetric errors")
     out = output_dir()
     fig.savefig(out / "symmetric_object.png", dpi=110)
-    fig = plot.axis_angle_heatmap(posteriors["histogram filter"][t], truth=Q.multiply(truth[t], symmetry.elements),
-                                  hdr=0.9, title=f"histogram-filter belief at frame {t}: {symmetry.order} symmetric modes")
+    fig = plot.axis_angle_heatmap(posteriors["histogram filter"][t], truth=copies, hdr=0.9,
+                                  title=f"histogram-filter belief at frame {t}: {symmetry.order} symmetric modes")
     fig.savefig(out / "symmetric_object_belief.png", dpi=110)
     print(f"\nfigures in {out}/")
 

@@ -63,7 +63,7 @@ def main() -> None:
         "bingham": BinghamFilter(noise=noise, outlier_weight=eps).run([m.to_bingham() for m in measurements]),
     }
 
-    print(f"\n| method | median error (deg) | frames within 20 deg | mean log-likelihood of truth |")
+    print("\n| method | median error (deg) | frames within 20 deg | mean log-likelihood of truth |")
     print("| --- | ---: | ---: | ---: |")
     errors = {}
     for name, beliefs in posteriors.items():

@@ -424,7 +424,7 @@ def axis_angle_heatmap(distribution=None, points=None, *, values=None, level: in
         point_size = float(np.clip(3000.0 / max(coloured.size, 1), 6.0, 60.0))
     fig, axes = _heatmap_axes(projection, ax, figsize)
     for axis, dims in zip(axes, _PROJECTIONS_2D if projection == "2d" else [(0, 1, 2)]):
-        def xyz(idx):
+        def xyz(idx, dims=dims):
             return [coords[idx, d] for d in dims]
 
         if faint.size:

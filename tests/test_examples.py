@@ -24,6 +24,6 @@ def test_there_are_examples():
 def test_example_runs(script, tmp_path):
     env = dict(os.environ, ORIENTTRACK_FAST="1", MPLBACKEND="Agg", ORIENTTRACK_OUTPUT=str(tmp_path))
     proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env, capture_output=True,
-                          text=True, timeout=TIMEOUT_S)
+                          text=True, timeout=TIMEOUT_S, check=False)
     assert proc.returncode == 0, f"{script.name} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     assert proc.stdout.strip(), f"{script.name} printed nothing"

@@ -6,7 +6,6 @@ that it runs inside the normal test suite. Skips when nbclient or a Jupyter kern
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest

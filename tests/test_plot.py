@@ -13,7 +13,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import integrate, optimize
-from scipy.spatial.transform import Rotation
 
 from orienttrack import plot
 from orienttrack import quaternion as Q
@@ -24,7 +23,7 @@ from orienttrack.grids import so3_grid
 from orienttrack.symmetry import cyclic
 
 matplotlib = pytest.importorskip("matplotlib")
-from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.figure import Figure
 
 MU = Q.from_rotvec([0.4, -0.9, 0.5])
 LEVEL = 1  # 420 rotations: enough to exercise every path quickly
@@ -185,10 +184,17 @@ def _isotropic_hdr_reference(kappa: float, mass: float) -> float:
     dV = pi (1 - cos theta) d theta and the unnormalised density is
     exp(kappa cos^2(theta/2)).
     """
-    f = lambda t: math.exp(kappa * (math.cos(t / 2) ** 2 - 1))  # noqa: E731
-    vol = lambda t: math.pi * (1 - math.cos(t))  # noqa: E731
-    total = integrate.quad(lambda t: f(t) * vol(t), 0, math.pi, epsabs=0, epsrel=1e-12)[0]
-    held = lambda a: integrate.quad(lambda t: f(t) * vol(t), 0, a, epsabs=0, epsrel=1e-12)[0] / total  # noqa: E731
+    def f(t):
+        return math.exp(kappa * (math.cos(t / 2) ** 2 - 1))
+
+    def mass_density(t):
+        return f(t) * math.pi * (1 - math.cos(t))
+
+    total = integrate.quad(mass_density, 0, math.pi, epsabs=0, epsrel=1e-12)[0]
+
+    def held(a):
+        return integrate.quad(mass_density, 0, a, epsabs=0, epsrel=1e-12)[0] / total
+
     edge = optimize.brentq(lambda a: held(a) - mass, 1e-9, math.pi)
     return f(edge) / total
 
