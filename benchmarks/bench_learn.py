@@ -178,7 +178,8 @@ def main():
     print("|---|---|---|---|")
     n_pr = 20
     samples = test.dropout_samples[:n_pr]
-    ours, _ = median_time(lambda: [MCDropoutBingham().predict(test[i:i + 1]) for i in range(n_pr)], R)
+    sub = test[:n_pr]
+    ours, _ = median_time(lambda: MCDropoutBingham().predict(sub), R)
 
     def pr_fit():
         out = []

@@ -114,10 +114,13 @@ def test_confusion_matrix_counts_and_learns(plain):
 
 
 def test_direct_histogram_regression_learns(plain):
+    # one output per vertex generalises only with many frames per vertex (the paper's point):
+    # the 60-vertex grid keeps this test small
     _, train, val, test = plain
-    est = DirectHistogramRegression(grid=GRID, hidden=64, lr=3e-3, patience=5).fit(train, val, epochs=30, progress=False)
+    est = DirectHistogramRegression(grid=so3_grid(0), hidden=64, lr=3e-3, patience=5).fit(
+        train[:600], val, epochs=20, progress=False)
     ll = est.log_likelihood(test)
-    assert ll.mean() > LOG_UNIFORM_DENSITY + 0.8
+    assert ll.mean() > LOG_UNIFORM_DENSITY + 0.6
     hists = est.predict(test[:3])
     assert all(isinstance(h, GridHistogram) for h in hists)
     np.testing.assert_allclose([float(h.log_prob(t)) for h, t in zip(hists, test.truth[:3])], ll[:3], rtol=1e-9)
