@@ -30,7 +30,7 @@ import numpy as np
 
 from .components import get_method, require
 from .figures import heatmap_figure
-from .pipeline import Progress
+from .pipeline import Progress, scene_settings
 from .report import Report
 from .tracking import (_TrackSize, _track_size, per_frame_distributions, prepare_estimator, track_video,
                        tracking_figure, tracking_table)
@@ -107,7 +107,8 @@ def run_demo(out="orienttrack-demo", frames: int | None = None, tiny: bool = Fal
                                                     progress=log)
         log(f"{obj_name}: rendering a {n_frames}-frame video")
         video = data.make_video(obj_name, n_frames=n_frames, seed=seed + 100, size=size.base.image_size,
-                                occlusion_events=1 if n_frames >= 20 else 0, cache=cache)
+                                occlusion_events=1 if n_frames >= 20 else 0,
+                                settings=scene_settings(size.base.scene), cache=cache)
         dists = per_frame_distributions(net, est, method_key, video.frames, grid_features_eval=gf_eval, seed=seed)
         log(f"{obj_name}: tracking with the filters")
         res = track_video(video, dists, obj, method=method_key, settings=size.settings, seed=seed, progress=log)
@@ -130,7 +131,9 @@ def run_demo(out="orienttrack-demo", frames: int | None = None, tiny: bool = Fal
         "A non-symmetric object (mug) and a symmetric one (block, 8 indistinguishable orientations) "
         f"filmed for {n_frames} frames with one occlusion event. Per-frame distributions come from the "
         "paper's Bingham Regression (mug) and Learned Comparison histogram (block) on a small base pose "
-        "estimator trained here; the filters fuse them with a random-walk motion model. Errors are "
+        "estimator trained here; the filters fuse them with a random-walk motion model, each frame's "
+        f"likelihood raised to the power {size.settings.likelihood_power:g} (consecutive frames' errors are "
+        "correlated, so they are not counted as independent). Errors are "
         "symmetric rotation angles of the mode (degrees), log-likelihoods of the truth are clipped at 1e-6 "
         "(uniform: -2.29), HDR columns are the fraction of frames whose truth lies in the estimate's "
         "50% / 90% highest-density region (calibrated: 0.50 / 0.90)."

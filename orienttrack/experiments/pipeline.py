@@ -30,7 +30,8 @@ from .. import metrics
 from .components import Method, require
 
 __all__ = ["Progress", "BaseEstimatorSettings", "base_estimator", "estimator_inputs", "grid_features",
-           "fit_method", "predict_method", "evaluate_method", "fast_modes", "MethodResult", "models_dir"]
+           "fit_method", "predict_method", "evaluate_method", "fast_modes", "MethodResult", "models_dir", "SCENES",
+           "scene_settings"]
 
 
 class Progress:
@@ -78,6 +79,11 @@ class BaseEstimatorSettings:
         :class:`~orienttrack.data.pose_net.PoseNet` size.
     seed : int
         Seed of the data and the training.
+    scene : {"realistic", "simple"}
+        Scene of every image (:func:`scene_settings`): the renderer's realistic defaults
+        (random textured background, clutter, occluders, noise, random light) or a simple
+        scene (plain background, no clutter, fewer occluders, little noise), on which the
+        small base estimator learns within a CPU budget of seconds.
     """
 
     n_train: int = 2000
@@ -87,10 +93,33 @@ class BaseEstimatorSettings:
     width: int = 16
     feature_dim: int = 128
     seed: int = 0
+    scene: str = "realistic"
+
+    def __post_init__(self):
+        if self.scene not in SCENES:
+            raise ValueError(f"scene must be one of {', '.join(SCENES)}, got {self.scene!r}")
 
     def as_dict(self) -> dict:
         """Plain dict of the settings."""
         return dict(self.__dict__)
+
+
+#: Scene kinds of :func:`scene_settings`.
+SCENES = ("realistic", "simple")
+
+
+def scene_settings(scene: str):
+    """The :class:`~orienttrack.data.render.RenderSettings` of a scene kind.
+
+    ``"realistic"``: the renderer's defaults. ``"simple"``: plain background, no clutter,
+    an occluder in 15% of the images, pixel noise 0.01, random light.
+    """
+    rs = require("orienttrack.data.render:RenderSettings", "the scene settings")
+    if scene == "realistic":
+        return rs()
+    if scene == "simple":
+        return rs(background="plain", distractors=0, occlusion=0.15, noise=0.01, lighting="random")
+    raise ValueError(f"scene must be one of {', '.join(SCENES)}, got {scene!r}")
 
 
 def models_dir() -> Path:
@@ -133,7 +162,8 @@ def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, 
         except (OSError, RuntimeError, ValueError, KeyError):
             log(f"{obj}: cached base estimator unreadable, retraining")
     log(f"{obj}: rendering {settings.n_train} training images ({settings.image_size} px)")
-    ds = data.make_dataset(obj, settings.n_train, seed=settings.seed, size=settings.image_size, progress=False)
+    ds = data.make_dataset(obj, settings.n_train, seed=settings.seed, size=settings.image_size, progress=False,
+                           settings=scene_settings(settings.scene), cache=cache)
     log(f"{obj}: training the base pose estimator (budget {settings.time_budget_s:.0f} s)")
     t = time.perf_counter()
     net = pose_net.train_pose_net(ds, epochs=settings.epochs, time_budget_s=settings.time_budget_s,

@@ -28,7 +28,6 @@ naming it (:class:`.components.MissingComponentError`).
 
 from __future__ import annotations
 
-import math
 import platform
 import time
 from dataclasses import dataclass, field
@@ -39,10 +38,10 @@ import numpy as np
 from .. import metrics
 from .components import FILTERS, PAPER_METHODS, get_method, require
 from .figures import filtering_figure, grouped_bar_figure, heatmap_figure
-from .pipeline import (BaseEstimatorSettings, MethodResult, Progress, base_estimator, estimator_inputs,
-                       evaluate_method, fit_method, grid_features)
+from .pipeline import (BaseEstimatorSettings, Progress, base_estimator, estimator_inputs, evaluate_method,
+                       fit_method, grid_features, scene_settings)
 from .report import Report, markdown_table, score_table
-from .tracking import TrackingSettings, _TrackSize, default_method, track_video, tracking_figure, tracking_table
+from .tracking import TrackingSettings, default_method, track_video, tracking_figure, tracking_table
 
 __all__ = ["Profile", "PROFILES", "ObjectResult", "preflight", "run_object", "run_reproduce", "PAPER_CLAIMS",
            "TABLE1_ORDER", "FILTERING_THRESHOLDS"]
@@ -111,11 +110,12 @@ PROFILES = {
                     tracking=TrackingSettings(histogram_level=1, n_particles=200, hdr_samples=30),
                     expected_minutes=1.5),
     "quick": Profile("quick", ("mug", "box"), ("block", "can"),
-                     BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=25.0, epochs=200, width=16,
-                                           feature_dim=128),
+                     BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=45.0, epochs=8, width=16,
+                                           feature_dim=128, scene="simple"),
                      n_fit=800, n_test=200, fit_budget_s=5.0, epochs=15, mc_dropout=20, train_grid_level=1,
                      eval_grid_level=2, hdr_samples=100, video_frames=40,
-                     tracking=TrackingSettings(histogram_level=2, n_particles=1000, hdr_samples=100),
+                     tracking=TrackingSettings(histogram_level=2, n_particles=1000, hdr_samples=100,
+                                               likelihood_power=0.1),
                      expected_minutes=10.0),
     "full": Profile("full", ("mug", "box"),
                     ("block", "can", "bowl", "tetrahedron", "cube", "icosahedron", "cone", "cylinder"),
@@ -123,7 +123,8 @@ PROFILES = {
                                           feature_dim=256),
                     n_fit=3000, n_test=1000, fit_budget_s=60.0, epochs=300, mc_dropout=50, train_grid_level=1,
                     eval_grid_level=2, hdr_samples=500, video_frames=100,
-                    tracking=TrackingSettings(histogram_level=2, n_particles=2000, hdr_samples=500),
+                    tracking=TrackingSettings(histogram_level=2, n_particles=2000, hdr_samples=500,
+                                              likelihood_power=0.1),
                     expected_minutes=150.0),
 }
 """Named profiles of :func:`run_reproduce`."""
@@ -221,8 +222,11 @@ def run_object(name: str, group: str, profile: Profile, methods, *, seed: int = 
     net, info = base_estimator(name, base, cache=cache, progress=log)
     size = base.image_size
     log(f"{name}: rendering {profile.n_fit} fitting and {profile.n_test} test images")
-    fit_ds = data.make_dataset(name, profile.n_fit, seed=seed + 1, size=size, progress=False, cache=cache)
-    test_ds = data.make_dataset(name, profile.n_test, seed=seed + 2, size=size, progress=False, cache=cache)
+    scene = scene_settings(base.scene)
+    fit_ds = data.make_dataset(name, profile.n_fit, seed=seed + 1, size=size, progress=False, cache=cache,
+                               settings=scene)
+    test_ds = data.make_dataset(name, profile.n_test, seed=seed + 2, size=size, progress=False, cache=cache,
+                                settings=scene)
     fit_rec = estimator_inputs(net, fit_ds.images, fit_ds.quaternions, mc_dropout=profile.mc_dropout, seed=seed)
     test = estimator_inputs(net, test_ds.images, test_ds.quaternions, mc_dropout=profile.mc_dropout, seed=seed + 1)
     n_val = max(1, len(fit_rec) // 5)
@@ -413,7 +417,8 @@ def _write_report(report: Report, profile: Profile, results, methods, tracking_r
         f"{', '.join(profile.symmetric)}. Seed {seed}. Wall time {wall / 60:.1f} min on "
         f"{platform.machine()} ({_cores()} cores) (stated for this profile: about "
         f"{profile.expected_minutes:g} min on 2 cores). Base estimator: {profile.base.n_train} images of "
-        f"{profile.base.image_size} px, trained for at most {profile.base.time_budget_s:g} s per object; distribution "
+        f"{profile.base.image_size} px ({profile.base.scene} scenes), trained for at most "
+        f"{profile.base.time_budget_s:g} s per object; distribution "
         f"estimators fitted on {profile.n_fit} further images (20% validation) and tested on {profile.n_test} "
         f"images per object; neural estimators trained for at most {profile.fit_budget_s:g} s; "
         f"MC-dropout with {profile.mc_dropout} passes; comparison methods trained on so3_grid({profile.train_grid_level})"
@@ -495,7 +500,9 @@ def _write_report(report: Report, profile: Profile, results, methods, tracking_r
         report.text("Per-frame distributions of the learned estimator (Bingham Regression for the non-symmetric "
                     "object, Learned Comparison for the symmetric one) fused by each filter with a random-walk "
                     "motion model (process noise from the video's mean angular speed, outlier weight "
-                    f"{profile.tracking.outlier_weight:g}). Errors are symmetric rotation angles of the mode.")
+                    f"{profile.tracking.outlier_weight:g}, each frame's likelihood raised to the power "
+                    f"{profile.tracking.likelihood_power:g} because consecutive frames' errors are correlated). "
+                    "Errors are symmetric rotation angles of the mode.")
         report.table(tracking_table(tracking_results))
         for tr in tracking_results:
             fig = tracking_figure(tr, report.figure_dir / f"tracking-{tr.object_name}.png")
@@ -586,7 +593,8 @@ def _tracking_section(results, profile: Profile, seed: int, cache: bool, log: Pr
         method = get_method(key)
         log(f"{r.name}: rendering a {profile.video_frames}-frame video for the filters")
         video = data.make_video(r.name, n_frames=profile.video_frames, seed=seed + 100, size=profile.base.image_size,
-                                occlusion_events=1 if profile.video_frames >= 20 else 0, cache=cache)
+                                occlusion_events=1 if profile.video_frames >= 20 else 0,
+                                settings=scene_settings(profile.base.scene), cache=cache)
         rec = estimator_inputs(r.net, video.frames, mc_dropout=0, seed=seed)
         dists = predict_method(method, r.fitted[key], rec, grid_features_eval=r.grid_features_eval)
         out.append(track_video(video, dists, obj, method=key, settings=profile.tracking, seed=seed, progress=log))

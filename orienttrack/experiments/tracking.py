@@ -27,10 +27,10 @@ from .. import metrics
 from .. import quaternion as quat
 from .components import FILTERS, MissingComponentError, get_method, require
 from .pipeline import (BaseEstimatorSettings, Progress, base_estimator, estimator_inputs, fast_modes, fit_method,
-                       grid_features)
+                       grid_features, scene_settings)
 from .report import Report, markdown_table
 
-__all__ = ["TrackingSettings", "TrackingResult", "noise_concentration", "make_filter", "track_video",
+__all__ = ["TrackingSettings", "TrackingResult", "temper", "noise_concentration", "make_filter", "track_video",
            "tracking_table", "tracking_figure", "default_method", "run_track"]
 
 
@@ -51,6 +51,13 @@ class TrackingSettings:
         Particles of the particle filter.
     hdr_samples : int
         Draws per distribution for the HDR coverage.
+    likelihood_power : float
+        Exponent ``a`` in ``(0, 1]`` applied to each per-frame likelihood before the update
+        (:func:`temper`). ``1`` is exact Bayes for independent frames; a learned estimator's
+        errors on consecutive frames of a video are strongly correlated (the same view looks
+        the same), and multiplying ``T`` such likelihoods as if independent makes the
+        posterior over-confident by about that factor; ``a = 1 / n_eff`` counts about
+        ``n_eff`` frames as one.
     """
 
     noise_scale: float = 2.0
@@ -58,6 +65,49 @@ class TrackingSettings:
     histogram_level: int = 2
     n_particles: int = 2000
     hdr_samples: int = 300
+    likelihood_power: float = 1.0
+
+    def __post_init__(self):
+        if not 0.0 < float(self.likelihood_power) <= 1.0:
+            raise ValueError(f"likelihood_power must be in (0, 1], got {self.likelihood_power!r}")
+
+
+def temper(distribution, power: float):
+    """The likelihood ``p(q)**power``, renormalised, for the kinds the per-frame estimators output.
+
+    Parameters
+    ----------
+    distribution : Bingham, IsotropicBingham or GridHistogram
+    power : float
+        In ``(0, 1]``; ``1`` returns ``distribution`` itself.
+
+    Returns
+    -------
+    Distribution
+        A Bingham with concentrations ``power * Z`` (an isotropic one keeps its mean with
+        ``power * kappa``), or a histogram on the same grid with values ``p_i ** power``
+        (interpolated with the same ``k`` and carrying the same rotation). The histogram
+        case tempers the vertex values, not the interpolant between them.
+
+    Raises
+    ------
+    TypeError
+        For another kind of distribution.
+    """
+    if power == 1.0:
+        return distribution
+    dist = require("orienttrack.distributions.bingham", "likelihood tempering")
+    hist = require("orienttrack.distributions.histogram:GridHistogram", "likelihood tempering")
+    if isinstance(distribution, dist.IsotropicBingham):
+        return dist.IsotropicBingham(distribution.mean, power * distribution.kappa)
+    if isinstance(distribution, dist.Bingham):
+        return dist.Bingham(distribution.M, power * np.asarray(distribution.Z))
+    if isinstance(distribution, hist):
+        v = np.asarray(distribution.values, dtype=np.float64)
+        out = hist(distribution.grid, np.exp(power * (np.log(np.maximum(v, 1e-300)) - np.log(v.max()))),
+                   k=distribution.k)
+        return out.rotate(left=distribution.left, right=distribution.right)
+    raise TypeError(f"temper supports Bingham and GridHistogram likelihoods, got {type(distribution).__name__}")
 
 
 def noise_concentration(angular_speed: float, noise_scale: float = 2.0) -> float:
@@ -208,7 +258,8 @@ def track_video(video, measurements, obj, *, method: str, filters=("bingham", "h
             log(f"{obj.name}: skipping the {key} filter: {exc}")
             continue
         t = time.perf_counter()
-        beliefs = flt.run(measurements)
+        likelihoods = [None if z is None else temper(z, settings.likelihood_power) for z in measurements]
+        beliefs = flt.run(likelihoods)
         res.times_s[key] = time.perf_counter() - t
         res.estimates[key] = list(beliefs)
         log(f"{obj.name}: {key} filter over {len(measurements)} frames in {res.times_s[key]:.1f} s")
@@ -277,11 +328,12 @@ def _track_size(tiny: bool, seed: int) -> _TrackSize:
                           n_fit=64, fit_budget_s=1.0, frames=8,
                           settings=TrackingSettings(histogram_level=1, n_particles=300, hdr_samples=50),
                           fit_epochs=2)
-    return _TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=40.0, epochs=200, width=16,
-                                            feature_dim=128, seed=seed),
-                      n_fit=1200, fit_budget_s=12.0, frames=100,
-                      settings=TrackingSettings(histogram_level=2, n_particles=1500, hdr_samples=200),
-                      fit_epochs=60)
+    return _TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=60.0, epochs=8, width=16,
+                                            feature_dim=128, seed=seed, scene="simple"),
+                      n_fit=1200, fit_budget_s=10.0, frames=100,
+                      settings=TrackingSettings(histogram_level=2, n_particles=1500, hdr_samples=200,
+                                                likelihood_power=0.1),
+                      fit_epochs=30)
 
 
 def prepare_estimator(obj_name: str, method_key: str, size, *, seed: int = 0, cache: bool = True,
@@ -296,7 +348,8 @@ def prepare_estimator(obj_name: str, method_key: str, size, *, seed: int = 0, ca
     data = require("orienttrack.data", "the tracking experiments")
     net, info = base_estimator(obj_name, size.base, cache=cache, progress=log)
     method = get_method(method_key)
-    ds = data.make_dataset(obj_name, size.n_fit, seed=seed + 1, size=size.base.image_size, progress=False)
+    ds = data.make_dataset(obj_name, size.n_fit, seed=seed + 1, size=size.base.image_size, progress=False,
+                           settings=scene_settings(size.base.scene), cache=cache)
     n_val = max(1, len(ds) // 5)
     fit_rec = estimator_inputs(net, ds.images, ds.quaternions, mc_dropout=8 if method.key == "dropout" else 0,
                                seed=seed)
@@ -361,7 +414,8 @@ def run_track(obj: str = "mug", frames: int | None = None, out=None, method: str
     net, est, gf_eval, info = prepare_estimator(o.name, method, size, seed=seed, cache=cache, progress=log)
     log(f"{o.name}: rendering a {n_frames}-frame video")
     video = data.make_video(o.name, n_frames=n_frames, seed=seed + 100, size=size.base.image_size,
-                            occlusion_events=1 if n_frames >= 30 else 0, cache=cache)
+                            occlusion_events=1 if n_frames >= 20 else 0, settings=scene_settings(size.base.scene),
+                            cache=cache)
     dists = per_frame_distributions(net, est, method, video.frames, grid_features_eval=gf_eval, seed=seed)
     res = track_video(video, dists, o, method=method, filters=filters, settings=size.settings, seed=seed,
                       progress=log)

@@ -61,3 +61,28 @@ def test_track_video_checks_lengths():
     video, meas, obj = _simulated(n_frames=5)
     with pytest.raises(ValueError, match="measurements has 4 frames, the video 5"):
         T.track_video(video, meas[:4], obj, method="m", filters=())
+
+
+def test_temper_raises_likelihoods_to_a_power():
+    from orienttrack.distributions.bingham import Bingham
+    from orienttrack.distributions.uniform import Uniform
+    from orienttrack.grids import so3_grid
+
+    q = quat.random(6, rng=3)
+    iso = IsotropicBingham(quat.random(rng=4), 40.0)
+    full = Bingham(quat.left_matrix(quat.random(rng=5)), np.array([-30.0, -8.0, -2.0, 0.0]))
+    for d in (iso, full):
+        t = T.temper(d, 0.25)
+        # log p_a(q) - log p_a(q0) = a (log p(q) - log p(q0)): same shape, flattened
+        np.testing.assert_allclose(t.log_prob(q) - t.log_prob(q[0]), 0.25 * (d.log_prob(q) - d.log_prob(q[0])),
+                                   atol=1e-9)
+    h = iso.to_histogram(so3_grid(1)).rotate(left=quat.random(rng=6))
+    th = T.temper(h, 0.5)
+    v = quat.multiply(h.left, h.grid.vertices[:5])
+    np.testing.assert_allclose(th.log_prob(v) - th.log_prob(v[0]), 0.5 * (h.log_prob(v) - h.log_prob(v[0])),
+                               atol=1e-9)
+    assert T.temper(iso, 1.0) is iso
+    with pytest.raises(TypeError, match="temper supports Bingham and GridHistogram"):
+        T.temper(Uniform(), 0.5)
+    with pytest.raises(ValueError, match="likelihood_power must be in"):
+        T.TrackingSettings(likelihood_power=0.0)
