@@ -23,6 +23,7 @@ from .. import quaternion as Q
 from .._validation import as_positive_int, as_rng
 from ..distributions.base import LOG_UNIFORM_DENSITY, Distribution
 from ..distributions.histogram import GridHistogram
+from ..distributions.mixture import Mixture
 from ..distributions.particles import Particles
 
 __all__ = [
@@ -166,6 +167,18 @@ def histogram_hdr_inside(histogram: GridHistogram, truth, levels) -> np.ndarray:
     return denser < np.asarray(levels, dtype=float)
 
 
+def _density_draws(b, n, gen):
+    """Draws that follow ``b``'s density: particles are jittered by their kernel (they sit on the
+    peaks of their kernel density estimate), mixtures draw per component."""
+    if isinstance(b, Particles):
+        return b.sample(n, rng=gen, smooth=True)
+    if isinstance(b, Mixture):
+        counts = gen.multinomial(n, b.weights)
+        parts = [_density_draws(c, int(k), gen) for c, k in zip(b.components, counts) if k > 0]
+        return np.concatenate(parts, axis=0)
+    return b.sample(n, rng=gen)
+
+
 def hdr_coverage(beliefs, truth, levels=(0.5, 0.9), n_samples: int = 1000, rng=None,
                  skip_missing: bool = True, symmetry=None) -> np.ndarray:
     """Fraction of truths inside each belief's HDR of mass ``a``, for each level.
@@ -206,12 +219,7 @@ def hdr_coverage(beliefs, truth, levels=(0.5, 0.9), n_samples: int = 1000, rng=N
         if isinstance(b, GridHistogram):
             rows.append(histogram_hdr_inside(b, q, lv).astype(float))
             continue
-        if isinstance(b, Particles):
-            # draws from the kernel density itself, not the particles (which sit on its peaks)
-            draws = b.sample(n_samples, rng=gen, smooth=True)
-        else:
-            draws = b.sample(n_samples, rng=gen)
-        lp = np.asarray(b.log_prob(draws), dtype=float)
+        lp = np.asarray(b.log_prob(_density_draws(b, n_samples, gen)), dtype=float)
         lt = float(b.log_prob(q))
         above = np.count_nonzero(lp > lt)
         equal = np.count_nonzero(lp == lt)
