@@ -25,7 +25,8 @@ After resampling, duplicated particles are spread by a small random rotation in 
 frame, ``q_i ⊗ exp(s · e_i)`` with ``e_i ~ N(0, I_3)`` and
 ``s = roughening · sigma · n^(-1/3)`` (Gordon, Salmond and Smith, 1993), ``sigma`` being
 the per-axis standard deviation (radians) of the particles' rotation vectors about their
-mean before resampling. ``roughening=0`` switches it off.
+mean before resampling (from the weighted scatter matrix, see ``ParticleFilter._spread``).
+``roughening=0`` switches it off.
 
 Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions acting actively;
 densities are w.r.t. the rotation measure of total volume ``pi**2``.
@@ -326,12 +327,16 @@ class ParticleFilter(Filter):
         self.n_resamples += 1
 
     def _spread(self) -> float:
-        """Per-axis std (radians) of the weighted rotation vectors about the weighted mean."""
-        mean = Q.average(self._q, self._w)
-        rel = Q._raw_multiply(mean * np.array([1.0, -1.0, -1.0, -1.0]), self._q)
-        c = np.abs(rel[:, 0])
-        half = np.arctan2(np.linalg.norm(rel[:, 1:], axis=-1), c)
-        return float(np.sqrt(np.dot(self._w, (2.0 * half) ** 2) / 3.0))
+        """Per-axis std (radians) of the particles' rotation vectors about their mean.
+
+        From the weighted scatter matrix: with ``l`` its largest eigenvalue (the mean squared
+        cosine of the half angle to the mean rotation), ``E[sin²(theta/2)] = 1 - l`` and
+        ``E|v|² ≈ 4 (1 - l)`` for small angles, so ``sigma² = 4 (1 - l) / 3``. One BLAS
+        product over the particles; it only scales the roughening.
+        """
+        S = (self._q * self._w[:, None]).T @ self._q
+        top = float(np.linalg.eigvalsh(0.5 * (S + S.T))[-1])
+        return math.sqrt(max(4.0 * (1.0 - min(top, 1.0)) / 3.0, 0.0))
 
     def __repr__(self) -> str:
         return f"ParticleFilter(n_particles={self.n_particles}, resampler={self.resampler!r})"
