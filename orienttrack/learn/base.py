@@ -366,14 +366,19 @@ class TorchEstimator(Estimator):
         self._fitted = True
         return self
 
+    def _eval_batch_size(self) -> int:
+        """Frames per no-grad evaluation batch."""
+        return max(self.batch_size, 256)
+
     def _evaluate(self, tensors: dict) -> float:
         """Mean log-likelihood (unclipped) in eval mode, in minibatches."""
         self.net.eval()
         n = next(iter(tensors.values())).shape[0]
         total = 0.0
+        step = self._eval_batch_size()
         with torch.no_grad():
-            for s in range(0, n, max(self.batch_size, 256)):
-                mb = {k: v[s:s + max(self.batch_size, 256)] for k, v in tensors.items()}
+            for s in range(0, n, step):
+                mb = {k: v[s:s + step] for k, v in tensors.items()}
                 total += float(self._frame_log_likelihood(mb).double().sum())
         ll = total / n
         return ll if math.isfinite(ll) else -math.inf

@@ -123,6 +123,10 @@ class LearnedComparisonHistogram(TorchEstimator):
             t["weights"] = torch.as_tensor(w, dtype=dtype)
         return t
 
+    def _eval_batch_size(self):
+        # bound the (frames x vertices x hidden) activations of a validation pass
+        return max(1, _CHUNK_FLOATS // (len(self.grid_features) * self.hidden))
+
     def _frame_log_likelihood(self, t):
         logits = self.net(t["features"], self._train_vertices)
         return histogram_log_likelihood_from_logits(logits, t["index"], t["weights"])
