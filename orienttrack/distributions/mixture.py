@@ -94,27 +94,32 @@ class Mixture(Distribution):
         out = np.concatenate(parts, axis=0)
         return out[gen.permutation(n)]
 
-    def mode(self) -> np.ndarray:
+    def mode(self, refine: int = 3) -> np.ndarray:
         """Best component mode after local ascent of the mixture density.
 
-        Each component mode is refined by BFGS over a rotation-vector perturbation
-        ``exp(v) ⊗ m``; the refined point of highest mixture density is returned.
+        The mixture density is evaluated at every component's mode; the ``refine`` best of
+        them are refined by BFGS over a rotation-vector perturbation ``exp(v) ⊗ m``, and the
+        refined point of highest mixture density is returned.
+
+        Parameters
+        ----------
+        refine : int
+            Number of candidate modes to refine (the others are kept only if they beat
+            every refined one, which they cannot after ascent from a better start).
         """
-        best, best_val = None, -np.inf
-        for c in self._components:
-            start = c.mode()
+        starts = np.stack([c.mode() for c in self._components])
+        start_vals = self.log_prob(starts)
+        order = np.argsort(-start_vals, kind="stable")[: max(1, int(refine))]
+        best, best_val = Q.canonical(starts[order[0]]), float(start_vals[order[0]])
+        for i in order:
+            start = starts[i]
 
             def neg(v, start=start):
                 return -float(self.log_prob(Q.multiply(Q.from_rotvec(v), start)))
 
             res = minimize(neg, np.zeros(3), method="BFGS", options={"gtol": 1e-9, "maxiter": 200})
-            cand = Q.canonical(Q.multiply(Q.from_rotvec(res.x), start))
-            val = -res.fun if np.isfinite(res.fun) else -np.inf
-            start_val = float(self.log_prob(start))
-            if start_val >= val:
-                cand, val = Q.canonical(start), start_val
-            if val > best_val:
-                best, best_val = cand, val
+            if np.isfinite(res.fun) and -res.fun > best_val:
+                best, best_val = Q.canonical(Q.multiply(Q.from_rotvec(res.x), start)), -float(res.fun)
         return best
 
     # -------------------------------------------------------------- transforms
