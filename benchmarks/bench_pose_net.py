@@ -58,22 +58,27 @@ def main():
         best_k = float(np.median(hyp_err.min(axis=1)))
         mc = pred["mc_quaternions"]
         spread = float(np.median(np.degrees(quat.angle(mc, pred["quaternion"][:, None]))))
+        axis_err = np.degrees(sym.symmetric_angle(pred["quaternion"], test.quaternions,
+                                                  sym.ContinuousSymmetry([0, 0, 1])))
         chance = np.degrees(sym.symmetric_angle(quat.random(20000, rng=1), quat.random(20000, rng=2), o.symmetry))
         rows.append((name, o.n_symmetries, len(train), m["epochs_run"], m["train_time_s"],
                      m["steps"] * m["batch_size"] / m["train_time_s"], r["median_deg"], r["mean_deg"],
-                     r["acc15"], r["acc30"], best_k, spread, float(np.median(chance)), t_data))
+                     r["acc15"], r["acc30"], best_k, spread, float(np.median(chance)), t_data,
+                     float(np.median(axis_err))))
         print(f"{name}: median {r['median_deg']:.1f} deg after {m['train_time_s']:.0f} s", flush=True)
 
     print(f"\n### Base pose CNN, {args.size}x{args.size}, budget {args.budget:.0f} s per object, "
           f"torch threads {args.threads or torch.get_num_threads()}\n")
     print("| object | symmetries | train images | epochs | train time (s) | images/s | median err (deg) | "
           "mean err (deg) | <15 deg | <30 deg | best-of-K median (deg) | MC-dropout spread (deg) | "
-          "chance median (deg) | data time (s) |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "chance median (deg) | z-axis median (deg) | data time (s) |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.0f} | {r[5]:.0f} | {r[6]:.1f} | {r[7]:.1f} | "
-              f"{r[8]:.2f} | {r[9]:.2f} | {r[10]:.1f} | {r[11]:.1f} | {r[12]:.1f} | {r[13]:.0f} |")
-    print("\nErrors are orienttrack.symmetry.symmetric_angle (rotation angle to the nearest symmetric copy; "
+              f"{r[8]:.2f} | {r[9]:.2f} | {r[10]:.1f} | {r[11]:.1f} | {r[12]:.1f} | {r[14]:.1f} | {r[13]:.0f} |")
+    print("\nz-axis: angle between the estimated and true images of the object's z axis (the mug's, "
+          "can's and block's long axis), i.e. the error left once rotation about that axis is ignored.")
+    print("Errors are orienttrack.symmetry.symmetric_angle (rotation angle to the nearest symmetric copy; "
           "axis angle for continuous symmetries) on the held-out set.")
 
 
