@@ -23,6 +23,7 @@ from .distributions import (
     Uniform,
     bingham_log_normalizer,
 )
+from .filters import BinghamFilter, HistogramFilter, ParticleFilter, fuse_views, simulate_sequence
 from .grids import Grid, healpix_so3_grid, so3_grid
 from .symmetry import ContinuousSymmetry, FiniteSymmetry, symmetric_angle, symmetrize
 
@@ -47,4 +48,19 @@ __all__ = [
     "ContinuousSymmetry",
     "symmetric_angle",
     "symmetrize",
+    "BinghamFilter",
+    "HistogramFilter",
+    "ParticleFilter",
+    "GtsamSmoother",
+    "fuse_views",
+    "simulate_sequence",
 ]
+
+
+def __getattr__(name):
+    # the gtsam smoother imports gtsam, so it is loaded on first access only
+    if name == "GtsamSmoother":
+        from .filters.gtsam_smoother import GtsamSmoother
+
+        return GtsamSmoother
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -166,7 +166,8 @@ class Grid:
         q = quat.as_quaternion(q, "q")
         batch = q.shape[:-1]
         flat = q.reshape(-1, 4)
-        chord, idx = self._kdtree().query(flat, k=list(range(1, k + 1)))
+        workers = -1 if flat.shape[0] >= 4096 else 1  # threads pay off only for large batches
+        chord, idx = self._kdtree().query(flat, k=list(range(1, k + 1)), workers=workers)
         chord = np.asarray(chord, dtype=np.float64).reshape(-1, k)
         idx = np.asarray(idx, dtype=np.int64).reshape(-1, k) % n
         # Both signs of one vertex can appear only if a chord reaches sqrt(2).

@@ -106,9 +106,7 @@ def as_quaternion(q, name: str = "q") -> np.ndarray:
                 f"{name} must be unit quaternions (|q| = 1 within {UNIT_TOLERANCE:g}); "
                 f"largest deviation {worst:.3g}. Call quaternion.normalize first if intended."
             )
-    if dev.size and float(dev.max()) > 4e-16:
-        arr = arr / np.sqrt(n2)[..., None]
-    return arr
+    return arr / np.sqrt(n2)[..., None]
 
 
 def normalize(q) -> np.ndarray:

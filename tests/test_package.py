@@ -17,6 +17,8 @@ def test_public_names():
         "quaternion", "so3_grid", "healpix_so3_grid", "bingham_log_normalizer", "Bingham",
         "IsotropicBingham", "Mixture", "GridHistogram", "Particles", "Uniform",
         "FiniteSymmetry", "ContinuousSymmetry", "symmetric_angle", "symmetrize",
+        "BinghamFilter", "HistogramFilter", "ParticleFilter", "fuse_views", "simulate_sequence",
+        "GtsamSmoother",
     ]:
         assert hasattr(orienttrack, name), name
     assert orienttrack.Uniform().log_prob(orienttrack.quaternion.identity()) == -__import__("math").log(__import__("math").pi ** 2)

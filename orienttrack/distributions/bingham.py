@@ -15,6 +15,7 @@ from .normalizer import (
     bingham_moments,
     fit_bingham_concentrations,
     fit_isotropic_concentration,
+    isotropic_bingham_log_normalizer,
 )
 
 __all__ = ["Bingham", "IsotropicBingham", "compose_scatter", "scatter_matrix"]
@@ -102,12 +103,16 @@ class Bingham(Distribution):
         if Z.shape != (4,):
             raise ValueError(f"Z must have shape (4,), got {Z.shape}")
         order = np.argsort(Z, kind="stable")
-        self._M = M[:, order].copy()
-        self._Z = Z[order] - Z[order][-1]
+        self._set(M[:, order], Z[order] - Z[order][-1])
+
+    def _set(self, M, Z, log_norm=None, A=None):
+        """Store validated, sorted parameters (``Z`` ascending with ``Z[-1] == 0``)."""
+        self._M = np.array(M, dtype=float)
+        self._Z = np.array(Z, dtype=float)
         self._M.flags.writeable = False
         self._Z.flags.writeable = False
-        self._log_norm = float(bingham_log_normalizer(self._Z))
-        self._A = (self._M * self._Z) @ self._M.T
+        self._log_norm = float(bingham_log_normalizer(self._Z)) if log_norm is None else float(log_norm)
+        self._A = (self._M * self._Z) @ self._M.T if A is None else A
         self._A.flags.writeable = False
 
     # -------------------------------------------------------------- parameters
@@ -275,9 +280,13 @@ class IsotropicBingham(Bingham):
             raise ValueError(f"kappa must be finite and >= 0, got {kappa}")
         self._mean = mean
         self._kappa = kappa
-        # columns of L(mean) are mean ⊗ e_i: an orthonormal frame whose first column is mean
-        frame = Q.left_matrix(mean)
-        super().__init__(frame[:, [1, 2, 3, 0]], np.array([-kappa, -kappa, -kappa, 0.0]))
+        # columns of L(mean) are mean ⊗ e_i: an orthonormal frame whose first column is mean;
+        # built directly (orthogonal by construction), the mode column last
+        w, x, y, z = mean
+        frame = np.array([[-x, -y, -z, w], [w, -z, y, x], [z, w, -x, y], [-y, x, w, z]])
+        A = kappa * (np.outer(mean, mean) - np.eye(4))
+        log_norm = float(isotropic_bingham_log_normalizer(kappa)) - kappa
+        self._set(frame, np.array([-kappa, -kappa, -kappa, 0.0]), log_norm=log_norm, A=A)
 
     @property
     def mean(self) -> np.ndarray:
