@@ -28,11 +28,11 @@ import warnings
 
 os.environ.setdefault("PYRECEST_BACKEND", "numpy")
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+import numpy as np
+import torch
 
-from orienttrack.grids import so3_grid  # noqa: E402
-from orienttrack.learn import (  # noqa: E402
+from orienttrack.grids import so3_grid
+from orienttrack.learn import (
     ConfusionMatrixHistogram,
     CosineSimilarityHistogram,
     DirectHistogramRegression,
@@ -45,13 +45,13 @@ from orienttrack.learn import (  # noqa: E402
     SyntheticFeatures,
     UniformEstimator,
 )
-from orienttrack.learn.losses import histogram_log_likelihood_from_logits, knn_weights  # noqa: E402
+from orienttrack.learn.losses import histogram_log_likelihood_from_logits
 
 try:
     from pyrecest.distributions import BinghamDistribution
 
     HAVE_PYRECEST = True
-except Exception:  # pragma: no cover - optional peer library
+except ImportError:  # pragma: no cover - optional peer library
     HAVE_PYRECEST = False
 
 
@@ -116,7 +116,7 @@ def main():
     for name, make in estimators.items():
         neural = hasattr(make(), "net")
         reps = 1 if neural else R
-        t, est = median_time(lambda: make().fit(train, val, **fit_kw), reps)
+        t, est = median_time(lambda make=make: make().fit(train, val, **fit_kw), reps)
         fitted[name] = est
         ll = est.mean_log_likelihood(val, clip=None)
         print(f"| {name} | {epochs if neural else '-'} | {fmt(t, ' s')} | {fmt(t / epochs, ' s') if neural else '-'} "

@@ -56,7 +56,7 @@ _EXPORTS = {
     "sample_isotropic_bingham": "synthetic",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = list(_EXPORTS)
 
 
 def __getattr__(name):

@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .record import EstimatorInputs, GridFeatures
+from .record import EstimatorInputs
 
-__all__ = ["Estimator", "TorchEstimator", "load_estimator", "register_estimator", "LIKELIHOOD_CLIP"]
+__all__ = ["LIKELIHOOD_CLIP", "Estimator", "TorchEstimator", "load_estimator", "register_estimator"]
 
 #: The paper clips likelihoods to at least this value when averaging log-likelihoods.
 LIKELIHOOD_CLIP = 1e-6
@@ -103,7 +103,7 @@ class Estimator(ABC):
     # ---------------------------------------------------------------- protocol
     @abstractmethod
     def fit(self, train: EstimatorInputs, val: EstimatorInputs | None = None, *, epochs: int = 100,
-            time_budget_s: float | None = None, seed: int = 0, progress: bool = True) -> "Estimator":
+            time_budget_s: float | None = None, seed: int = 0, progress: bool = True) -> Estimator:
         """Fit on ``train`` (with ``truth``); select by validation log-likelihood on ``val``.
 
         Parameters
@@ -184,7 +184,7 @@ class Estimator(ABC):
         return path
 
     @classmethod
-    def load(cls, path) -> "Estimator":
+    def load(cls, path) -> Estimator:
         """Read an estimator written by :meth:`save` (of this class or, from the base class, any)."""
         est = load_estimator(path)
         if cls is not Estimator and not isinstance(est, cls):

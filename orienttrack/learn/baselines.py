@@ -32,21 +32,32 @@ from ..distributions.base import LOG_UNIFORM_DENSITY
 from ..distributions.bingham import Bingham, IsotropicBingham
 from ..distributions.mixture import Mixture
 from ..distributions.uniform import Uniform
-from .base import Estimator, TorchEstimator, _check_fit_args, _grid_from_state, _grid_to_state, register_estimator
+from .base import (
+    Estimator,
+    TorchEstimator,
+    _check_fit_args,
+    _grid_from_state,
+    _grid_to_state,
+    register_estimator,
+)
 from .comparison import _check_grid_features, histograms_from_log_values
 from .heads import HistogramNet
-from .losses import grid_log_likelihood, histogram_log_likelihood_from_logits, knn_weights
+from .losses import (
+    grid_log_likelihood,
+    histogram_log_likelihood_from_logits,
+    knn_weights,
+)
 from .record import GridFeatures
 
 __all__ = [
-    "sobol_search",
-    "UniformEstimator",
+    "ConfusionMatrixHistogram",
+    "CosineSimilarityHistogram",
+    "DirectHistogramRegression",
     "FixedIsotropicBingham",
     "IsotropicBinghamMixture",
     "MCDropoutBingham",
-    "ConfusionMatrixHistogram",
-    "DirectHistogramRegression",
-    "CosineSimilarityHistogram",
+    "UniformEstimator",
+    "sobol_search",
 ]
 
 

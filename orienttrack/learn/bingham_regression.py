@@ -8,8 +8,6 @@ of the ground truth (:mod:`orienttrack.learn.bingham_loss`).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import torch
 
@@ -17,7 +15,7 @@ from ..distributions.bingham import Bingham, IsotropicBingham
 from .base import TorchEstimator, register_estimator
 from .heads import ConcentrationHead, FullBinghamHead
 
-__all__ = ["IsotropicBinghamRegression", "FullBinghamRegression", "initial_concentration"]
+__all__ = ["FullBinghamRegression", "IsotropicBinghamRegression", "initial_concentration"]
 
 _DEFAULT_HIDDEN = (640, 256, 128)
 

@@ -14,7 +14,11 @@ import torch
 
 from .base import TorchEstimator, _grid_from_state, _grid_to_state, register_estimator
 from .heads import ComparisonNet
-from .losses import grid_log_likelihood, histogram_log_likelihood_from_logits, knn_weights
+from .losses import (
+    grid_log_likelihood,
+    histogram_log_likelihood_from_logits,
+    knn_weights,
+)
 from .record import GridFeatures
 
 __all__ = ["LearnedComparisonHistogram", "histograms_from_log_values"]

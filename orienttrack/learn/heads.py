@@ -13,17 +13,17 @@ import torch
 from torch import nn
 
 __all__ = [
-    "mlp",
-    "quaternion_left_matrix",
-    "quaternion_right_matrix",
-    "quaternion_multiply",
-    "quaternion_to_matrix",
-    "cayley_matrix",
-    "centered_bingham_axes",
+    "ComparisonNet",
     "ConcentrationHead",
     "FullBinghamHead",
-    "ComparisonNet",
     "HistogramNet",
+    "cayley_matrix",
+    "centered_bingham_axes",
+    "mlp",
+    "quaternion_left_matrix",
+    "quaternion_multiply",
+    "quaternion_right_matrix",
+    "quaternion_to_matrix",
 ]
 
 _SOFTPLUS_INV_1 = math.log(math.e - 1.0)  # softplus(x) = 1 at this x

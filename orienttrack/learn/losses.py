@@ -27,12 +27,12 @@ from .. import quaternion as Q
 
 __all__ = [
     "DISTANCE_EPS",
-    "knn_weights",
+    "grid_log_likelihood",
     "histogram_log_likelihood",
     "histogram_log_likelihood_from_logits",
     "knn_loss",
     "knn_loss_from_logits",
-    "grid_log_likelihood",
+    "knn_weights",
 ]
 
 #: Rotation angle (radians) below which a query counts as lying on a vertex.

@@ -117,7 +117,7 @@ class EstimatorInputs:
         """Length ``F`` of a feature vector."""
         return self.features.shape[1]
 
-    def __getitem__(self, index) -> "EstimatorInputs":
+    def __getitem__(self, index) -> EstimatorInputs:
         if isinstance(index, (numbers.Integral, np.integer)) and not isinstance(index, bool):
             index = slice(int(index), int(index) + 1 if int(index) != -1 else None)
         kwargs = {}
@@ -141,7 +141,7 @@ class EstimatorInputs:
         return np.where(s > 0, c / np.where(s > 0, s, 1.0), equal)
 
     @staticmethod
-    def concatenate(records) -> "EstimatorInputs":
+    def concatenate(records) -> EstimatorInputs:
         """Stack records frame-wise (their optional fields must be present in all or none)."""
         records = list(records)
         if not records:
@@ -166,7 +166,7 @@ class EstimatorInputs:
         return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
 
     @classmethod
-    def from_npz(cls, path) -> "EstimatorInputs":
+    def from_npz(cls, path) -> EstimatorInputs:
         """Read a record written by :meth:`to_npz` (or any ``.npz`` with these entry names)."""
         with np.load(Path(path), allow_pickle=False) as npz:
             names = {f.name for f in fields(cls)}
@@ -197,7 +197,7 @@ class GridFeatures:
     finer level of the same grid family), provided ``F`` agrees.
     """
 
-    __slots__ = ("_grid", "_features")
+    __slots__ = ("_features", "_grid")
 
     def __init__(self, grid, features):
         from ..grids import Grid
@@ -241,7 +241,7 @@ class GridFeatures:
         return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
 
     @classmethod
-    def from_npz(cls, path) -> "GridFeatures":
+    def from_npz(cls, path) -> GridFeatures:
         """Read a record written by :meth:`to_npz`."""
         from ..grids import Grid
 

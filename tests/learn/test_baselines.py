@@ -40,7 +40,7 @@ def plain():
 
 def _iso_moment(kappa):
     # E[(mean·q)^2] of exp(kappa (mean·q)^2) on S^3 by quadrature of the marginal ∝ e^{k w²} sqrt(1 - w²)
-    f = lambda w, p: w**p * math.exp(kappa * (w * w - 1)) * math.sqrt(1 - w * w)  # noqa: E731
+    f = lambda w, p: w**p * math.exp(kappa * (w * w - 1)) * math.sqrt(1 - w * w)
     return quad(f, -1, 1, args=(2,))[0] / quad(f, -1, 1, args=(0,))[0]
 
 
@@ -171,6 +171,7 @@ def test_save_load_round_trips_exactly(make, tmp_path):
 def test_sobol_search_finds_a_maximum():
     x, v = sobol_search(lambda x: -(math.log10(x) - 1.3) ** 2, (-2, 4), m=8, seed=0)
     assert math.log10(x) == pytest.approx(1.3, abs=0.03)
+    assert v == pytest.approx(-(math.log10(x) - 1.3) ** 2)
     with pytest.raises(ValueError, match="increasing"):
         sobol_search(lambda x: 0.0, (1, 1))
 

@@ -1,6 +1,5 @@
 """Bingham regression (isotropic and full) on synthetic frames whose true concentration is known."""
 
-import math
 
 import numpy as np
 import pytest
@@ -9,7 +8,10 @@ import torch
 from orienttrack.distributions.base import LOG_UNIFORM_DENSITY
 from orienttrack.distributions.bingham import Bingham, IsotropicBingham
 from orienttrack.learn.base import load_estimator
-from orienttrack.learn.bingham_regression import FullBinghamRegression, IsotropicBinghamRegression
+from orienttrack.learn.bingham_regression import (
+    FullBinghamRegression,
+    IsotropicBinghamRegression,
+)
 from orienttrack.learn.synthetic import SyntheticFeatures
 
 LEVELS = np.array([0.1, 0.3, 0.5, 0.7, 0.9])

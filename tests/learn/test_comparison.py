@@ -41,7 +41,7 @@ def symmetric():
 
 
 def test_beats_uniform_by_a_wide_margin(plain):
-    syn, est, test = plain
+    _, est, test = plain
     ll = est.log_likelihood(test)
     assert ll.mean() > LOG_UNIFORM_DENSITY + 1.0  # ~3x the uniform likelihood on average
     assert np.mean(ll > LOG_UNIFORM_DENSITY) > 0.8
@@ -72,7 +72,7 @@ def test_places_mass_on_every_mode_of_a_symmetric_object(symmetric):
 
 
 def test_predictions_match_vectorised_log_likelihood(plain):
-    syn, est, test = plain
+    _, est, test = plain
     hists = est.predict(test[:4])
     np.testing.assert_allclose([float(h.log_prob(t)) for h, t in zip(hists, test.truth[:4])],
                                est.log_likelihood(test[:4]), rtol=1e-9)
@@ -104,7 +104,7 @@ def test_save_load_round_trips_exactly(plain, tmp_path):
 
 
 def test_bad_inputs_raise(plain):
-    syn, est, test = plain
+    _, est, test = plain
     with pytest.raises(ValueError, match="needs grid_features"):
         LearnedComparisonHistogram(hidden=4).fit(test, epochs=1, progress=False)
     wrong = GridFeatures(GRID, np.zeros((len(GRID), 3)))

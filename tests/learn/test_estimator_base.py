@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-import orienttrack.learn as learn
+from orienttrack import learn
 from orienttrack.learn.base import Estimator, load_estimator
 from orienttrack.learn.bingham_regression import IsotropicBinghamRegression
 from orienttrack.learn.record import EstimatorInputs
@@ -52,7 +52,7 @@ def test_fit_leaves_the_global_torch_rng_alone(frames):
 
 
 def test_clipped_mean_log_likelihood(frames):
-    train, val = frames
+    _, val = frames
     est = learn.FixedIsotropicBingham(kappa=1e4)  # far too confident: many likelihoods below 1e-6
     ll = est.log_likelihood(val)
     assert ll.min() < np.log(1e-6)
