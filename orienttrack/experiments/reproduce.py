@@ -361,7 +361,7 @@ def _claims(tables: dict, filtering: dict, methods) -> list:
                       100 * last.rejection))
     if trend:
         lowers = [t for t in trend if t[3] < t[2]]
-        here = "; ".join(f"{label[k]} ({g}): {a:.1f} -> {b:.1f} deg at {m:g}x uniform, {rj:.0f}% rejected"
+        here = "; ".join(f"{label[k]} ({g}): {a:.1f} -> {b:.1f} deg at {m:g}x uniform, {rj:.1f}% rejected"
                          for k, g, a, b, m, rj in trend)
         add("thresholds", here + ".", "agrees" if len(lowers) == len(trend) else
             ("partly" if lowers else "differs"))
