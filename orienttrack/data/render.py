@@ -25,6 +25,7 @@ that every mesh has its symmetry group).
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass, replace
 
@@ -250,12 +251,22 @@ def _random_light(gen: np.random.Generator) -> Light:
     return Light(d, float(gen.uniform(0.5, 1.1)), float(gen.uniform(0.15, 0.45)))
 
 
-def _upsample(low: np.ndarray, size: int) -> np.ndarray:
-    """Bilinear upsampling of a (k, k, c) array to (size, size, c)."""
-    k = low.shape[0]
+@functools.lru_cache(maxsize=16)
+def _upsample_weights(k: int, size: int):
     x = (np.arange(size) + 0.5) / size * (k - 1)
     i0 = np.clip(np.floor(x).astype(int), 0, k - 2)
-    w = (x - i0)[:, None]
+    return i0, (x - i0)[:, None]
+
+
+@functools.lru_cache(maxsize=16)
+def _pixel_centres(size: int):
+    yy, xx = (np.mgrid[0:size, 0:size] + 0.5) / size
+    return yy, xx
+
+
+def _upsample(low: np.ndarray, size: int) -> np.ndarray:
+    """Bilinear upsampling of a (k, k, c) array to (size, size, c)."""
+    i0, w = _upsample_weights(low.shape[0], size)
     rows = low[i0] * (1 - w[..., None]) + low[i0 + 1] * w[..., None]
     return rows[:, i0] * (1 - w[None, :, :]) + rows[:, i0 + 1] * w[None, :, :]
 
@@ -267,15 +278,17 @@ def random_background(size: int, rng) -> np.ndarray:
     noise, all from ``rng``.
     """
     gen = as_rng(rng)
-    yy, xx = (np.mgrid[0:size, 0:size] + 0.5) / size
+    yy, xx = _pixel_centres(size)
     base = gen.uniform(0.1, 0.9, 3)
     g = gen.normal(0, 0.25, (2, 3))
     img = base + (xx[..., None] - 0.5) * g[0] + (yy[..., None] - 0.5) * g[1]
     for _ in range(gen.integers(2, 7)):
         x0, y0 = gen.uniform(-0.2, 1.0, 2)
         w, h = gen.uniform(0.1, 0.6, 2)
-        inside = (xx >= x0) & (xx < x0 + w) & (yy >= y0) & (yy < y0 + h)
-        img[inside] = gen.uniform(0.05, 0.95, 3)
+        # pixels whose centres (c + 0.5) / size lie in [x0, x0 + w) x [y0, y0 + h)
+        c0, c1 = (int(np.clip(np.ceil(v * size - 0.5), 0, size)) for v in (x0, x0 + w))
+        r0, r1 = (int(np.clip(np.ceil(v * size - 0.5), 0, size)) for v in (y0, y0 + h))
+        img[r0:r1, c0:c1] = gen.uniform(0.05, 0.95, 3)
     img = img + _upsample(gen.normal(0, 0.08, (6, 6, 3)), size)
     return np.clip(img, 0, 1).astype(np.float32)
 
