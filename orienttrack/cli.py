@@ -92,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="command")
 
     p = sub.add_parser("demo", help="render, estimate and track a symmetric and a non-symmetric object",
-                       description="Render short videos of a non-symmetric (mug) and a symmetric (block) "
+                       description="Render short videos of a non-symmetric (box) and a symmetric (block) "
                                    "object, estimate per-frame orientation distributions with learned "
                                    "estimators, track them with the filters, print a table and write figures.")
     p.add_argument("--out", default="orienttrack-demo", help="output folder (default ./orienttrack-demo)")
@@ -117,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("track", help="run the filters over one rendered video",
                        description="Per-frame distributions of a learned estimator fused by each filter over "
                                    "a rendered video: per-frame vs filtered error, log-likelihood, calibration.")
-    p.add_argument("--object", default="mug", help="object name (default mug)")
+    p.add_argument("--object", default="box", help="object name (default box)")
     p.add_argument("--frames", type=_positive_int, default=None, help="video length (default 100)")
     p.add_argument("--method", default=None,
                    help="per-frame estimator: bingham_regression or comparison (default: by the object's symmetry)")

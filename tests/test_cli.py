@@ -51,8 +51,8 @@ def test_tiny_demo_writes_outputs_and_prints_the_table(tmp_path, monkeypatch, ca
     assert cli.main(["demo", "--tiny", "--frames", "5", "--out", str(out), "--quiet"]) == 0
     printed = capsys.readouterr().out
     assert "| object | estimate | mean err (deg)" in printed
-    assert "| mug | bingham_regression |" in printed and "| block | comparison |" in printed
-    for name in ("heatmap-mug.png", "heatmap-block.png", "tracking-mug.png", "tracking-block.png"):
+    assert "| box | bingham_regression |" in printed and "| block | comparison |" in printed
+    for name in ("heatmap-box.png", "heatmap-block.png", "tracking-box.png", "tracking-block.png"):
         assert (out / "figures" / name).stat().st_size > 0
     res = json.loads((out / "results.json").read_text())
     assert res["tiny"] and res["frames"] == 5

@@ -3,11 +3,11 @@
 The embedded default scene, sized to run in about three minutes on two CPU cores (less on a
 second run, which reuses the cached data and base estimators):
 
-1. for the **mug** (no symmetry) and the **block** (a square-section wooden block, dihedral
+1. for the **box** (no symmetry: six distinct face colours) and the **block** (a square-section wooden block, dihedral
    symmetry D4: eight indistinguishable orientations), train the small base pose
    estimator on rendered images (:func:`~.pipeline.base_estimator`, cached);
 2. fit a per-frame distribution estimator on its outputs: the paper's **Bingham
-   Regression** for the mug and its **Learned Comparison** histogram for the block
+   Regression** for the box and its **Learned Comparison** histogram for the block
    (the method the paper recommends for each kind of object);
 3. render a short video of each object along a smooth random trajectory with one
    occlusion event, estimate a distribution per frame and fuse the frames with the
@@ -38,7 +38,7 @@ from .tracking import (_TrackSize, _track_size, per_frame_distributions, prepare
 __all__ = ["DEMO_OBJECTS", "demo_size", "run_demo"]
 
 #: (object, per-frame estimator) pairs of the demo: a non-symmetric and a symmetric object.
-DEMO_OBJECTS = (("mug", "bingham_regression"), ("block", "comparison"))
+DEMO_OBJECTS = (("box", "bingham_regression"), ("block", "comparison"))
 
 
 def demo_size(tiny: bool = False, seed: int = 0) -> _TrackSize:
@@ -128,9 +128,9 @@ def run_demo(out="orienttrack-demo", frames: int | None = None, tiny: bool = Fal
 
     table = tracking_table([r.result for r in runs])
     report.text(
-        "A non-symmetric object (mug) and a symmetric one (block, 8 indistinguishable orientations) "
+        "A non-symmetric object (box) and a symmetric one (block, 8 indistinguishable orientations) "
         f"filmed for {n_frames} frames with one occlusion event. Per-frame distributions come from the "
-        "paper's Bingham Regression (mug) and Learned Comparison histogram (block) on a small base pose "
+        "paper's Bingham Regression (box) and Learned Comparison histogram (block) on a small base pose "
         "estimator trained here; the filters fuse them with a random-walk motion model, each frame's "
         f"likelihood raised to the power {size.settings.likelihood_power:g} (consecutive frames' errors are "
         "correlated, so they are not counted as independent). Errors are "

@@ -376,7 +376,7 @@ def per_frame_distributions(net, estimator, method_key: str, frames, *, grid_fea
     return predict_method(method, estimator, rec, grid_features_eval=grid_features_eval)
 
 
-def run_track(obj: str = "mug", frames: int | None = None, out=None, method: str | None = None, filters=None,
+def run_track(obj: str = "box", frames: int | None = None, out=None, method: str | None = None, filters=None,
               tiny: bool = False, seed: int = 0, progress: bool = True, cache: bool = True) -> dict:
     """``orienttrack track``: the filters over one rendered video of one object.
 
