@@ -31,7 +31,8 @@ from .pipeline import (BaseEstimatorSettings, Progress, base_estimator, estimato
 from .report import Report, markdown_table
 
 __all__ = ["TrackingSettings", "TrackingResult", "temper", "noise_concentration", "make_filter", "track_video",
-           "tracking_table", "tracking_figure", "default_method", "run_track"]
+           "tracking_table", "tracking_figure", "default_method", "prepare_estimator", "per_frame_distributions",
+           "run_track"]
 
 
 @dataclass(frozen=True)
@@ -340,9 +341,24 @@ def prepare_estimator(obj_name: str, method_key: str, size, *, seed: int = 0, ca
                       progress: Progress | None = None):
     """Base estimator plus a fitted per-frame estimator for one object.
 
+    Parameters
+    ----------
+    obj_name : str
+        Object name.
+    method_key : str
+        Key of :data:`~.components.PAPER_METHODS`.
+    size : _TrackSize
+        Data, training and filter sizes (see :func:`orienttrack.experiments.demo.demo_size`).
+    seed : int
+    cache : bool
+        Reuse cached data and base estimator.
+    progress : Progress, optional
+
     Returns
     -------
-    (net, estimator, grid_features_eval or None, info dict)
+    (PoseNet, Estimator, GridFeatures or None, dict)
+        The base estimator, the fitted per-frame estimator, the evaluation-grid features of
+        a comparison method (else ``None``) and a dict of training information.
     """
     log = progress or Progress(False)
     data = require("orienttrack.data", "the tracking experiments")
@@ -368,7 +384,23 @@ def prepare_estimator(obj_name: str, method_key: str, size, *, seed: int = 0, ca
 
 
 def per_frame_distributions(net, estimator, method_key: str, frames, *, grid_features_eval=None, seed: int = 0):
-    """The estimator's distribution for each frame of a video (list of T distributions)."""
+    """The estimator's distribution for each frame of a video.
+
+    Parameters
+    ----------
+    net : PoseNet
+    estimator : fitted Estimator
+    method_key : str
+    frames : ndarray of shape (T, S, S, 3), uint8
+    grid_features_eval : GridFeatures, optional
+        For the comparison methods.
+    seed : int
+        Seed of the MC-dropout masks (dropout method only).
+
+    Returns
+    -------
+    list of T Distributions
+    """
     from .pipeline import predict_method
 
     method = get_method(method_key)
