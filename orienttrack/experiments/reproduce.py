@@ -353,7 +353,9 @@ def _claims(tables: dict, filtering: dict, methods) -> list:
             "agrees" if d > _MARGIN else ("differs" if d < -_MARGIN else f"inconclusive (within {_MARGIN:g})"))
     trend = []
     for (key, group), rows in filtering.items():
-        kept = [r for r in rows if r.kept > 0]
+        n = rows[0].kept if rows and rows[0].multiple is None else max((r.kept for r in rows), default=0)
+        # compare with the strictest threshold that still keeps a usable sample of frames
+        kept = [r for r in rows if r.kept >= max(10, 0.05 * n)]
         if len(kept) < 2 or kept[-1].rejection == 0.0:
             continue
         first, last = kept[0], kept[-1]
@@ -366,7 +368,8 @@ def _claims(tables: dict, filtering: dict, methods) -> list:
         add("thresholds", here + ".", "agrees" if len(lowers) == len(trend) else
             ("partly" if lowers else "differs"))
     elif filtering:
-        add("thresholds", "No threshold rejected some but not all estimates.", "inconclusive")
+        add("thresholds", "No threshold rejected some estimates while keeping at least 5% (and 10) of them.",
+            "inconclusive")
     return out
 
 
@@ -539,8 +542,8 @@ def _caveats(results, ll_grouped, keys) -> str:
     if weak:
         notes.append("The base pose estimator is weak on " + ", ".join(
             f"{r.name} (median error {r.base['test_point_error_median_deg']:.0f} deg)" for r in weak)
-            + ": its features and point estimates carry little information, so every method stays close to "
-              "the uniform distribution there and rankings among methods are not informative. Larger profiles "
+            + ": the methods that centre a distribution on its point estimate (the Bingham family) cannot do "
+              "much better than uniform there, whatever their merit on a good base estimator. Larger profiles "
               "train it longer.")
     near = [k for k in keys if k != "uniform" and abs(ll_grouped["All"][k] - metrics.LOG_UNIFORM_DENSITY) < _MARGIN]
     if near:

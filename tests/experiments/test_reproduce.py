@@ -35,7 +35,8 @@ def test_claims_verdicts_follow_the_numbers():
     # keys: uniform conf reg comp cosine fixed mix dropout reg_iso reg_full
     nonsym = [u, 0.0, 0.5, 1.5, -1.0, 1.0, 0.8, 0.2, 2.5, 2.4]
     sym = [u, -1.0, -0.5, 1.0, -1.5, -4.0, -3.0, -5.0, -6.0, -5.5]
-    rows = [FilterRow(None, 0.0, 10, 0.0, {"angle_deg": 30.0}), FilterRow(10.0, 1.0, 5, 0.5, {"angle_deg": 20.0})]
+    rows = [FilterRow(None, 0.0, 100, 0.0, {"angle_deg": 30.0}), FilterRow(10.0, 1.0, 50, 0.5, {"angle_deg": 20.0}),
+            FilterRow(100.0, 10.0, 2, 0.98, {"angle_deg": 90.0})]  # too few kept: not compared
     claims = {c["id"]: c for c in R._claims(_tables(nonsym, sym), {("comparison", "symmetric"): rows},
                                             list(PAPER_METHODS))}
     assert claims["uniform"]["verdict"] == "agrees"
