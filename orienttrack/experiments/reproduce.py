@@ -110,7 +110,7 @@ PROFILES = {
                     tracking=TrackingSettings(histogram_level=1, n_particles=200, hdr_samples=30),
                     expected_minutes=1.5),
     "quick": Profile("quick", ("mug", "box"), ("block", "can"),
-                     BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=45.0, epochs=8, width=16,
+                     BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=45.0, epochs=30, width=16,
                                            feature_dim=128, scene="simple"),
                      n_fit=800, n_test=200, fit_budget_s=5.0, epochs=15, mc_dropout=20, train_grid_level=1,
                      eval_grid_level=2, hdr_samples=100, video_frames=40,

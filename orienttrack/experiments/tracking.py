@@ -329,7 +329,7 @@ def _track_size(tiny: bool, seed: int) -> _TrackSize:
                           n_fit=64, fit_budget_s=1.0, frames=8,
                           settings=TrackingSettings(histogram_level=1, n_particles=300, hdr_samples=50),
                           fit_epochs=2)
-    return _TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=60.0, epochs=8, width=16,
+    return _TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=50.0, epochs=30, width=16,
                                             feature_dim=128, seed=seed, scene="simple"),
                       n_fit=1200, fit_budget_s=10.0, frames=100,
                       settings=TrackingSettings(histogram_level=2, n_particles=1500, hdr_samples=200,
