@@ -86,6 +86,12 @@ def as_quaternion(q, name: str = "q") -> np.ndarray:
         If the last axis is not of size 4, a value is not finite, or a norm differs from 1
         by more than :data:`UNIT_TOLERANCE` (use :func:`normalize` for raw 4-vectors).
     """
+    arr, n2 = checked_with_norm2(q, name)
+    return arr / np.sqrt(n2)[..., None]
+
+
+def as_float_quaternion_array(q, name: str = "q") -> np.ndarray:
+    """``q`` as a float64 array of shape (..., 4) (a scipy Rotation is converted); no norm check."""
     if _is_scipy_rotation(q):
         return from_scipy(q)
     try:
@@ -94,19 +100,44 @@ def as_quaternion(q, name: str = "q") -> np.ndarray:
         raise TypeError(f"{name} must be a numeric array, got {type(q).__name__}") from exc
     if arr.ndim == 0 or arr.shape[-1] != 4:
         raise ValueError(f"{name} must have shape (..., 4), got shape {arr.shape}")
-    # one pass: |q|^2 is NaN/inf for non-finite input and fails the comparison
-    n2 = np.einsum("...i,...i->...", arr, arr)
-    dev = np.abs(n2 - 1.0)
-    if not np.all(dev <= 2.0 * UNIT_TOLERANCE):
+    return arr
+
+
+def check_unit_norm2(arr: np.ndarray, norm2: np.ndarray, name: str = "q") -> None:
+    """Raise the errors of :func:`as_quaternion` given ``arr`` and its squared norms ``norm2``.
+
+    Non-finite input makes ``norm2`` NaN or inf, which fails the same comparison, so one
+    vectorised test covers both checks on the fast path.
+    """
+    if not np.all(np.abs(norm2 - 1.0) <= 2.0 * UNIT_TOLERANCE):
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} must be finite (found NaN or inf)")
-        worst = float(np.max(np.abs(np.sqrt(n2) - 1.0)))
+        worst = float(np.max(np.abs(np.sqrt(norm2) - 1.0)))
         if worst > UNIT_TOLERANCE:
             raise ValueError(
                 f"{name} must be unit quaternions (|q| = 1 within {UNIT_TOLERANCE:g}); "
                 f"largest deviation {worst:.3g}. Call quaternion.normalize first if intended."
             )
-    return arr / np.sqrt(n2)[..., None]
+
+
+def checked_with_norm2(q, name: str = "q") -> tuple[np.ndarray, np.ndarray]:
+    """Validate like :func:`as_quaternion` but skip the rescaling pass.
+
+    For hot paths whose result is homogeneous in ``q`` (a quadratic form divided by
+    ``|q|^2``, say), this saves a full copy of a large batch.
+
+    Returns
+    -------
+    q : numpy.ndarray of shape (..., 4)
+        The input as float64, *not* rescaled (unit to within :data:`UNIT_TOLERANCE`).
+    norm2 : numpy.ndarray of shape (...)
+        ``|q|^2``.
+    """
+    arr = as_float_quaternion_array(q, name)
+    # one pass: |q|^2 is NaN/inf for non-finite input and fails the comparison
+    n2 = np.einsum("...i,...i->...", arr, arr)
+    check_unit_norm2(arr, n2, name)
+    return arr, n2
 
 
 def normalize(q) -> np.ndarray:

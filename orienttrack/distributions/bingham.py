@@ -15,7 +15,6 @@ from .normalizer import (
     bingham_moments,
     fit_bingham_concentrations,
     fit_isotropic_concentration,
-    isotropic_bingham_log_normalizer,
 )
 
 __all__ = ["Bingham", "IsotropicBingham", "compose_scatter", "scatter_matrix"]
@@ -111,7 +110,7 @@ class Bingham(Distribution):
         self._Z = np.array(Z, dtype=float)
         self._M.flags.writeable = False
         self._Z.flags.writeable = False
-        self._log_norm = float(bingham_log_normalizer(self._Z)) if log_norm is None else float(log_norm)
+        self._log_norm = None if log_norm is None else float(log_norm)  # computed on first use
         self._A = (self._M * self._Z) @ self._M.T if A is None else A
         self._A.flags.writeable = False
 
@@ -128,7 +127,9 @@ class Bingham(Distribution):
 
     @property
     def log_normalizer(self) -> float:
-        """``log F(Z)``, the normaliser over the full S^3."""
+        """``log F(Z)``, the normaliser over the full S^3 (computed on first use)."""
+        if self._log_norm is None:
+            self._log_norm = float(bingham_log_normalizer(self._Z))
         return self._log_norm
 
     @property
@@ -146,12 +147,19 @@ class Bingham(Distribution):
 
     def entropy(self) -> float:
         """Differential entropy w.r.t. the volume-``pi**2`` measure (nats); ``log(pi^2)`` for uniform."""
-        return float(-_LOG2 + self._log_norm - np.dot(self._Z, self.moments()))
+        return float(-_LOG2 + self.log_normalizer - np.dot(self._Z, self.moments()))
 
     # ---------------------------------------------------------------- density
     def log_prob(self, q) -> np.ndarray:
-        q = Q.as_quaternion(q)
-        return (_LOG2 - self._log_norm) + np.einsum("...i,ij,...j->...", q, self._A, q)
+        q = Q.as_float_quaternion_array(q)
+        # projections on the principal axes: Σ z_i (M_iᵀq)^2 with z <= 0 has no cancellation,
+        # unlike qᵀAq, which loses digits at high concentration. M is orthogonal, so the
+        # squared projections also give |q|^2 for the unit check and the exact rescaling.
+        proj = q @ self._M
+        p2 = proj * proj
+        n2 = p2.sum(axis=-1)
+        Q.check_unit_norm2(q, n2)
+        return (_LOG2 - self.log_normalizer) + (p2 @ self._Z) / n2
 
     def sample(self, n, rng=None) -> np.ndarray:
         return sample_bingham(self._M, self._Z, n, rng=rng)
@@ -285,8 +293,7 @@ class IsotropicBingham(Bingham):
         w, x, y, z = mean
         frame = np.array([[-x, -y, -z, w], [w, -z, y, x], [z, w, -x, y], [-y, x, w, z]])
         A = kappa * (np.outer(mean, mean) - np.eye(4))
-        log_norm = float(isotropic_bingham_log_normalizer(kappa)) - kappa
-        self._set(frame, np.array([-kappa, -kappa, -kappa, 0.0]), log_norm=log_norm, A=A)
+        self._set(frame, np.array([-kappa, -kappa, -kappa, 0.0]), A=A)
 
     @property
     def mean(self) -> np.ndarray:

@@ -90,7 +90,8 @@ def test_sparse_path_matches_dense_and_far_queries_finite():
     dense = p._log_sum_dense(q, pts, logw) + (math.log(2.0) - p._log_norm)
     np.testing.assert_allclose(lp, dense, rtol=1e-12, atol=1e-9)
     expected = brute_kde(p.quats[:40], p.weights[:40], 5000.0, q[:40])  # sanity of the dense sum
-    assert np.all(np.exp(dense[:40]) >= expected * (1 - 1e-12))
+    # the kernel sum works from kappa((p·q)^2 - 1), exact to about kappa * 1e-16 relative
+    assert np.all(np.exp(dense[:40]) >= expected * (1 - 1e-10))
 
 
 def test_log_prob_batch_shape(cloud):
