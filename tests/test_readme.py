@@ -1,0 +1,23 @@
+"""The README's quickstart runs as written."""
+
+import re
+from pathlib import Path
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_quickstart_runs(tmp_path, monkeypatch):
+    text = README.read_text()
+    section = text.split("## Quickstart", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README quickstart", "exec"), {})
+    assert (tmp_path / "belief.png").stat().st_size > 0
+
+
+def test_readme_names_the_two_commands():
+    text = README.read_text()
+    assert "orienttrack demo" in text
+    assert "bash scripts/test.sh" in text
+    ci = (README.parent / ".ci" / "run").read_text()
+    assert "scripts/test.sh" in ci
