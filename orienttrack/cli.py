@@ -34,13 +34,15 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress lines on standard error")
     p.add_argument("--no-cache", action="store_true",
                    help="regenerate data and retrain the base estimator instead of reusing cached ones")
+    p.add_argument("--threads", type=_positive_int, default=1,
+                   help="torch threads (default 1: fastest when the cores are shared with other work)")
 
 
 def _cmd_demo(args) -> int:
     from .experiments import demo
 
     demo.run_demo(out=args.out, frames=args.frames, tiny=args.tiny, seed=args.seed, progress=not args.quiet,
-                  cache=not args.no_cache)
+                  cache=not args.no_cache, threads=args.threads)
     return 0
 
 
@@ -49,7 +51,7 @@ def _cmd_reproduce(args) -> int:
 
     reproduce.run_reproduce(profile="quick" if args.quick else ("tiny" if args.tiny else "full"), out=args.out,
                             objects=args.objects, seed=args.seed, progress=not args.quiet,
-                            cache=not args.no_cache)
+                            cache=not args.no_cache, threads=args.threads)
     return 0
 
 
@@ -58,7 +60,7 @@ def _cmd_track(args) -> int:
 
     tracking.run_track(obj=args.object, frames=args.frames, out=args.out, method=args.method,
                        filters=args.filters, tiny=args.tiny, seed=args.seed, progress=not args.quiet,
-                       cache=not args.no_cache)
+                       cache=not args.no_cache, threads=args.threads)
     return 0
 
 

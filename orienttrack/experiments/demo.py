@@ -30,7 +30,7 @@ import numpy as np
 
 from .components import get_method, require
 from .figures import heatmap_figure
-from .pipeline import Progress, scene_settings
+from .pipeline import Progress, scene_settings, torch_threads
 from .report import Report
 from .tracking import (_TrackSize, _track_size, per_frame_distributions, prepare_estimator, track_video,
                        tracking_figure, tracking_table)
@@ -68,7 +68,7 @@ def _pick_frame(result) -> int:
 
 
 def run_demo(out="orienttrack-demo", frames: int | None = None, tiny: bool = False, seed: int = 0,
-             progress: bool = True, cache: bool = True) -> dict:
+             progress: bool = True, cache: bool = True, threads: int | None = 1) -> dict:
     """Run the demo and write its outputs to ``out``.
 
     Parameters
@@ -85,12 +85,20 @@ def run_demo(out="orienttrack-demo", frames: int | None = None, tiny: bool = Fal
         Progress lines on standard error.
     cache : bool
         Reuse cached data and base estimators.
+    threads : int or None
+        Torch intra-op threads during the run (:func:`~.pipeline.torch_threads`; default 1,
+        robust on busy machines; ``None`` keeps torch's setting).
 
     Returns
     -------
     dict
         The contents of ``results.json``.
     """
+    with torch_threads(threads):
+        return _run_demo(out, frames, tiny, seed, progress, cache)
+
+
+def _run_demo(out, frames, tiny, seed, progress, cache) -> dict:
     data = require("orienttrack.data", "orienttrack demo")
     log = Progress(progress)
     size = demo_size(tiny, seed)

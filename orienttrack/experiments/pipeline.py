@@ -19,6 +19,7 @@ Progress goes to standard error through :class:`Progress`.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 from dataclasses import dataclass, field
@@ -29,9 +30,32 @@ import numpy as np
 from .. import metrics
 from .components import Method, require
 
-__all__ = ["Progress", "BaseEstimatorSettings", "base_estimator", "estimator_inputs", "grid_features",
+__all__ = ["Progress", "torch_threads", "BaseEstimatorSettings", "base_estimator", "estimator_inputs", "grid_features",
            "fit_method", "predict_method", "evaluate_method", "fast_modes", "MethodResult", "models_dir", "SCENES",
            "scene_settings"]
+
+
+@contextlib.contextmanager
+def torch_threads(n: int | None):
+    """Run the enclosed block with ``n`` torch intra-op threads (``None``: leave torch's setting).
+
+    On a machine whose cores are shared with other work, one thread trains the small networks
+    here many times faster than several (measured on two busy cores: 2 epochs of the base
+    estimator in 3 s with one thread, 35 s with two), so the experiments default to 1.
+    """
+    if n is None:
+        yield
+        return
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"threads must be a positive integer or None, got {n!r}")
+    import torch
+
+    old = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
 
 
 class Progress:

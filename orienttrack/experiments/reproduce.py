@@ -39,7 +39,7 @@ from .. import metrics
 from .components import FILTERS, PAPER_METHODS, get_method, require
 from .figures import filtering_figure, grouped_bar_figure, heatmap_figure
 from .pipeline import (BaseEstimatorSettings, Progress, base_estimator, estimator_inputs, evaluate_method,
-                       fit_method, grid_features, scene_settings)
+                       fit_method, grid_features, scene_settings, torch_threads)
 from .report import Report, markdown_table, score_table
 from .tracking import TrackingSettings, default_method, track_video, tracking_figure, tracking_table
 
@@ -605,7 +605,7 @@ def _tracking_section(results, profile: Profile, seed: int, cache: bool, log: Pr
 
 
 def run_reproduce(profile: str = "quick", out=None, objects=None, seed: int = 0, progress: bool = True,
-                  cache: bool = True) -> dict:
+                  cache: bool = True, threads: int | None = 1) -> dict:
     """Run the paper's evaluation on the synthetic world and write the report folder.
 
     Parameters
@@ -618,12 +618,21 @@ def run_reproduce(profile: str = "quick", out=None, objects=None, seed: int = 0,
     seed : int
     progress : bool
     cache : bool
+    threads : int or None
+        Torch intra-op threads (:func:`~.pipeline.torch_threads`; default 1).
 
     Returns
     -------
     dict
         The contents of ``results.json``.
     """
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {', '.join(PROFILES)}, got {profile!r}")
+    with torch_threads(threads):
+        return _run_reproduce(profile, out, objects, seed, progress, cache)
+
+
+def _run_reproduce(profile, out, objects, seed, progress, cache) -> dict:
     if profile not in PROFILES:
         raise ValueError(f"profile must be one of {', '.join(PROFILES)}, got {profile!r}")
     prof = PROFILES[profile]

@@ -27,7 +27,7 @@ from .. import metrics
 from .. import quaternion as quat
 from .components import FILTERS, MissingComponentError, get_method, require
 from .pipeline import (BaseEstimatorSettings, Progress, base_estimator, estimator_inputs, fast_modes, fit_method,
-                       grid_features, scene_settings)
+                       grid_features, scene_settings, torch_threads)
 from .report import Report, markdown_table
 
 __all__ = ["TrackingSettings", "TrackingResult", "temper", "noise_concentration", "make_filter", "track_video",
@@ -409,7 +409,8 @@ def per_frame_distributions(net, estimator, method_key: str, frames, *, grid_fea
 
 
 def run_track(obj: str = "box", frames: int | None = None, out=None, method: str | None = None, filters=None,
-              tiny: bool = False, seed: int = 0, progress: bool = True, cache: bool = True) -> dict:
+              tiny: bool = False, seed: int = 0, progress: bool = True, cache: bool = True,
+              threads: int | None = 1) -> dict:
     """``orienttrack track``: the filters over one rendered video of one object.
 
     Parameters
@@ -429,12 +430,19 @@ def run_track(obj: str = "box", frames: int | None = None, out=None, method: str
     seed : int
     progress : bool
     cache : bool
+    threads : int or None
+        Torch intra-op threads (:func:`~.pipeline.torch_threads`).
 
     Returns
     -------
     dict
         The summary written to ``results.json``.
     """
+    with torch_threads(threads):
+        return _run_track(obj, frames, out, method, filters, tiny, seed, progress, cache)
+
+
+def _run_track(obj, frames, out, method, filters, tiny, seed, progress, cache) -> dict:
     data = require("orienttrack.data", "orienttrack track")
     o = data.get_object(obj)
     log = Progress(progress)

@@ -31,3 +31,20 @@ def test_progress_prints_timestamped_lines():
     Progress(False, stream=buf)("hidden")
     out = buf.getvalue()
     assert out.endswith("] hello\n") and out.startswith("[") and "hidden" not in out
+
+
+def test_torch_threads_sets_and_restores():
+    import pytest
+    import torch
+
+    from orienttrack.experiments.pipeline import torch_threads
+
+    before = torch.get_num_threads()
+    with torch_threads(1):
+        assert torch.get_num_threads() == 1
+    assert torch.get_num_threads() == before
+    with torch_threads(None):
+        assert torch.get_num_threads() == before
+    with pytest.raises(ValueError, match="threads must be a positive integer"):
+        with torch_threads(0):
+            pass
