@@ -547,8 +547,8 @@ def _caveats(results, ll_grouped, keys) -> str:
               "train it longer.")
     near = [k for k in keys if k != "uniform" and abs(ll_grouped["All"][k] - metrics.LOG_UNIFORM_DENSITY) < _MARGIN]
     if near:
-        notes.append(f"{len(near)} of {len(keys) - 1} methods are within {_MARGIN:g} of the uniform log-likelihood "
-                     "in the All row.")
+        notes.append(f"Methods within {_MARGIN:g} of the uniform log-likelihood in the All row: {len(near)} of "
+                     f"{len(keys) - 1}.")
     notes.append("The paper's numbers come from YCB-Video with PoseCNN / DenseFusion features; these come from "
                  "synthetic renders and a small CNN trained here, so only the direction of each comparison, not "
                  "its size, can be compared.")
