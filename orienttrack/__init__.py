@@ -10,7 +10,7 @@ log ``-2.2895``); ``a.compose(b)`` is the distribution of ``q_a ⊗ q_b``.
 dependencies when they are used.
 """
 
-from . import quaternion
+from . import metrics, quaternion
 from .distributions import (
     LOG_UNIFORM_DENSITY,
     UNIFORM_DENSITY,
@@ -31,6 +31,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "quaternion",
+    "metrics",
     "Distribution",
     "Bingham",
     "IsotropicBingham",
