@@ -163,33 +163,9 @@ def _nodes(zs: np.ndarray):
 
 
 def _log_normalizer_sorted(zs: np.ndarray) -> np.ndarray:
-    """``log F`` for sorted rows ``zs`` (B, 4): the quadrature of :func:`_nodes`, in place."""
-    s, w = _gauss_legendre_01()
-    z1, z2, z3, z4 = zs[:, 0], zs[:, 1], zs[:, 2], zs[:, 3]
-    a = 0.5 * (z1 - z2)
-    c = 0.5 * (z3 - z4)
-    d = z1 - z3
-    theta_max = np.arcsin(np.sqrt(_TRUNC / np.maximum(d, _TRUNC)))
-    mu = np.maximum(np.arcsinh(theta_max * np.sqrt(c) / _SCALE), _MU_MIN)
-    sinh_mu = np.sinh(mu)
-    f = np.multiply(mu[:, None], s)
-    np.sinh(f, out=f)
-    theta = f * (theta_max / sinh_mu)[:, None]
-    np.multiply(f, f, out=f)
-    f += 1.0
-    np.sqrt(f, out=f)  # cosh(mu s)
-    f *= (theta_max * mu / sinh_mu)[:, None]  # dθ/ds
-    st = np.sin(theta)
-    ct = np.cos(theta, out=theta)
-    f *= st
-    f *= ct
-    f *= 2.0 * w  # 2 sinθ cosθ dθ/ds times the weights
-    v = np.multiply(st, st, out=st)
-    u = np.multiply(ct, ct, out=ct)
-    e = v * (-d)[:, None]
-    f *= np.exp(e, out=e)
-    f *= i0e(np.multiply(u, a[:, None], out=u), out=u)
-    J = np.einsum("bn,bn->b", f, i0e(np.multiply(v, c[:, None], out=v), out=v))
+    """``log F`` for sorted rows ``zs`` (B, 4): the quadrature of :func:`_nodes`."""
+    a, c, u, v, base = _nodes(zs)
+    J = np.einsum("bn,bn->b", base * i0e(u * a), i0e(v * c))
     return _LOG_2PI2 + zs[:, 0] + np.log(J)
 
 
