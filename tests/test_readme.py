@@ -18,6 +18,6 @@ def test_quickstart_runs(tmp_path, monkeypatch):
 def test_readme_names_the_two_commands():
     text = README.read_text()
     assert "orienttrack demo" in text
-    assert "bash scripts/test.sh" in text
     ci = (README.parent / ".ci" / "run").read_text()
-    assert "scripts/test.sh" in ci
+    test_command = [line for line in ci.splitlines() if "pytest" in line and not line.startswith("#")]
+    assert len(test_command) == 1 and test_command[0] in text
