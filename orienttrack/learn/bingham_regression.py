@@ -40,8 +40,47 @@ def _hidden_tuple(hidden):
     return hidden
 
 
+class _PointCentredRegression(TorchEstimator):
+    """Shared machinery: an MLP head over standardised features, centred on the point estimate.
+
+    Subclasses set :meth:`_make` (the head, from ``self._n_features`` and ``self._scale``) and
+    :meth:`_head_config` (their own constructor arguments).
+    """
+
+    def __init__(self, hidden, lr, weight_decay, batch_size, patience):
+        super().__init__(lr=lr, weight_decay=weight_decay, batch_size=batch_size, patience=patience)
+        self.hidden = _hidden_tuple(hidden)
+        self._n_features = None
+        self._scale = None
+
+    def _head_config(self) -> dict:
+        return {}
+
+    def _config(self):
+        return {"hidden": list(self.hidden), **self._head_config(), **self._train_config()}
+
+    def _build(self, train):
+        self._n_features = train.n_features
+        self._scale = initial_concentration(train.point, train.truth)
+        return self._make()
+
+    def _build_meta(self):
+        return {"n_features": self._n_features, "scale": self._scale}
+
+    def _rebuild(self, meta):
+        self._n_features, self._scale = meta["n_features"], meta["scale"]
+        return self._make()
+
+    def _tensors(self, batch, dtype=torch.float32):
+        t = {"features": self._standardize(batch.features, torch.float32),
+             "point": torch.tensor(np.array(batch.point), dtype=dtype)}
+        if batch.truth is not None:
+            t["truth"] = torch.tensor(np.array(batch.truth), dtype=dtype)
+        return t
+
+
 @register_estimator
-class IsotropicBinghamRegression(TorchEstimator):
+class IsotropicBinghamRegression(_PointCentredRegression):
     """Isotropic Bingham regression: mean = point estimate, concentration from features.
 
     The prediction for a frame is ``IsotropicBingham(point, kappa(phi))`` with
@@ -64,38 +103,16 @@ class IsotropicBinghamRegression(TorchEstimator):
 
     def __init__(self, hidden=_DEFAULT_HIDDEN, link: str = "softplus", lr: float = 1e-3, weight_decay: float = 0.0,
                  batch_size: int = 64, patience: int = 10):
-        super().__init__(lr=lr, weight_decay=weight_decay, batch_size=batch_size, patience=patience)
-        self.hidden = _hidden_tuple(hidden)
         if link not in ("softplus", "exp"):
             raise ValueError(f"link must be 'softplus' or 'exp', got {link!r}")
+        super().__init__(hidden, lr, weight_decay, batch_size, patience)
         self.link = link
-        self._n_features = None
-        self._scale = None
 
-    def _config(self):
-        return {"hidden": list(self.hidden), "link": self.link, **self._train_config()}
+    def _head_config(self):
+        return {"link": self.link}
 
     def _make(self):
         return ConcentrationHead(self._n_features, self.hidden, scale=self._scale, link=self.link)
-
-    def _build(self, train):
-        self._n_features = train.n_features
-        self._scale = initial_concentration(train.point, train.truth)
-        return self._make()
-
-    def _build_meta(self):
-        return {"n_features": self._n_features, "scale": self._scale}
-
-    def _rebuild(self, meta):
-        self._n_features, self._scale = meta["n_features"], meta["scale"]
-        return self._make()
-
-    def _tensors(self, batch, dtype=torch.float32):
-        t = {"features": self._standardize(batch.features, torch.float32),
-             "point": torch.tensor(np.array(batch.point), dtype=dtype)}
-        if batch.truth is not None:
-            t["truth"] = torch.tensor(np.array(batch.truth), dtype=dtype)
-        return t
 
     def _frame_log_likelihood(self, t):
         from .bingham_loss import isotropic_bingham_log_likelihood
@@ -126,7 +143,7 @@ class IsotropicBinghamRegression(TorchEstimator):
 
 
 @register_estimator
-class FullBinghamRegression(TorchEstimator):
+class FullBinghamRegression(_PointCentredRegression):
     """Full Bingham regression (baseline): Cayley-parameterised axes and three concentrations.
 
     For a frame with point estimate ``q̄`` the network regresses a unit quaternion ``q_P`` and
@@ -148,31 +165,14 @@ class FullBinghamRegression(TorchEstimator):
 
     def __init__(self, hidden=_DEFAULT_HIDDEN, centered: bool = True, lr: float = 1e-3, weight_decay: float = 0.0,
                  batch_size: int = 64, patience: int = 10):
-        super().__init__(lr=lr, weight_decay=weight_decay, batch_size=batch_size, patience=patience)
-        self.hidden = _hidden_tuple(hidden)
+        super().__init__(hidden, lr, weight_decay, batch_size, patience)
         self.centered = bool(centered)
-        self._n_features = None
-        self._scale = None
 
-    def _config(self):
-        return {"hidden": list(self.hidden), "centered": self.centered, **self._train_config()}
+    def _head_config(self):
+        return {"centered": self.centered}
 
     def _make(self):
         return FullBinghamHead(self._n_features, self.hidden, scale=self._scale, centered=self.centered)
-
-    def _build(self, train):
-        self._n_features = train.n_features
-        self._scale = initial_concentration(train.point, train.truth)
-        return self._make()
-
-    def _build_meta(self):
-        return {"n_features": self._n_features, "scale": self._scale}
-
-    def _rebuild(self, meta):
-        self._n_features, self._scale = meta["n_features"], meta["scale"]
-        return self._make()
-
-    _tensors = IsotropicBinghamRegression._tensors
 
     def _frame_log_likelihood(self, t):
         from .bingham_loss import bingham_log_likelihood
