@@ -47,6 +47,14 @@ def test_mean_speed_and_ar1_correlation_match_the_model():
     np.testing.assert_allclose(ang, np.linalg.norm(w, axis=1), atol=1e-9)
 
 
+def test_every_frame_is_uniformly_distributed_with_a_random_start():
+    """Against the Haar moments E[q q^T] = I/4 and E[R] = 0: a video's frames, taken
+    over trajectories, are uniform orientations like the datasets' images."""
+    last = np.stack([random_trajectory(12, rng=s, angular_speed=0.3).quaternions[-1] for s in range(3000)])
+    np.testing.assert_allclose(np.einsum("ni,nj->ij", last, last) / len(last), np.eye(4) / 4, atol=0.03)
+    np.testing.assert_allclose(quat.to_matrix(last).mean(axis=0), np.zeros((3, 3)), atol=0.06)
+
+
 def test_zero_speed_is_constant():
     tr = random_trajectory(5, rng=0, angular_speed=0.0)
     np.testing.assert_allclose(tr.quaternions, np.broadcast_to(tr.quaternions[0], (5, 4)))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from orienttrack import quaternion as quat
-from orienttrack.data import make_video
+from orienttrack.data import RenderSettings, make_video, render
 from orienttrack.data.videos import occlusion_schedule
 
 
@@ -19,6 +19,18 @@ def test_video_follows_the_trajectory_model():
     d_next = np.abs(v.frames[1:].astype(int) - v.frames[:-1]).mean()
     d_far = np.abs(v.frames[15:].astype(int) - v.frames[:15]).mean()
     assert d_next < d_far
+
+
+@pytest.mark.parametrize("name", ["mug", "block"])
+def test_frames_are_dataset_renders_of_the_truth(name):
+    """With a pose-independent scene fixed to the clean one, each frame is bit for bit the
+    image that the datasets' renderer makes of the frame's ground-truth rotation, so the
+    videos and the datasets share the object-to-camera convention (not its inverse)."""
+    v = make_video(name, 12, seed=3, size=24, occlusion_events=0, angular_speed=0.3,
+                   settings=RenderSettings.clean(), cache=False)
+    np.testing.assert_array_equal(v.frames, render(name, v.quaternions, 24, clean=True))
+    inverse = render(name, quat.conjugate(v.quaternions), 24, clean=True)
+    assert np.abs(v.frames.astype(int) - inverse).mean() > 1.0
 
 
 def test_occlusion_events_dip_visibility_only_inside_events():
