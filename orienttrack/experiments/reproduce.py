@@ -505,7 +505,7 @@ def _write_report(report: Report, profile: Profile, results, methods, tracking_r
                     "motion model (process noise from the video's mean angular speed, outlier weight "
                     f"{profile.tracking.outlier_weight:g}, each frame's likelihood raised to the power "
                     f"{profile.tracking.likelihood_power:g} because consecutive frames' errors are correlated). "
-                    "Errors are symmetric rotation angles of the mode.")
+                    "Errors are symmetric rotation angles of the mode. " + _video_caveat(results, tracking_results))
         report.table(tracking_table(tracking_results))
         for tr in tracking_results:
             fig = tracking_figure(tr, report.figure_dir / f"tracking-{tr.object_name}.png")
@@ -575,6 +575,27 @@ def _heatmap_example(results, report: Report):
                               f"{r.name}, test frame {i}: axis-angle heat maps (red ring: truth)")
         return path, f"{r.name}: a multi-modal histogram against a uni-modal Bingham on the same frame"
     return None
+
+
+def _held_out_median(results, name: str) -> float:
+    """The base estimator's median test-image error of one object, degrees (NaN if absent)."""
+    for r in results:
+        if r.name == name:
+            return float(r.base.get("test_point_error_median_deg", float("nan")))
+    return float("nan")
+
+
+def _video_caveat(results, tracking_results) -> str:
+    """Why one video's per-frame error need not match the held-out error."""
+    held = ", ".join(f"{tr.object_name} {_held_out_median(results, tr.object_name):.0f} deg median"
+                     for tr in tracking_results)
+    mug = (" (for the mug, side views with the handle hidden behind the body, where its top and bottom are "
+           "hard to tell apart at this image size)") if any(tr.object_name == "mug" for tr in tracking_results) else ""
+    return ("One video's frames are a single correlated walk through a small region of orientations, so its "
+            f"per-frame error can lie far from the held-out error over uniform orientations (here {held}): a "
+            f"video that passes through views where the estimator is weak{mug} scores worse than the test images, "
+            "while over many videos the per-frame error matches the held-out one, since every frame of a "
+            "trajectory with a uniform start is itself uniformly distributed.")
 
 
 def _tracking_section(results, profile: Profile, seed: int, cache: bool, log: Progress) -> list:
