@@ -124,6 +124,8 @@ def residual_resample(weights, rng=None) -> np.ndarray:
 
 _ANGLE_TABLES: dict = {}
 _TABLE_SIZE = 8193
+#: Buckets of the uniform-spacing index that brackets a draw in the angle table.
+_LOOKUP_SIZE = 1 << 16
 
 
 def _angle_table(kappa: float):
@@ -134,6 +136,10 @@ def _angle_table(kappa: float):
     It is tabulated on ``theta = pi u^2`` (dense near 0, where a concentrated noise lives; 8,193
     nodes), integrated with the trapezoid rule in log-shifted form and inverted by linear
     interpolation.
+
+    Returns ``(cdf, theta, slopes, lookup)``: ``slopes[j]`` is the slope of the piece
+    ``[cdf[j], cdf[j+1]]`` (as :func:`numpy.interp` computes it) and ``lookup[b]`` the last
+    node ``j`` with ``cdf[j] <= b / 2**16`` (see :func:`_interp_table`).
     """
     hit = _ANGLE_TABLES.get(kappa)
     if hit is not None:
@@ -144,10 +150,50 @@ def _angle_table(kappa: float):
     p = np.exp(logp - logp.max())
     cdf = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(theta))])
     cdf /= cdf[-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slopes = np.diff(theta) / np.diff(cdf)
+    lookup = np.searchsorted(cdf, np.arange(_LOOKUP_SIZE + 1) / _LOOKUP_SIZE, side="right") - 1
     if len(_ANGLE_TABLES) > 64:
         _ANGLE_TABLES.clear()
-    _ANGLE_TABLES[kappa] = (cdf, theta)
-    return cdf, theta
+    _ANGLE_TABLES[kappa] = (cdf, theta, slopes, lookup)
+    return _ANGLE_TABLES[kappa]
+
+
+def _interp_table(x: np.ndarray, cdf, theta, slopes, lookup) -> np.ndarray:
+    """``numpy.interp(x, cdf, theta)`` for ``x`` in ``[0, 1)``, bit for bit, without a binary search.
+
+    The bracketing node ``j`` (the last with ``cdf[j] <= x``) starts from the uniform-spacing
+    index ``lookup`` and advances at most twice; the few draws whose bucket spans more
+    nodes are bracketed by ``searchsorted``. The value is numpy's own formula,
+    ``slopes[j] * (x - cdf[j]) + theta[j]`` (``theta[j]`` where ``x == cdf[j]``).
+    """
+    b = np.minimum((x * _LOOKUP_SIZE).astype(np.intp), _LOOKUP_SIZE - 1)
+    j = lookup[b]
+    last = cdf.size - 2
+    for _ in range(2):
+        j += cdf[np.minimum(j + 1, last + 1)] <= x
+    np.minimum(j, last, out=j)
+    far = np.nonzero(lookup[b + 1] - lookup[b] > 1)[0]
+    if far.size:
+        j[far] = np.minimum(np.searchsorted(cdf, x[far], side="right") - 1, last)
+    out = slopes[j] * (x - cdf[j]) + theta[j]
+    exact = cdf[j] == x
+    if np.any(exact):
+        out[exact] = theta[j[exact]]
+    return out
+
+
+def _isotropic_noise_rows(kappa: float, n: int, gen: np.random.Generator) -> np.ndarray:
+    """The draws of :func:`sample_isotropic_noise` as rows ``(4, n)`` (w, x, y, z), C-contiguous."""
+    angle = _interp_table(gen.random(n), *_angle_table(float(kappa)))
+    axis = gen.standard_normal((n, 3)).T.copy()
+    norm = np.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+    axis /= norm
+    half = 0.5 * angle
+    out = np.empty((4, n))
+    np.cos(half, out=out[0])
+    np.multiply(np.sin(half), axis, out=out[1:])
+    return out
 
 
 def sample_isotropic_noise(kappa: float, n: int, rng=None) -> np.ndarray:
@@ -160,13 +206,38 @@ def sample_isotropic_noise(kappa: float, n: int, rng=None) -> np.ndarray:
     -------
     numpy.ndarray of shape (n, 4), canonical sign.
     """
-    gen = as_rng(rng)
-    cdf, theta = _angle_table(float(kappa))
-    angle = np.interp(gen.random(n), cdf, theta)
-    axis = gen.standard_normal((n, 3))
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    half = 0.5 * angle
-    return np.concatenate([np.cos(half)[:, None], np.sin(half)[:, None] * axis], axis=1)
+    return np.ascontiguousarray(_isotropic_noise_rows(kappa, int(n), as_rng(rng)).T)
+
+
+def _multiply_rows(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product of quaternions stored as rows ``(4, n)``; same arithmetic as ``Q.multiply``."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return np.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ]
+    )
+
+
+def _normalized_rows(q: np.ndarray) -> np.ndarray:
+    """Rows ``(4, n)`` divided by their norm, as ``q / np.linalg.norm(q.T, axis=-1)``."""
+    return q / np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+
+
+def _rotvec_rows(v: np.ndarray) -> np.ndarray:
+    """``Q.from_rotvec`` of rotation vectors stored as rows ``(3, n)``, as rows ``(4, n)``."""
+    theta = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    half = 0.5 * theta
+    small = theta < 1e-4
+    scale = np.where(small, 0.5 - theta**2 / 48.0, np.sin(half) / np.where(small, 1.0, theta))
+    out = np.empty((4, v.shape[1]))
+    np.cos(half, out=out[0])
+    np.multiply(scale, v, out=out[1:])
+    return out
 
 
 #: Resamplers by name.
@@ -278,16 +349,19 @@ class ParticleFilter(Filter):
         q = self._q
         if d is not None:  # q ⊗ d = R(d) q, d ⊗ q = L(d) q: one (n, 4) x (4, 4) product
             q = q @ (Q.right_matrix(d) if frame == "body" else Q.left_matrix(d)).T
-        if noise is not None:
-            if isinstance(noise, Uniform):
-                q = Q.random(self.n_particles, rng=self.rng)
-                self._w = np.full(self.n_particles, 1.0 / self.n_particles)
+        if noise is not None and isinstance(noise, Uniform):
+            q = Q.random(self.n_particles, rng=self.rng)
+            self._w = np.full(self.n_particles, 1.0 / self.n_particles)
+        elif noise is not None:
+            # rows (4, n): every elementwise step runs over contiguous memory
+            if isinstance(noise, IsotropicBingham) and abs(abs(noise.mean[0]) - 1.0) < 1e-15:
+                w = _isotropic_noise_rows(noise.kappa, self.n_particles, self.rng)
             else:
-                if isinstance(noise, IsotropicBingham) and abs(abs(noise.mean[0]) - 1.0) < 1e-15:
-                    w = sample_isotropic_noise(noise.kappa, self.n_particles, self.rng)
-                else:
-                    w = np.asarray(noise.sample(self.n_particles, rng=self.rng), dtype=float)
-                q = Q._raw_multiply(q, w) if frame == "body" else Q._raw_multiply(w, q)
+                w = np.asarray(noise.sample(self.n_particles, rng=self.rng), dtype=float).T
+            rows = np.ascontiguousarray(q.T)
+            rows = _multiply_rows(rows, w) if frame == "body" else _multiply_rows(w, rows)
+            self._q = np.ascontiguousarray(_normalized_rows(rows).T)
+            return
         self._q = q / np.linalg.norm(q, axis=-1, keepdims=True)
 
     # ---------------------------------------------------------------- update
@@ -320,8 +394,8 @@ class ParticleFilter(Filter):
         q = self._q[idx]
         if sigma > 0:
             s = self.roughening * sigma * self.n_particles ** (-1.0 / 3.0)
-            jitter = Q.from_rotvec(s * self.rng.standard_normal((self.n_particles, 3)))
-            q = Q._raw_multiply(q, jitter)
+            jitter = _rotvec_rows(s * self.rng.standard_normal((self.n_particles, 3)).T)
+            q = np.ascontiguousarray(_multiply_rows(np.ascontiguousarray(q.T), jitter).T)
         self._q = q
         self._w = np.full(self.n_particles, 1.0 / self.n_particles)
         self.n_resamples += 1

@@ -181,3 +181,20 @@ def test_fast_isotropic_noise_sampler_matches_the_bingham_sampler(kappa):
     assert np.allclose(S[1:, 1:], np.eye(3) * S[1:, 1:].trace() / 3, atol=0.01)
     fit = IsotropicBingham.fit(x, mode=Q.identity())
     assert abs(np.log(max(fit.kappa, 1e-9) / kappa)) < 0.05 or kappa < 5
+
+
+@pytest.mark.parametrize("kappa", [0.0, 5.0, 400.0, 1e4])
+def test_table_lookup_is_numpy_interp_bit_for_bit(kappa):
+    table = pfm._angle_table(kappa)
+    x = np.concatenate([np.random.default_rng(2).random(50_000), table[0][table[0] < 1.0], [0.0]])
+    assert np.array_equal(pfm._interp_table(x, *table), np.interp(x, table[0], table[1]))
+
+
+def test_row_layout_helpers_match_the_quaternion_module():
+    rng = np.random.default_rng(4)
+    p, q = Q.random(1000, rng=rng), Q.random(1000, rng=rng)
+    assert np.array_equal(pfm._multiply_rows(p.T.copy(), q.T.copy()).T, Q._raw_multiply(p, q))
+    v = np.concatenate([rng.normal(size=(500, 3)), 1e-5 * rng.normal(size=(500, 3))])
+    assert np.array_equal(pfm._rotvec_rows(v.T.copy()).T, Q.from_rotvec(v))
+    x = 1.5 * q
+    assert np.array_equal(pfm._normalized_rows(x.T.copy()).T, x / np.linalg.norm(x, axis=-1, keepdims=True))
