@@ -15,6 +15,7 @@ a function says otherwise (:func:`covering_radius` reports degrees).
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
 import itertools
 import numbers
@@ -62,10 +63,12 @@ class Grid:
     grids usable as keys for caching anything computed over their vertices.
 
     The nearest-vertex index (:meth:`nearest`) is a ``scipy.spatial.cKDTree`` over the
-    ``2N`` points ``vertices`` and ``-vertices``, built on first use and kept.
+    ``2N`` points ``vertices`` and ``-vertices``, built on first use and kept. Grids that
+    keep answering large batches also get a cell table (:class:`_CellIndex`), which gives
+    the same neighbours several times faster.
     """
 
-    __slots__ = ("_vertices", "_name", "_level", "_tree")
+    __slots__ = ("_vertices", "_name", "_level", "_tree", "_buckets", "_large_queries")
 
     def __init__(self, vertices, name: str, level: int):
         if not isinstance(name, str) or not name:
@@ -81,6 +84,8 @@ class Grid:
         object.__setattr__(self, "_name", name)
         object.__setattr__(self, "_level", int(level))
         object.__setattr__(self, "_tree", None)
+        object.__setattr__(self, "_buckets", {})
+        object.__setattr__(self, "_large_queries", 0)
 
     def __setattr__(self, key, value):
         raise AttributeError("Grid is immutable")
@@ -166,6 +171,38 @@ class Grid:
         q = quat.as_quaternion(q, "q")
         batch = q.shape[:-1]
         flat = q.reshape(-1, 4)
+        cells = self._cell_index(k, flat.shape[0])
+        if cells is not None:
+            idx, chord, rest = cells.query(flat)
+            if rest.size:
+                idx[rest], chord[rest] = self._tree_query(flat[rest], k)
+        else:
+            idx, chord = self._tree_query(flat, k)
+        angles = 4.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))
+        angles = np.minimum(angles, np.pi)
+        return idx.reshape(batch + (k,)), angles.reshape(batch + (k,))
+
+    def _cell_index(self, k: int, n_queries: int):
+        """The cell table for ``k`` neighbours, once this grid has answered large batches.
+
+        It is built (in about a second per 3,000 vertices) on the second batch of at least
+        ``_CELL_MIN_BATCH`` queries, so one-off queries never pay for it; ``None`` otherwise.
+        """
+        if n_queries < _CELL_MIN_BATCH or len(self) > _CELL_MAX_VERTICES or k > _CELL_MAX_K:
+            return None
+        hit = self._buckets.get(k)
+        if hit is not None:
+            return hit or None
+        object.__setattr__(self, "_large_queries", self._large_queries + 1)
+        if self._large_queries < 2:
+            return None
+        index = _CellIndex(self._vertices, self._kdtree(), k)
+        self._buckets[k] = index if index.useful else False
+        return index if index.useful else None
+
+    def _tree_query(self, flat: np.ndarray, k: int):
+        """KD-tree search: (indices, chord distances), both (n, k), nearest first."""
+        n = len(self)
         workers = -1 if flat.shape[0] >= 4096 else 1  # threads pay off only for large batches
         chord, idx = self._kdtree().query(flat, k=list(range(1, k + 1)), workers=workers)
         chord = np.asarray(chord, dtype=np.float64).reshape(-1, k)
@@ -179,9 +216,165 @@ class Grid:
             idx[rows] = order
             d = np.take_along_axis(absdot, order, axis=1)
             chord[rows] = np.sqrt(np.maximum(2.0 - 2.0 * np.minimum(d, 1.0), 0.0))
-        angles = 4.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))
-        angles = np.minimum(angles, np.pi)
-        return idx.reshape(batch + (k,)), angles.reshape(batch + (k,))
+        return idx, chord
+
+
+# ------------------------------------------------------------------ cell index
+
+#: Batches of at least this many queries may use the cell table.
+_CELL_MIN_BATCH = 32768
+#: Grids larger than this keep the KD-tree only (the table would grow too large).
+_CELL_MAX_VERTICES = 1 << 15
+#: Largest number of neighbours served by the cell table.
+_CELL_MAX_K = 8
+#: At most this many cells (4 m^3).
+_CELL_MAX_CELLS = 1 << 19
+#: Queries per vectorised block.
+_CELL_CHUNK = 16384
+#: Threads answering blocks.
+_CELL_THREADS = 2
+# The three coordinates other than the largest one, per hypercube face.
+_OTHER_AXES = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
+
+
+_POOL = []
+
+
+def _pool() -> concurrent.futures.ThreadPoolExecutor:
+    """The module's thread pool for cell-table blocks, started on first use."""
+    if not _POOL:
+        _POOL.append(concurrent.futures.ThreadPoolExecutor(max_workers=_CELL_THREADS))
+    return _POOL[0]
+
+
+class _CellIndex:
+    """Exact ``k``-nearest-vertex lookup for a fixed grid through a table of cells.
+
+    A query ``x`` (either sign) falls on the face ``f`` of the hypercube of its largest
+    ``|x_f|``; its other three coordinates divided by ``x_f`` lie in ``[-1, 1]^3``, cut
+    into ``m^3`` cells. For every cell with centre ``c`` and angular radius ``rho`` (the
+    largest quaternion arc ``arccos|<c, y>|`` to a point ``y`` of the cell, reached at a
+    corner) the table lists every vertex ``v`` with ``arc(c, v) <= arc_k(c) + 2 rho``,
+    ``arc_k(c)`` being the arc to the ``k``-th nearest vertex of ``c``. By the triangle
+    inequality of the arc metric this holds the ``k`` nearest vertices of every query in
+    the cell. A query takes ``|<x, v>|`` over its cell's candidates (padded with a zero
+    vertex), keeps the ``k`` largest and returns their chord distances ``|x - s v|`` (``s``
+    the sign of the nearer copy) computed as the KD-tree computes them, so indices and
+    distances agree with the KD-tree search except for exact ties. Cells whose candidate
+    list would be too long are answered by the KD-tree.
+    """
+
+    def __init__(self, vertices: np.ndarray, tree: cKDTree, k: int):
+        n = vertices.shape[0]
+        self.k = k
+        m = int(np.clip(round(3.0 * n ** (1.0 / 3.0)), 4, round((_CELL_MAX_CELLS / 4) ** (1.0 / 3.0))))
+        self.m = m
+        centres, rho = self._cells(m)
+        width = 4 * k + 16
+        chord, near = tree.query(centres, k=min(width, 2 * n), workers=-1)
+        arc = 2.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))  # arc on S^3 to the nearer sign
+        reach = arc[:, k - 1] + 2.0 * rho + 1e-9
+        inside = arc <= reach[:, None]
+        count = inside.sum(axis=1)
+        slow = (count >= arc.shape[1]) | (reach >= np.pi / 2.0 - 1e-6)
+        fast_counts = count[~slow]
+        self.useful = fast_counts.size > 0 and float(np.mean(slow)) < 0.05
+        w = int(fast_counts.max()) if fast_counts.size else k
+        table = np.where(inside[:, :w], near[:, :w] % n, n).astype(np.intp)
+        table[slow] = n
+        self.table = table
+        self.slow = slow
+        self.vertices = vertices
+        padded = np.concatenate([vertices, np.zeros((1, 4))])
+        self.columns = [np.ascontiguousarray(padded[:, j]) for j in range(4)]
+        # cell number of face f: f m^3 + ijk @ weights[:, f] (exact in float64)
+        weights = np.zeros((4, 4))
+        for f in range(4):
+            a, b, c = _OTHER_AXES[f]
+            weights[a, f], weights[b, f], weights[c, f] = m * m, m, 1
+        self.weights = weights
+
+    @staticmethod
+    def _cells(m: int):
+        """Unit centres (4 m^3, 4) of all cells and their angular radii (arc, radians)."""
+        edge = np.arange(m + 1) * (2.0 / m) - 1.0
+        mid = 0.5 * (edge[1:] + edge[:-1])
+        ijk = np.indices((m, m, m)).reshape(3, -1).T
+        m3 = m**3
+        centres = np.zeros((4 * m3, 4))
+        rho = np.zeros(4 * m3)
+        for f in range(4):
+            rows = slice(f * m3, (f + 1) * m3)
+            c = np.zeros((m3, 4))
+            c[:, f] = 1.0
+            c[:, _OTHER_AXES[f]] = mid[ijk]
+            c /= np.linalg.norm(c, axis=1, keepdims=True)
+            centres[rows] = c
+            for corner in itertools.product((0, 1), repeat=3):
+                y = np.zeros((m3, 4))
+                y[:, f] = 1.0
+                y[:, _OTHER_AXES[f]] = edge[ijk + np.array(corner)]
+                y /= np.linalg.norm(y, axis=1, keepdims=True)
+                cos = np.minimum(np.abs(np.einsum("ij,ij->i", y, c)), 1.0)
+                rho[rows] = np.maximum(rho[rows], np.arccos(cos))
+        return centres, rho
+
+    def cell_of(self, x: np.ndarray) -> np.ndarray:
+        """Cell number of each query row (n, 4)."""
+        m = self.m
+        face = np.argmax(np.abs(x), axis=1)
+        ratio = x / x[np.arange(x.shape[0]), face][:, None]
+        ratio += 1.0
+        ratio *= 0.5 * m
+        np.floor(ratio, out=ratio)
+        np.clip(ratio, 0.0, m - 1.0, out=ratio)
+        local = np.take_along_axis(ratio @ self.weights, face[:, None], axis=1)[:, 0]
+        return face * m**3 + local.astype(np.intp)
+
+    def query(self, x: np.ndarray):
+        """Indices (n, k) and chords (n, k), nearest first, and the rows left to the KD-tree.
+
+        Blocks of ``_CELL_CHUNK`` queries run on two threads (numpy releases the GIL in
+        every step).
+        """
+        n, k = x.shape[0], self.k
+        idx = np.empty((n, k), dtype=np.int64)
+        chord = np.empty((n, k))
+        starts = list(range(0, n, _CELL_CHUNK))
+        if len(starts) > 1:
+            rest = list(_pool().map(lambda s: self._block(x, s, idx, chord), starts))
+        else:
+            rest = [self._block(x, s, idx, chord) for s in starts]
+        return idx, chord, np.concatenate(rest)
+
+    def _block(self, x, s, idx, chord):
+        """Answer rows ``s : s + _CELL_CHUNK`` into ``idx`` and ``chord``; return the slow rows."""
+        k = self.k
+        xb = x[s : s + _CELL_CHUNK]
+        cell = self.cell_of(xb)
+        cand = self.table[cell]
+        dot = np.take(self.columns[0], cand)
+        dot *= xb[:, 0:1]
+        for j in (1, 2, 3):
+            term = np.take(self.columns[j], cand)
+            term *= xb[:, j : j + 1]
+            dot += term
+        top = np.argpartition(np.abs(dot), -k, axis=1)[:, -k:]
+        near = np.take_along_axis(cand, top, axis=1)
+        sign = np.where(np.take_along_axis(dot, top, axis=1) < 0.0, -1.0, 1.0)
+        # chord |x - s v| summed over the coordinates in order, as the KD-tree does
+        sq = np.zeros(near.shape)
+        for j in range(4):
+            d = np.take(self.columns[j], near)
+            d *= sign
+            np.subtract(xb[:, j : j + 1], d, out=d)
+            d *= d
+            sq += d
+        dist = np.sqrt(sq)
+        order = np.argsort(dist, axis=1, kind="stable")
+        idx[s : s + _CELL_CHUNK] = np.take_along_axis(near, order, axis=1)
+        chord[s : s + _CELL_CHUNK] = np.take_along_axis(dist, order, axis=1)
+        return s + np.nonzero(self.slow[cell])[0]
 
 
 # ------------------------------------------------------------- 600-cell construction

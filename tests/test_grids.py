@@ -432,3 +432,72 @@ def test_so3_grid_level4():
     np.testing.assert_array_equal(g.vertices[:25680], grids.so3_grid(3).vertices)
     mx, mean = grids.covering_radius(g, n=20_000, rng=0)
     assert 3.0 < mx < 3.4 and mean == pytest.approx(1.96, rel=0.03)
+
+
+# ------------------------------------------------------------------ cell index
+
+
+def _hard_queries(n, rng):
+    """Uniform rotations plus rows with w ~ 0, near-antipodal copies and face-boundary ties."""
+    q = quat.random(n, rng=rng)
+    m = n // 8
+    q[:m, 0] = rng.normal(size=m) * 1e-9  # w ~ 0: neighbours of both signs
+    q[m : 2 * m, :] = np.abs(q[m : 2 * m, :])
+    q[m : 2 * m, 1] = q[m : 2 * m, 0]  # two equal largest components (face boundary)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q[2 * m : 3 * m] *= -1.0  # the other sign
+    return q
+
+
+@pytest.mark.parametrize(
+    "make, level",
+    [(grids.so3_grid, 1), (grids.so3_grid, 2), (grids.so3_grid, 3), (grids.healpix_so3_grid, 1)],
+)
+def test_cell_index_matches_kd_tree_and_brute_force(make, level):
+    grid = make(level)
+    rng = np.random.default_rng(level)
+    index = grids._CellIndex(grid.vertices, grid._kdtree(), 4)
+    assert index.useful
+    x = _hard_queries(20_000, rng)
+    idx, chord, rest = index.query(x)
+    kd_idx, kd_chord = grid._tree_query(x, 4)
+    fast = np.ones(len(x), dtype=bool)
+    fast[rest] = False
+    assert fast.mean() > 0.95
+    # the chord distances bit for bit; the same neighbours in the same order except for
+    # exact ties, which the face-boundary rows (symmetric under swapping w and x) produce
+    assert np.array_equal(chord[fast], kd_chord[fast])
+    generic = fast.copy()
+    generic[len(x) // 8 : len(x) // 4] = False
+    assert np.array_equal(idx[generic], kd_idx[generic])
+    row, col = np.nonzero((idx != kd_idx) & fast[:, None])
+    mine = np.abs(np.einsum("ij,ij->i", x[row], grid.vertices[idx[row, col]]))
+    theirs = np.abs(np.einsum("ij,ij->i", x[row], grid.vertices[kd_idx[row, col]]))
+    assert np.allclose(mine, theirs, rtol=0.0, atol=1e-15)
+    # brute force on a subset
+    sub = np.nonzero(fast)[0]
+    sub = sub[sub >= len(x) // 4][:1000]
+    absdot = np.abs(x[sub] @ grid.vertices.T)
+    order = np.argsort(-absdot, axis=1)[:, :4]
+    assert np.array_equal(idx[sub], order)
+    angle = 2.0 * np.arccos(np.minimum(np.take_along_axis(absdot, order, axis=1), 1.0))
+    got = 4.0 * np.arcsin(np.minimum(chord[sub] / 2.0, 1.0))
+    assert np.allclose(got, angle, atol=1e-7)
+
+
+def test_nearest_switches_to_the_cell_index_for_repeated_large_batches():
+    base = grids.so3_grid(1)
+    grid = grids.Grid(base.vertices, name="so3-copy", level=1)  # fresh caches
+    x = _hard_queries(grids._CELL_MIN_BATCH, np.random.default_rng(7))
+    first = grid.nearest(x, k=4)
+    assert 4 not in grid._buckets  # one large batch: KD-tree only
+    second = grid.nearest(x, k=4)
+    assert isinstance(grid._buckets[4], grids._CellIndex)
+    third = grid.nearest(x.reshape(-1, 2, 4), k=4)
+    generic = np.arange(len(x)) >= len(x) // 4  # rows without constructed ties
+    for a, b in ((first, second), (first, third)):
+        assert np.array_equal(a[0].reshape(-1, 4)[generic], b[0].reshape(-1, 4)[generic])
+        assert np.array_equal(a[1].reshape(-1, 4), b[1].reshape(-1, 4))
+    # small batches keep the KD-tree; k = 1 has its own table
+    few = grid.nearest(x[:10], k=1)
+    assert np.array_equal(few[0], base.nearest(x[:10], k=1)[0])

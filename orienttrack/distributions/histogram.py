@@ -86,6 +86,16 @@ def _signed_tree(grid: Grid) -> cKDTree:
     return _cached_tree(_fingerprint(grid), grid)
 
 
+def _canonical(q: np.ndarray) -> np.ndarray:
+    """``Q.canonical`` of validated unit quaternions (..., 4), deciding by ``w`` except where ``w == 0``."""
+    w = q[..., 0]
+    out = np.where((w < 0.0)[..., None], -q, q)
+    tie = w == 0.0
+    if np.any(tie):
+        out[tie] = Q._canonical_sign(q[tie])
+    return out
+
+
 def _is_identity(q: np.ndarray) -> bool:
     return bool(abs(abs(q[0]) - 1.0) < 1e-15 and not np.any(q[1:]))
 
@@ -449,7 +459,7 @@ class GridHistogram(Distribution):
         """Interpolated density at ``q`` (..., 4), either sign; shape (...)."""
         q = Q.as_quaternion(q)
         # canonical sign first, so that ties among the k nearest break the same way for q and -q
-        x = Q.canonical(self._pull(q))
+        x = _canonical(Q.as_quaternion(self._pull(q)))
         idx, d = self._grid.nearest(x, k=self._k)
         vals = self._values[idx]
         if self._k == 1:

@@ -501,3 +501,17 @@ def test_healpix_histogram_round_trip(tmp_path):
     d = h.to_dict()
     assert "vertices" not in d["state"]["grid"]
     _same(load(h.save(tmp_path / "h")), h)
+
+
+def test_fast_canonical_sign_matches_the_quaternion_module():
+    from orienttrack.distributions.histogram import _canonical
+
+    rng = np.random.default_rng(11)
+    q = rng.normal(size=(3000, 4))
+    q[:300, 0] = 0.0
+    q[:100, 1] = 0.0
+    q[:30, 2] = 0.0
+    q[7, 0] = -0.0
+    q = Q.as_quaternion(Q.normalize(q)).reshape(30, 100, 4)
+    got, want = _canonical(q), Q.canonical(q)
+    assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
