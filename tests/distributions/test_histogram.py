@@ -512,6 +512,6 @@ def test_fast_canonical_sign_matches_the_quaternion_module():
     q[:100, 1] = 0.0
     q[:30, 2] = 0.0
     q[7, 0] = -0.0
-    q = Q.as_quaternion(Q.normalize(q)).reshape(30, 100, 4)
-    got, want = _canonical(q), Q.canonical(q)
-    assert np.array_equal(got, want)  # equal values (a zero may differ in sign)
+    q = Q.normalize(q).reshape(30, 100, 4)
+    got, want = _canonical(Q.as_quaternion(q)), Q.canonical(q)  # as GridHistogram.prob calls it
+    assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
