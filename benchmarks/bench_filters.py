@@ -1,7 +1,7 @@
 """Filters and smoothers: accuracy on simulated sequences, and speed against pyrecest 2.4.2.
 
 Run ``python benchmarks/bench_filters.py`` (add ``--quick`` for shorter sequences and fewer
-repeats). Prints markdown tables:
+repeats, ``--particles`` for the particle-filter speed rows only). Prints markdown tables:
 
 1. **Accuracy** on seeded sequences from :func:`orienttrack.filters.simulate_sequence`, per
    filter: mean rotation-angle error of the point estimate (degrees; symmetry-aware for the
@@ -283,6 +283,8 @@ def _particle_rows(rows):
                 pf.predict(delta)
                 pf.update(like)
 
+            for _ in range(2):  # steady state: lazily built lookup tables are in place
+                step()
             t = median_time(step, repeats=max(REPEATS // 2, 3))
             t_py = None
             if HAVE_PYRECEST and n == 10_000 and label.startswith("Bingham"):
@@ -341,6 +343,11 @@ def speed():
 
 def main():
     print(f"# Filters benchmark ({'quick' if QUICK else 'full'}; pyrecest {'available' if HAVE_PYRECEST else 'missing'})\n")
+    if "--particles" in sys.argv:  # only the particle-filter and resampling rows
+        rows = ["| operation | pyrecest 2.4.2 | orienttrack | ratio |", "|---|---|---|---|"]
+        _particle_rows(rows)
+        print("### Speed (medians)\n\n" + "\n".join(rows))
+        return
     print(speed())
     print()
     print(accuracy())

@@ -19,6 +19,7 @@ import concurrent.futures
 import functools
 import itertools
 import numbers
+import os
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -161,6 +162,14 @@ class Grid:
         ``k``-th neighbour is farther than 180 degrees less a rounding margin (possible
         only when ``k`` is close to ``N``), both signs of one vertex could enter the
         ``k`` nearest; those rows are answered by brute force instead.
+
+        Grids of up to 32,768 vertices that answer a second batch of at least 32,768
+        queries (``k <= 8``) build a cell table once (:class:`_CellIndex`; 2 to 4 seconds
+        at levels 2 and 3, and ``4 m^3 x width`` int64 entries, 43 MiB at level 2 and
+        130 MiB at level 3 of :func:`so3_grid`) and answer large batches through it on two
+        threads, 1.4 to 2 times faster than the KD-tree. It returns the same indices and
+        bit-identical distances, except that exactly tied neighbours may come in another
+        order.
         """
         n = len(self)
         if isinstance(k, bool) or not isinstance(k, (numbers.Integral, np.integer)):
@@ -185,7 +194,7 @@ class Grid:
     def _cell_index(self, k: int, n_queries: int):
         """The cell table for ``k`` neighbours, once this grid has answered large batches.
 
-        It is built (in about a second per 3,000 vertices) on the second batch of at least
+        It is built (in 2 to 4 seconds for the level-2 and level-3 grids) on the second batch of at least
         ``_CELL_MIN_BATCH`` queries, so one-off queries never pay for it; ``None`` otherwise.
         """
         if n_queries < _CELL_MIN_BATCH or len(self) > _CELL_MAX_VERTICES or k > _CELL_MAX_K:
@@ -237,14 +246,16 @@ _CELL_THREADS = 2
 _OTHER_AXES = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
 
 
-_POOL = []
+_POOL: dict = {}
 
 
 def _pool() -> concurrent.futures.ThreadPoolExecutor:
-    """The module's thread pool for cell-table blocks, started on first use."""
-    if not _POOL:
-        _POOL.append(concurrent.futures.ThreadPoolExecutor(max_workers=_CELL_THREADS))
-    return _POOL[0]
+    """The module's thread pool for cell-table blocks, started on first use (per process)."""
+    pid = os.getpid()
+    if _POOL.get("pid") != pid:  # a forked child does not inherit the parent's threads
+        _POOL["pid"] = pid
+        _POOL["pool"] = concurrent.futures.ThreadPoolExecutor(max_workers=_CELL_THREADS)
+    return _POOL["pool"]
 
 
 class _CellIndex:
