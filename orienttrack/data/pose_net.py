@@ -30,7 +30,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-__all__ = ["PoseNet", "symmetry_loss", "rotation_loss", "train_pose_net", "evaluate_pose_net", "load_pose_net",
+__all__ = ["PoseNet", "torch_threads", "symmetry_loss", "rotation_loss", "train_pose_net", "evaluate_pose_net", "load_pose_net",
            "images_to_tensor"]
 
 
@@ -38,13 +38,16 @@ __all__ = ["PoseNet", "symmetry_loss", "rotation_loss", "train_pose_net", "evalu
 
 
 @contextlib.contextmanager
-def _threads(n: int | None):
-    """Temporarily use ``n`` intra-op threads (``None``: leave torch's setting alone)."""
+def torch_threads(n: int | None, name: str = "num_threads"):
+    """Temporarily use ``n`` torch intra-op threads (``None``: leave torch's setting alone).
+
+    ``name`` is the argument name used in the error for an invalid ``n``.
+    """
     if n is None:
         yield
         return
-    if not isinstance(n, int) or n < 1:
-        raise ValueError(f"num_threads must be an int >= 1 or None, got {n!r}")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"{name} must be a positive integer or None, got {n!r}")
     old = torch.get_num_threads()
     torch.set_num_threads(n)
     try:
@@ -308,7 +311,7 @@ class PoseNet(nn.Module):
         mc = []
         arr = np.asarray(images)
         try:
-            with torch.random.fork_rng(devices=[]), _threads(num_threads):
+            with torch.random.fork_rng(devices=[]), torch_threads(num_threads):
                 torch.manual_seed(seed)
                 for s in range(0, len(arr), batch_size):
                     x = images_to_tensor(arr[s:s + batch_size])
@@ -440,7 +443,7 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
     total = epochs * steps_per_epoch
     history, step, ep = [], 0, 0
     t0 = time.perf_counter()
-    with torch.random.fork_rng(devices=[]), _threads(num_threads):
+    with torch.random.fork_rng(devices=[]), torch_threads(num_threads):
         torch.manual_seed(seed)
         if net is None:
             net = PoseNet(**net_kwargs)

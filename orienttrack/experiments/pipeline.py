@@ -43,19 +43,13 @@ def torch_threads(n: int | None):
     here many times faster than several (measured on two busy cores: 2 epochs of the base
     estimator in 3 s with one thread, 35 s with two), so the experiments default to 1.
     """
-    if n is None:
+    if n is None:  # no torch import needed
         yield
         return
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ValueError(f"threads must be a positive integer or None, got {n!r}")
-    import torch
+    from ..data.pose_net import torch_threads as _torch_threads
 
-    old = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
+    with _torch_threads(n, name="threads"):
         yield
-    finally:
-        torch.set_num_threads(old)
 
 
 class Progress:
