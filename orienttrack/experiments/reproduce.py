@@ -19,7 +19,7 @@ objects) the pipeline
    comparison with the paper's claims), ``figures/`` and ``results.json`` (every number).
 
 Profiles: ``quick`` (four objects, under ten minutes on two CPU cores), ``full`` (all ten
-objects, larger data and budgets; about two hours on two cores) and ``tiny`` (a smoke test
+objects, 48-pixel images, larger data and budgets; about 90 minutes on two cores) and ``tiny`` (a smoke test
 of the pipeline in about a minute; its numbers are meaningless).
 
 No number is made up: if a part of the library is missing the run stops before any work,
@@ -119,13 +119,13 @@ PROFILES = {
                      expected_minutes=10.0),
     "full": Profile("full", ("mug", "box"),
                     ("block", "can", "bowl", "tetrahedron", "cube", "icosahedron", "cone", "cylinder"),
-                    BaseEstimatorSettings(n_train=8000, image_size=64, time_budget_s=300.0, epochs=200, width=32,
-                                          feature_dim=256),
-                    n_fit=3000, n_test=1000, fit_budget_s=60.0, epochs=300, mc_dropout=50, train_grid_level=1,
-                    eval_grid_level=2, hdr_samples=500, video_frames=100,
-                    tracking=TrackingSettings(histogram_level=2, n_particles=2000, hdr_samples=500,
+                    BaseEstimatorSettings(n_train=6000, image_size=48, time_budget_s=300.0, epochs=60, width=16,
+                                          feature_dim=256, scene="simple"),
+                    n_fit=2000, n_test=500, fit_budget_s=30.0, epochs=100, mc_dropout=50, train_grid_level=1,
+                    eval_grid_level=2, hdr_samples=300, video_frames=100,
+                    tracking=TrackingSettings(histogram_level=2, n_particles=2000, hdr_samples=300,
                                               likelihood_power=0.1),
-                    expected_minutes=150.0),
+                    expected_minutes=90.0),
 }
 """Named profiles of :func:`run_reproduce`."""
 
