@@ -67,8 +67,10 @@ def _check_record(batch, name: str, need_truth: bool = False) -> EstimatorInputs
 def _check_fit_args(epochs, time_budget_s, seed):
     if isinstance(epochs, bool) or not isinstance(epochs, (int, np.integer)) or epochs < 1:
         raise ValueError(f"epochs must be a positive integer, got {epochs!r}")
-    if time_budget_s is not None and not (isinstance(time_budget_s, (int, float)) and time_budget_s > 0):
-        raise ValueError(f"time_budget_s must be a positive number or None, got {time_budget_s!r}")
+    if time_budget_s is not None and not (
+        isinstance(time_budget_s, (int, float)) and not isinstance(time_budget_s, bool) and time_budget_s >= 0
+    ):
+        raise ValueError(f"time_budget_s must be a non-negative number of seconds or None, got {time_budget_s!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise TypeError(f"seed must be an int, got {type(seed).__name__}")
 
@@ -113,7 +115,9 @@ class Estimator(ABC):
         epochs : int
             Maximum number of passes over ``train`` (network estimators).
         time_budget_s : float, optional
-            Stop training after this many seconds (network estimators).
+            Wall-clock budget in seconds (network estimators), checked after every
+            optimiser step: training stops at the first step that ends past it, possibly
+            mid-epoch, so at least one step always runs (``0`` runs exactly one).
         seed : int
             Seeds initialisation, shuffling, dropout and any random search.
         progress : bool
@@ -304,6 +308,17 @@ class TorchEstimator(Estimator):
         improvement, after ``epochs`` epochs or when ``time_budget_s`` is spent, and the
         best epoch's weights are restored (:attr:`best_epoch_`). The global torch RNG is
         left as it was.
+
+        The time budget is checked after every minibatch step. When it runs out mid-epoch
+        the partial epoch is scored on ``val`` like a full one (a candidate for the best
+        weights) and recorded with ``"complete": False``. Every :attr:`history_` record
+        holds ``epoch``, ``steps`` (optimiser steps in that epoch), ``complete``,
+        ``train_nll`` (mean over the frames the epoch visited), ``val_log_likelihood`` and
+        ``seconds`` since the start. :attr:`n_steps_` is the total number of optimiser
+        steps, :attr:`n_epochs_` the number of epochs that ran (the last possibly partial)
+        and :attr:`stop_reason_` one of ``"epochs"``, ``"patience"``, ``"time_budget"``.
+        Without a budget, or before it runs out, the per-step check changes nothing: the
+        steps, their order and the result are those of an unbudgeted run.
         """
         train = self._check_batch(train, "train", need_truth=True)
         val = train if val is None else self._check_batch(val, "val", need_truth=True)
@@ -327,11 +342,16 @@ class TorchEstimator(Estimator):
 
                 bar = tqdm(total=int(epochs), desc=type(self).__name__, file=sys.stderr, leave=False)
             n = len(train)
+            n_steps, stop_reason = 0, "epochs"
+
+            def out_of_time() -> bool:
+                return time_budget_s is not None and time.perf_counter() - start >= time_budget_s
+
             try:
                 for epoch in range(int(epochs)):
                     self.net.train()
                     perm = torch.randperm(n, generator=gen)
-                    total = 0.0
+                    total, seen, steps = 0.0, 0, 0
                     for s in range(0, n, self.batch_size):
                         idx = perm[s:s + self.batch_size]
                         mb = {k: v[idx] for k, v in tr.items()}
@@ -340,9 +360,15 @@ class TorchEstimator(Estimator):
                         loss.backward()
                         opt.step()
                         total += loss.item() * len(idx)
+                        seen += len(idx)
+                        steps += 1
+                        if out_of_time():
+                            stop_reason = "time_budget"
+                            break
+                    n_steps += steps
                     val_ll = self._evaluate(va)
-                    rec = {"epoch": epoch, "train_nll": total / n, "val_log_likelihood": val_ll,
-                           "seconds": time.perf_counter() - start}
+                    rec = {"epoch": epoch, "steps": steps, "complete": seen == n, "train_nll": total / seen,
+                           "val_log_likelihood": val_ll, "seconds": time.perf_counter() - start}
                     self.history_.append(rec)
                     if val_ll > best_ll:
                         best_ll, best_epoch, stale = val_ll, epoch, 0
@@ -352,9 +378,13 @@ class TorchEstimator(Estimator):
                     if bar is not None:
                         bar.update(1)
                         bar.set_postfix(train_nll=f"{rec['train_nll']:.3f}", val_ll=f"{val_ll:.3f}")
-                    if stale >= self.patience:
+                    if stop_reason == "time_budget":
                         break
-                    if time_budget_s is not None and time.perf_counter() - start > time_budget_s:
+                    if stale >= self.patience:
+                        stop_reason = "patience"
+                        break
+                    if out_of_time() and epoch + 1 < int(epochs):
+                        stop_reason = "time_budget"
                         break
             finally:
                 if bar is not None:
@@ -363,6 +393,9 @@ class TorchEstimator(Estimator):
                 self.net.load_state_dict(best_state)
             self.net.eval()
         self.best_epoch_ = best_epoch
+        self.n_steps_ = n_steps
+        self.n_epochs_ = len(self.history_)
+        self.stop_reason_ = stop_reason
         self._fitted = True
         return self
 

@@ -37,6 +37,31 @@ def test_time_budget_stops_training(frames):
     assert len(est.history_) == 1
 
 
+def test_time_budget_is_checked_per_minibatch(frames):
+    train, val = frames  # 200 frames in batches of 8: 25 steps per epoch
+    est = IsotropicBinghamRegression(hidden=(16,), batch_size=8, patience=10**6)
+    est.fit(train, val, epochs=10**6, time_budget_s=0, progress=False)
+    # a zero budget runs exactly one optimiser step, then scores the partial epoch
+    assert est.n_steps_ == 1 and est.n_epochs_ == 1 and est.stop_reason_ == "time_budget"
+    (rec,) = est.history_
+    assert rec["steps"] == 1 and rec["complete"] is False and np.isfinite(rec["train_nll"])
+    assert est.best_epoch_ == 0
+    assert est.mean_log_likelihood(val, clip=None) == pytest.approx(rec["val_log_likelihood"], abs=1e-4)
+
+
+def test_unreached_time_budget_changes_nothing(frames):
+    train, val = frames
+    kw = dict(hidden=(16,), lr=3e-2, batch_size=16, patience=3)
+    plain = IsotropicBinghamRegression(**kw).fit(train, val, epochs=40, seed=2, progress=False)
+    budgeted = IsotropicBinghamRegression(**kw).fit(train, val, epochs=40, seed=2, time_budget_s=1e6, progress=False)
+    assert [r["val_log_likelihood"] for r in budgeted.history_] == [r["val_log_likelihood"] for r in plain.history_]
+    assert budgeted.best_epoch_ == plain.best_epoch_ and budgeted.n_steps_ == plain.n_steps_
+    assert plain.n_steps_ == len(plain.history_) * 13  # ceil(200 / 16) steps per full epoch
+    assert all(r["complete"] and r["steps"] == 13 for r in plain.history_)
+    assert plain.stop_reason_ in ("patience", "epochs")
+    np.testing.assert_array_equal(budgeted.log_likelihood(val), plain.log_likelihood(val))
+
+
 def test_progress_bar_runs(frames, capsys):
     train, val = frames
     IsotropicBinghamRegression(hidden=(4,)).fit(train, val, epochs=2, progress=True)
@@ -73,6 +98,8 @@ def test_fit_argument_checks(frames):
     est = IsotropicBinghamRegression(hidden=(4,))
     with pytest.raises(ValueError, match="time_budget_s"):
         est.fit(train, epochs=1, time_budget_s=-1)
+    with pytest.raises(ValueError, match="time_budget_s"):
+        est.fit(train, epochs=1, time_budget_s=True)
     with pytest.raises(TypeError, match="seed"):
         est.fit(train, epochs=1, seed=1.5)
     with pytest.raises(ValueError, match="val has 2 features"):
