@@ -17,7 +17,8 @@ The metrics of the paper's evaluation and a calibration check it does not report
 * :func:`confidence_filtering` -- error and rejection rate when estimates whose density is
   below a multiple of the uniform density are rejected (the paper's Table III).
 * :func:`hdr_log_thresholds`, :func:`hdr_coverage` -- calibration of highest-density
-  regions (HDR): how often the truth lies in a distribution's own 50% / 90% HDR.
+  regions (HDR): how often the truth lies in a distribution's own 50% / 90% HDR (thin
+  wrappers of :mod:`orienttrack.hdr`, which computes every HDR of the package).
 * :func:`evaluate` -- all of the above for one set of frames, as an :class:`Evaluation`.
 
 Conventions: quaternions are scalar-first ``(w, x, y, z)`` Hamilton unit quaternions,
@@ -41,9 +42,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import hdr as _hdr
 from . import quaternion as quat
 from . import symmetry as sym
-from ._validation import as_finite_array, as_positive_int, as_rng
+from ._validation import as_finite_array
 
 __all__ = [
     "CLIP_DENSITY",
@@ -164,13 +166,6 @@ def _positive_float(x, name: str) -> float:
     if isinstance(x, bool) or not isinstance(x, numbers.Real) or not np.isfinite(x) or x <= 0:
         raise ValueError(f"{name} must be a positive finite number, got {x!r}")
     return float(x)
-
-
-def _levels(levels) -> np.ndarray:
-    lv = np.atleast_1d(np.asarray(levels, dtype=np.float64))
-    if lv.ndim != 1 or lv.size == 0 or np.any(~np.isfinite(lv)) or np.any(lv <= 0) or np.any(lv >= 1):
-        raise ValueError(f"levels must be probabilities in (0, 1), got {levels!r}")
-    return lv
 
 
 # ------------------------------------------------------------------ likelihood
@@ -567,16 +562,14 @@ def confidence_filtering(log_density, errors, multiples=(None, 1.0, 10.0, 50.0, 
 # ------------------------------------------------------------------ HDR calibration
 
 
-def _samples_log_density(dist, n_samples: int, rng) -> np.ndarray:
-    s = dist.sample(n_samples, rng=rng)
-    return np.sort(np.asarray(dist.log_prob(s), dtype=np.float64))
-
-
 def hdr_log_thresholds(distribution, levels=(0.5, 0.9), n_samples: int = 2000, rng=None) -> np.ndarray:
-    """Log-density thresholds of a distribution's highest-density regions, by Monte Carlo.
+    """Log-density thresholds of a distribution's highest-density regions.
 
-    The HDR of mass ``a`` is ``{q : p(q) >= t_a}`` with ``P_{X~p}(p(X) >= t_a) = a``; ``t_a``
-    is estimated as the ``(1 - a)`` quantile of ``log p(X)`` over ``n_samples`` draws.
+    The HDR of mass ``a`` is ``{q : p(q) >= t_a}`` with ``P_{X~p}(p(X) >= t_a) = a``.
+    Delegates to :func:`orienttrack.hdr.log_thresholds` (``method="auto"``): exact for a
+    grid histogram (its cells), the uniform and an isotropic Bingham, otherwise by Monte
+    Carlo from ``n_samples`` draws (the log density at which the draws' cumulative mass,
+    densest first, reaches ``a``).
 
     Parameters
     ----------
@@ -591,28 +584,18 @@ def hdr_log_thresholds(distribution, levels=(0.5, 0.9), n_samples: int = 2000, r
     numpy.ndarray of shape (len(levels),)
         Log densities ``log t_a``.
     """
-    if not _is_distribution(distribution):
-        raise TypeError(f"distribution must be a Distribution, got {type(distribution).__name__}")
-    lv = _levels(levels)
-    n_samples = as_positive_int(n_samples, "n_samples")
-    lp = _samples_log_density(distribution, n_samples, as_rng(rng))
-    return np.quantile(lp, 1.0 - lv)
-
-
-def _ranks(sorted_lp: np.ndarray, lp_truth: np.ndarray, gen) -> np.ndarray:
-    m = sorted_lp.size
-    above = m - np.searchsorted(sorted_lp, lp_truth, side="right")
-    equal = np.searchsorted(sorted_lp, lp_truth, side="right") - np.searchsorted(sorted_lp, lp_truth, side="left")
-    return (above + gen.uniform(size=np.shape(lp_truth)) * equal) / m
+    return _hdr.log_thresholds(distribution, levels, n_samples=n_samples, rng=rng)
 
 
 def hdr_ranks(distributions, truth, n_samples: int = 1000, rng=None) -> np.ndarray:
     """Mass of the highest-density region whose boundary passes through the truth.
 
-    ``r = P_{X~p}(p(X) > p(truth))``, estimated from ``n_samples`` draws of each
-    distribution (ties, e.g. for the uniform distribution, split at random). The truth
-    lies in the HDR of mass ``a`` exactly when ``r < a``; for a calibrated estimator ``r``
-    is uniform on ``[0, 1]`` (a probability-integral-transform check).
+    ``r = P_{X~p}(p(X) > p(truth))`` (ties, e.g. for the uniform distribution, split at
+    random). The truth lies in the HDR of mass ``a`` exactly when ``r < a``; for a
+    calibrated estimator ``r`` is uniform on ``[0, 1]`` (a probability-integral-transform
+    check). Delegates to :func:`orienttrack.hdr.ranks` (``method="auto"``): exact for grid
+    histograms, the uniform and isotropic Binghams, otherwise estimated from
+    ``n_samples`` draws of each distribution.
 
     Parameters
     ----------
@@ -626,20 +609,7 @@ def hdr_ranks(distributions, truth, n_samples: int = 1000, rng=None) -> np.ndarr
     numpy.ndarray of shape (m,) or (n,)
         In ``[0, 1]``.
     """
-    n_samples = as_positive_int(n_samples, "n_samples")
-    gen = as_rng(rng)
-    single, items = _distribution_list(distributions, None)
-    t = quat.as_quaternion(truth, "truth")
-    if single is not None:
-        lp_t = np.asarray(single.log_prob(t), dtype=np.float64)
-        return _ranks(_samples_log_density(single, n_samples, gen), lp_t, gen)
-    t = _truth_rows(t)
-    if len(items) != t.shape[0]:
-        raise ValueError(f"distributions has {len(items)} entries but truth has {t.shape[0]} rows")
-    out = np.empty(len(items))
-    for i, (d, ti) in enumerate(zip(items, t)):
-        out[i] = _ranks(_samples_log_density(d, n_samples, gen), np.asarray(d.log_prob(ti), dtype=np.float64), gen)
-    return out
+    return _hdr.ranks(distributions, truth, n_samples=n_samples, rng=rng)
 
 
 @dataclass(frozen=True)
@@ -669,9 +639,9 @@ class HDRCoverage:
 def hdr_coverage(distributions, truth, levels=(0.5, 0.9), n_samples: int = 1000, rng=None) -> HDRCoverage:
     """Fraction of truths inside each distribution's own 50% / 90% highest-density region.
 
-    For each distribution the HDR of mass ``a`` is estimated from its own samples' log
-    densities (:func:`hdr_log_thresholds`); a truth is covered when its density exceeds
-    the region's threshold, i.e. when its HDR rank (:func:`hdr_ranks`) is below ``a``.
+    A truth is covered when its HDR rank (:func:`hdr_ranks`) is below ``a``, i.e. when its
+    density exceeds the region's threshold (:func:`hdr_log_thresholds`). Delegates to
+    :func:`orienttrack.hdr.ranks` and :func:`orienttrack.hdr.coverage`.
 
     Parameters
     ----------
@@ -686,10 +656,9 @@ def hdr_coverage(distributions, truth, levels=(0.5, 0.9), n_samples: int = 1000,
     -------
     HDRCoverage
     """
-    lv = _levels(levels)
+    lv = _hdr.check_levels(levels)
     r = np.atleast_1d(hdr_ranks(distributions, truth, n_samples=n_samples, rng=rng))
-    cov = np.mean(r[:, None] < lv[None, :], axis=0) if r.size else np.full(lv.shape, np.nan)
-    return HDRCoverage(lv, r, cov)
+    return HDRCoverage(lv, r, _hdr.coverage(r, lv))
 
 
 # ------------------------------------------------------------------ everything at once

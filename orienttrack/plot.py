@@ -252,7 +252,10 @@ def hdr_threshold(density, mass: float = 0.9, *, source: str = "grid", weights=N
     """Density level whose super-level set is the highest-density region of ``mass``.
 
     The HDR of mass ``alpha`` is ``{q : p(q) >= t}`` with the largest ``t`` such that the
-    region holds probability at least ``alpha``.
+    region holds probability at least ``alpha``. Delegates to
+    :func:`orienttrack.hdr.threshold_from_masses`, the package's one HDR mechanism: each
+    point carries a mass, and ``t`` is the density of the point at which the cumulative
+    mass, largest densities first, reaches ``alpha``.
 
     Parameters
     ----------
@@ -263,10 +266,9 @@ def hdr_threshold(density, mass: float = 0.9, *, source: str = "grid", weights=N
     source : {"grid", "points", "samples"}
         How the rotations were obtained (see :func:`evaluate`). For ``"grid"`` and
         ``"points"`` each rotation stands for an equal volume (or ``weights``), so the
-        mass of a point is ``density * weight``; ``t`` is the density of the point at
-        which the cumulative mass, largest densities first, reaches ``alpha``. For
-        ``"samples"`` (draws from the distribution itself) each point carries mass
-        ``1/n`` and ``t`` is the ``1 - alpha`` quantile of the densities (Hyndman 1996).
+        mass of a point is ``density * weight``. For ``"samples"`` (draws from the
+        distribution itself) each point carries mass ``1/n``, and ``t`` is the
+        ``1 - alpha`` sample quantile of the densities (an order statistic; Hyndman 1996).
     weights : array_like of shape (n,), optional
         Volumes of the points for ``"grid"`` / ``"points"``; equal when omitted.
 
@@ -281,23 +283,20 @@ def hdr_threshold(density, mass: float = 0.9, *, source: str = "grid", weights=N
         If ``mass`` is outside ``(0, 1]``, ``source`` is unknown, or the densities are
         empty, negative, non-finite or all zero.
     """
+    from .hdr import check_levels, threshold_from_masses
+
     p = np.asarray(density, dtype=np.float64).reshape(-1)
-    if not 0.0 < float(mass) <= 1.0:
-        raise ValueError(f"mass must lie in (0, 1], got {mass!r}")
+    level = check_levels(mass, "mass", allow_one=True)
     if p.size == 0 or not np.all(np.isfinite(p)) or np.any(p < 0) or not np.any(p > 0):
         raise ValueError("density must be a non-empty array of finite non-negative values, not all zero")
     if source == "samples":
-        return float(np.quantile(p, 1.0 - float(mass)))
+        return float(threshold_from_masses(p, np.ones_like(p), level)[0])
     if source not in ("grid", "points"):
         raise ValueError(f"source must be 'grid', 'points' or 'samples', got {source!r}")
     w = np.ones_like(p) if weights is None else np.asarray(weights, dtype=np.float64).reshape(-1)
     if w.shape != p.shape or np.any(w < 0) or not np.all(np.isfinite(w)):
         raise ValueError(f"weights must be {p.size} finite non-negative volumes")
-    order = np.argsort(-p, kind="stable")
-    cum = np.cumsum(p[order] * w[order])
-    cum /= cum[-1]
-    idx = min(int(np.searchsorted(cum, float(mass) - 1e-12)), p.size - 1)
-    return float(p[order][idx])
+    return float(threshold_from_masses(p, p * w, level)[0])
 
 
 def _check_mass(hdr):

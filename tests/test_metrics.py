@@ -6,14 +6,19 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy import integrate, special
+from scipy import integrate, optimize, special, stats
 
+from orienttrack import hdr, plot
 from orienttrack import metrics as M
 from orienttrack import quaternion as quat
 from orienttrack import symmetry as sym
-from orienttrack.distributions.bingham import IsotropicBingham
+from orienttrack.distributions.bingham import Bingham, IsotropicBingham
+from orienttrack.distributions.histogram import GridHistogram
+from orienttrack.distributions.mixture import Mixture
+from orienttrack.distributions.particles import Particles
 from orienttrack.distributions.uniform import Uniform
-
+from orienttrack.filters import evaluation as fev
+from orienttrack.grids import so3_grid
 
 # ---------------------------------------------------------------- references
 
@@ -348,6 +353,205 @@ def test_hdr_bad_input():
         M.hdr_log_thresholds(Uniform(), n_samples=0)
     with pytest.raises(TypeError, match="distribution must be a Distribution"):
         M.hdr_log_thresholds("uniform")
+
+
+# ---------------------------------------------------------------- the HDR mechanism (orienttrack.hdr)
+
+#: False-alarm rate of each Kolmogorov-Smirnov uniformity check below (fixed seeds make the
+#: outcome deterministic; this is the chance a seed would have failed a correct implementation).
+KS_FALSE_ALARM = 1e-3
+
+
+def _brute_force_cell_threshold(densities, masses, a):
+    """Largest cell density t whose super-level set {cells with density >= t} holds >= a."""
+    masses = masses / masses.sum()
+    held = {t: sum(m for d, m in zip(densities, masses) if d >= t) for t in set(densities.tolist())}
+    return max(t for t, h in held.items() if h >= a - 1e-12)
+
+
+def _tied_histogram(level=1, k=4, seed=30):
+    """A histogram on a library grid whose cell values repeat (ties) and include empty cells."""
+    grid = so3_grid(level)
+    values = np.random.default_rng(seed).integers(0, 12, size=len(grid)).astype(float)
+    return GridHistogram(grid, values, k=k)
+
+
+@pytest.mark.parametrize("levels", [(0.05, 0.5, 0.9, 0.99), (0.3, 0.7)])
+def test_histogram_hdr_threshold_is_the_brute_force_cell_threshold(levels):
+    h = _tied_histogram()
+    got = hdr.log_thresholds(h, levels, method="exact")
+    want = [math.log(_brute_force_cell_threshold(h.values, h.probabilities, a)) for a in levels]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    # the metrics wrapper gives the same, exactly
+    np.testing.assert_array_equal(M.hdr_log_thresholds(h, levels), got)
+
+
+def test_histogram_hdr_ranks_bracket_the_brute_force_denser_mass():
+    h = _tied_histogram().rotate(left=quat.from_rotvec([0.3, -0.2, 0.5]), right=quat.from_rotvec([0.0, 0.4, 0.1]))
+    cells = np.arange(len(h))
+    r = hdr.ranks(h, h.vertices, rng=31)
+    for c in cells:  # brute force over all cells
+        denser = h.probabilities[h.values > h.values[c]].sum()
+        tied = h.probabilities[h.values == h.values[c]].sum()
+        assert denser - 1e-12 <= r[c] <= denser + tied + 1e-12
+    # away from the support points the rank is the rank of the nearest one's cell
+    off = quat.multiply(h.vertices, quat.from_rotvec(np.full((len(h), 3), 1e-3)))
+    lo = np.array([h.probabilities[h.values > h.values[c]].sum() for c in cells])
+    hi = lo + np.array([h.probabilities[h.values == h.values[c]].sum() for c in cells])
+    r_off = hdr.ranks(h, off, rng=32)
+    assert np.all((lo - 1e-12 <= r_off) & (r_off <= hi + 1e-12))
+
+
+def test_histogram_exact_ranks_match_monte_carlo_for_the_nearest_neighbour_histogram():
+    # sampling follows the k=1 cell density, so the two must agree; no ties (they would be
+    # split independently by each), cells of mass about 1/420
+    grid = so3_grid(1)
+    h = GridHistogram(grid, np.random.default_rng(33).gamma(2.0, size=len(grid)), k=1)
+    truth = quat.random(300, rng=34)
+    exact = hdr.ranks(h, truth, rng=35)
+    mc = hdr.ranks(h, truth, n_samples=40_000, rng=36, method="monte_carlo")
+    assert np.max(np.abs(exact - mc)) < 0.02  # Monte Carlo sd <= 0.0025, plus one cell's mass
+
+
+@pytest.mark.parametrize("kappa", [0.5, 5.0, 60.0, 2000.0])
+def test_isotropic_bingham_hdr_threshold_and_ranks_match_angle_quadrature(kappa):
+    d = IsotropicBingham(quat.normalize(np.array([0.3, -1.0, 0.2, 0.6])), kappa)
+    split = (min(math.pi, 10 / math.sqrt(kappa)),)
+
+    def angle_mass(theta):  # p(theta) ∝ sin^2(theta/2) exp(kappa cos^2(theta/2)), shifted exponent
+        return math.sin(theta / 2) ** 2 * math.exp(-kappa * math.sin(theta / 2) ** 2)
+
+    total = integrate.quad(angle_mass, 0, math.pi, points=split, epsabs=0, epsrel=1e-12, limit=400)[0]
+
+    def cdf(theta):
+        pts = split if split[0] < theta else None
+        return integrate.quad(angle_mass, 0, theta, points=pts, epsabs=0, epsrel=1e-12, limit=400)[0] / total
+
+    # the volume-pi^2 measure is pi (1 - cos theta) d theta = 2 pi sin^2(theta/2) d theta
+    log_norm = math.log(2 * math.pi * total)
+    levels = (0.1, 0.5, 0.9, 0.99)
+    for a, got in zip(levels, hdr.log_thresholds(d, levels, method="exact")):
+        edge = optimize.brentq(lambda t, a=a: cdf(t) - a, 0.0, math.pi, xtol=1e-14)
+        want = -kappa * math.sin(edge / 2) ** 2 - log_norm
+        assert got == pytest.approx(want, abs=1e-8)
+    thetas = np.array([1e-3, 0.05, 0.2, 0.7, 1.5, 2.5, math.pi - 1e-3])
+    q = quat.multiply(d.mean, quat.from_axis_angle(np.tile([0.6, 0.0, 0.8], (len(thetas), 1)), thetas))
+    np.testing.assert_allclose(hdr.ranks(d, q, method="exact"), [cdf(t) for t in thetas], rtol=0, atol=1e-10)
+    # Monte Carlo agrees within its error
+    mc = hdr.log_thresholds(d, levels, n_samples=40_000, rng=36, method="monte_carlo")
+    for a, t_mc in zip(levels, mc):
+        c2 = 1.0 - (-(t_mc + log_norm)) / kappa  # cos^2(theta/2) at the Monte Carlo boundary
+        theta = 2 * math.acos(math.sqrt(min(max(c2, 0.0), 1.0)))
+        assert cdf(theta) == pytest.approx(a, abs=0.015)
+
+
+def test_uniform_hdr_is_the_whole_space():
+    np.testing.assert_array_equal(hdr.log_thresholds(Uniform(), (0.1, 0.5, 0.9)), [M.LOG_UNIFORM_DENSITY] * 3)
+    np.testing.assert_array_equal(hdr.log_thresholds(IsotropicBingham(quat.identity(), 0.0), 0.5),
+                                  [M.LOG_UNIFORM_DENSITY])
+
+
+def _self_draws(dist, n, seed):
+    if isinstance(dist, Particles):
+        return dist.sample(n, rng=seed, smooth=True)  # the kernel density estimate is its density
+    return dist.sample(n, rng=seed)
+
+
+def _ks_cases():
+    mean = quat.normalize(np.array([1.0, 0.2, -0.3, 0.4]))
+    spread = quat.multiply(mean, quat.from_rotvec(np.random.default_rng(40).normal(scale=0.3, size=(200, 3))))
+    return {
+        "histogram_k4": _tied_histogram(level=1, k=4),
+        "histogram_peaked": GridHistogram.from_distribution(IsotropicBingham(mean, 40.0), so3_grid(1)),
+        "uniform": Uniform(),
+        "isotropic_bingham": IsotropicBingham(mean, 30.0),
+        "bingham": Bingham(np.linalg.qr(np.random.default_rng(41).normal(size=(4, 4)))[0], [-40.0, -10.0, -2.0, 0.0]),
+        "mixture": Mixture([IsotropicBingham(mean, 50.0), IsotropicBingham(quat.random(rng=42), 8.0)], [0.7, 0.3]),
+        "particles": Particles(spread),
+    }
+
+
+@pytest.mark.parametrize("name", list(_ks_cases()))
+def test_ranks_of_self_drawn_truths_are_uniform(name):
+    dist = _ks_cases()[name]
+    truth = _self_draws(dist, 1500, seed=43)
+    r = hdr.ranks(dist, truth, n_samples=2000, rng=44)
+    assert r.shape == (1500,) and np.all((r >= 0) & (r <= 1))
+    assert stats.kstest(r, "uniform").pvalue > KS_FALSE_ALARM
+
+
+def test_per_frame_ranks_of_self_drawn_truths_are_uniform():
+    rng = np.random.default_rng(45)
+    grid = so3_grid(1)
+    dists, truth = [], []
+    for i in range(600):
+        centre = quat.random(rng=rng)
+        d = IsotropicBingham(centre, rng.uniform(2, 300)) if i % 2 else \
+            GridHistogram.from_distribution(IsotropicBingham(centre, rng.uniform(2, 50)), grid)
+        dists.append(d)
+        truth.append(d.sample(1, rng=rng)[0])
+    r = hdr.ranks(dists, np.array(truth), rng=46)
+    assert stats.kstest(r, "uniform").pvalue > KS_FALSE_ALARM
+    np.testing.assert_allclose(hdr.coverage(r, (0.5, 0.9)), [np.mean(r < 0.5), np.mean(r < 0.9)])
+
+
+def test_hdr_wrappers_delegate_to_one_mechanism():
+    rng = np.random.default_rng(47)
+    dists = [IsotropicBingham(quat.random(rng=rng), 20.0), _tied_histogram(), Uniform(),
+             Bingham(np.linalg.qr(rng.normal(size=(4, 4)))[0], [-20.0, -5.0, -1.0, 0.0])]
+    truth = quat.random(4, rng=rng)
+    r = hdr.ranks(dists, truth, n_samples=500, rng=48)
+    np.testing.assert_array_equal(M.hdr_ranks(dists, truth, n_samples=500, rng=48), r)
+    cov = M.hdr_coverage(dists, truth, levels=(0.5, 0.9), n_samples=500, rng=48)
+    np.testing.assert_array_equal(cov.ranks, r)
+    np.testing.assert_array_equal(cov.coverage, hdr.coverage(r, (0.5, 0.9)))
+    np.testing.assert_array_equal(fev.hdr_coverage(dists, truth, levels=(0.5, 0.9), n_samples=500, rng=48),
+                                  cov.coverage)
+    # the plotting threshold on a histogram's own cells is the histogram's exact threshold
+    h = _tied_histogram(k=1)
+    for a in (0.2, 0.6, 0.95):
+        got = plot.hdr_threshold(h.values, a, source="grid")
+        assert math.log(got) == hdr.log_thresholds(h, a)[0]
+
+
+def test_weighted_point_ranks_and_thresholds_by_brute_force():
+    rng = np.random.default_rng(49)
+    values = rng.integers(0, 6, size=50).astype(float)  # many ties
+    masses = rng.uniform(size=50)
+    at = np.r_[values[:30], [-1.0, 2.5, 9.0]]
+    u = rng.uniform(size=at.size)
+    w = masses / masses.sum()
+    want = [w[values > x].sum() + ui * w[values == x].sum() for x, ui in zip(at, u)]
+    # few queries (direct comparison) and many (sorted) take different paths
+    np.testing.assert_allclose(hdr.ranks_from_masses(values, masses, at, u), want, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(hdr.ranks_from_masses(values, masses, np.tile(at, 3), np.tile(u, 3)),
+                               np.tile(want, 3), rtol=0, atol=1e-12)
+    levels = np.array([0.01, 0.3, 0.5, 0.77, 1.0])
+    np.testing.assert_array_equal(hdr.threshold_from_masses(values, masses, levels),
+                                  [_brute_force_cell_threshold(values, masses, a) for a in levels])
+
+
+def test_hdr_mechanism_bad_input():
+    h = _tied_histogram()
+    for bad in [(0.5, 1.0), 0.0, -0.1, (), float("nan"), "half"]:
+        with pytest.raises(ValueError, match="levels must be probabilities"):
+            hdr.log_thresholds(h, bad)
+    with pytest.raises(ValueError, match="levels must be probabilities"):
+        hdr.coverage([0.1, 0.2], (0.5, 1.5))
+    with pytest.raises(ValueError, match="truth"):
+        hdr.ranks(h, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"truth must have shape \(2, 4\)"):
+        hdr.ranks([h, Uniform()], quat.random(3, rng=0))
+    with pytest.raises(ValueError, match=r"truth must have shape \(2, 4\)"):
+        M.hdr_ranks([h, Uniform()], quat.random(2, rng=0)[0])
+    with pytest.raises(TypeError, match=r"distributions\[1\] must be a Distribution"):
+        hdr.ranks([h, "uniform"], quat.random(2, rng=0))
+    with pytest.raises(ValueError, match="method must be one of"):
+        hdr.log_thresholds(h, 0.5, method="quadrature")
+    with pytest.raises(ValueError, match="no exact HDR for a Bingham"):
+        hdr.log_thresholds(Bingham(np.eye(4), [-3.0, -2.0, -1.0, 0.0]), 0.5, method="exact")
+    with pytest.raises(ValueError, match="n_samples must be a positive"):
+        hdr.ranks(h, quat.random(2, rng=0), n_samples=0)
 
 
 # ---------------------------------------------------------------- evaluate

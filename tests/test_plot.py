@@ -425,7 +425,7 @@ def test_bad_input_raises_clear_errors():
         plot.axis_angle_heatmap(d, level=0, projection="2d", ax=Figure().add_subplot())
     with pytest.raises(ValueError, match="axis must be a finite 3-vector"):
         plot.swing_twist(MU, axis=(1.0, 0.0))
-    with pytest.raises(ValueError, match="mass must lie"):
+    with pytest.raises(ValueError, match="mass must be probabilities"):
         plot.hdr_threshold([1.0, 2.0], 0.0)
     with pytest.raises(ValueError, match="source must be"):
         plot.hdr_threshold([1.0, 2.0], 0.5, source="magic")

@@ -4,11 +4,10 @@
   belief's point estimate to the truth (symmetry-aware with a symmetry group);
 * :func:`mean_log_likelihood`: the mean log density of the truth under the beliefs;
 * :func:`hdr_coverage`: calibration, the fraction of truths inside each belief's highest
-  density region (HDR) of mass ``a``. For a histogram the HDR is a set of cells, read off
-  the cell masses exactly (cells sorted by density; the truth's cell is its nearest support
-  point). For any other kind the HDR level is found by Monte Carlo from the belief's own
-  samples' log densities: the truth lies in the HDR of mass ``a`` when the fraction of
-  samples denser than the truth is below ``a`` (for particles the samples are drawn from
+  density region (HDR) of mass ``a``, from the truths' HDR ranks of
+  :func:`orienttrack.hdr.ranks`: exact for a histogram (a set of cells, read off the cell
+  masses; the truth's cell is its nearest support point), the uniform and an isotropic
+  Bingham, by Monte Carlo from the belief's own draws otherwise (particles drawn from
   their kernel density estimate, whose density is the one evaluated).
 
 A calibrated belief has coverage equal to the nominal mass. Angles are in radians;
@@ -19,11 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import hdr
 from .. import quaternion as Q
-from .._validation import as_positive_int, as_rng
+from .._validation import as_positive_int
 from ..distributions.base import LOG_UNIFORM_DENSITY, Distribution
 from ..distributions.histogram import GridHistogram
-from ..distributions.mixture import Mixture
 from ..distributions.particles import Particles
 
 __all__ = [
@@ -156,32 +155,30 @@ def histogram_hdr_inside(histogram: GridHistogram, truth, levels) -> np.ndarray:
     """Whether ``truth`` (4,) lies in the histogram's HDRs of the given masses (exact, from cells).
 
     The HDR of mass ``a`` is the smallest set of densest cells holding mass ``>= a``; the
-    truth's cell (its nearest support point) is inside when the cells strictly denser than
-    it hold less than ``a``.
+    truth's cell (its nearest support point, :func:`orienttrack.hdr.cell_log_density`) is
+    inside when its density reaches the region's threshold
+    (:func:`orienttrack.hdr.log_thresholds`, exact for a histogram),
+    i.e. when the cells strictly denser than it hold less than ``a``.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (len(levels),)
     """
+    if not isinstance(histogram, GridHistogram):
+        raise TypeError(f"histogram must be a GridHistogram, got {type(histogram).__name__}")
     q = Q.as_quaternion(truth, "truth")
-    V = histogram.vertices
-    cell = int(np.argmax(np.abs(V @ q)))
-    p = histogram.probabilities
-    denser = float(p[p > p[cell]].sum())
-    return denser < np.asarray(levels, dtype=float)
-
-
-def _density_draws(b, n, gen):
-    """Draws that follow ``b``'s density: particles are jittered by their kernel (they sit on the
-    peaks of their kernel density estimate), mixtures draw per component."""
-    if isinstance(b, Particles):
-        return b.sample(n, rng=gen, smooth=True)
-    if isinstance(b, Mixture):
-        counts = gen.multinomial(n, b.weights)
-        parts = [_density_draws(c, int(k), gen) for c, k in zip(b.components, counts) if k > 0]
-        return np.concatenate(parts, axis=0)
-    return b.sample(n, rng=gen)
+    if q.shape != (4,):
+        raise ValueError(f"truth must be one rotation of shape (4,), got {q.shape}")
+    lv = hdr.check_levels(levels)
+    return hdr.cell_log_density(histogram, q) >= hdr.log_thresholds(histogram, lv, method="exact")
 
 
 def hdr_coverage(beliefs, truth, levels=(0.5, 0.9), n_samples: int = 1000, rng=None,
                  skip_missing: bool = True, symmetry=None) -> np.ndarray:
     """Fraction of truths inside each belief's HDR of mass ``a``, for each level.
+
+    Delegates to :func:`orienttrack.hdr.ranks` (a truth is inside when its HDR rank is
+    below ``a``) and :func:`orienttrack.hdr.coverage`.
 
     Parameters
     ----------
@@ -189,7 +186,7 @@ def hdr_coverage(beliefs, truth, levels=(0.5, 0.9), n_samples: int = 1000, rng=N
     truth : array_like of shape (T, 4)
     levels : sequence of float in (0, 1)
     n_samples : int
-        Monte Carlo samples per belief for non-histogram kinds.
+        Monte Carlo samples per belief for kinds without an exact HDR.
     rng : None, int or numpy.random.Generator
     skip_missing : bool
         Skip ``None`` beliefs (otherwise they count as uniform: the truth is inside the HDR
@@ -205,26 +202,14 @@ def hdr_coverage(beliefs, truth, levels=(0.5, 0.9), n_samples: int = 1000, rng=N
     """
     items, t = _beliefs_truth(beliefs, truth)
     items = _symmetrized(items, symmetry)
-    lv = np.atleast_1d(np.asarray(levels, dtype=float))
-    if lv.ndim != 1 or np.any(~(lv > 0) | ~(lv < 1)):
-        raise ValueError(f"levels must lie in (0, 1), got {levels!r}")
+    lv = hdr.check_levels(levels)
     n_samples = as_positive_int(n_samples, "n_samples")
-    gen = as_rng(rng)
-    rows = []
-    for b, q in zip(items, t):
-        if b is None:
-            if not skip_missing:
-                rows.append(lv.copy())
-            continue
-        if isinstance(b, GridHistogram):
-            rows.append(histogram_hdr_inside(b, q, lv).astype(float))
-            continue
-        lp = np.asarray(b.log_prob(_density_draws(b, n_samples, gen)), dtype=float)
-        lt = float(b.log_prob(q))
-        above = np.count_nonzero(lp > lt)
-        equal = np.count_nonzero(lp == lt)
-        rank = (above + gen.uniform() * equal) / n_samples
-        rows.append((rank < lv).astype(float))
-    if not rows:
+    present = np.array([b is not None for b in items], dtype=bool)
+    n_missing = 0 if skip_missing else int(np.count_nonzero(~present))
+    if not np.any(present) and n_missing == 0:
         raise ValueError("no frame has a belief")
-    return np.mean(rows, axis=0)
+    inside = np.zeros(lv.shape)
+    if np.any(present):
+        r = hdr.ranks([b for b in items if b is not None], t[present], n_samples=n_samples, rng=rng)
+        inside = hdr.coverage(r, lv) * r.size
+    return (inside + n_missing * lv) / (int(np.count_nonzero(present)) + n_missing)
