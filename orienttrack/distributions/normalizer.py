@@ -20,7 +20,10 @@ mapped by ``θ = Θ sinh(μ s) / sinh(μ)`` whose scale ``μ`` follows the width
 ``~1/sqrt(c)`` of the peak of ``i0e(v c)`` at ``v = 0``; a fixed 48-point Gauss–Legendre rule
 in ``s`` then gives ``log F`` to about 1e-14 relative accuracy for any concentrations up to at
 least 1e6 in magnitude. Derivatives come from differentiating under the integral
-(``I0' = I1``). Everything is vectorised over the batch.
+(``I0' = I1``). Everything is vectorised over the batch; a call with a single ``Z`` of shape
+(4,) takes a small-array path (scalar set-up, both Hopf circles' factors in one array, every
+integral as one small matrix product) that gives the same values to a few ulps, and the fit
+of one row of moments runs its Newton iteration with scalar control flow on that path.
 """
 
 from __future__ import annotations
@@ -216,6 +219,137 @@ def _moment_sums(zs: np.ndarray, hessian: bool):
     return J, m, S
 
 
+# ------------------------------------------------------------- one Z at a time
+# The same quadrature as ``_nodes`` / ``_moment_sums`` for a single sorted row, written for
+# the per-call cost of small arrays: scalar set-up in ``math``, the integrand's factors as
+# rows of one (k, 48) array each for the two Hopf circles, and every integral of ``J``, the
+# moments and the fourth moments as one (k1, 48) @ (48, k2) product. Used whenever a call
+# has exactly one ``Z`` (the common case inside fits, compositions and constructors).
+
+
+def _one_nodes(z1: float, z2: float, z3: float, z4: float):
+    """Nodes of one sorted row: ``(a, c, r, base, scale)``.
+
+    ``r`` (2, 48) holds ``u = cos²θ`` and ``v = sin²θ`` at the nodes; ``J = scale * Σ base ...``.
+    """
+    s, w = _gauss_legendre_01()
+    a = 0.5 * (z1 - z2)
+    c = 0.5 * (z3 - z4)
+    d = z1 - z3
+    theta_max = math.asin(math.sqrt(_TRUNC / max(d, _TRUNC)))
+    mu = max(math.asinh(theta_max * math.sqrt(c) / _SCALE), _MU_MIN)
+    sinh_mu = math.sinh(mu)
+    ms = mu * s
+    theta = np.sinh(ms)
+    theta *= theta_max / sinh_mu
+    st = np.sin(theta)
+    ct = np.cos(theta)
+    r = np.empty((2, _N_NODES))
+    np.multiply(ct, ct, out=r[0])
+    np.multiply(st, st, out=r[1])
+    base = np.cosh(ms)
+    base *= st
+    base *= ct
+    base *= w
+    e = r[1] * -d
+    np.exp(e, out=e)
+    base *= e
+    return a, c, r, base, 2.0 * theta_max * mu / sinh_mu
+
+
+def _one_log_normalizer(z1: float, z2: float, z3: float, z4: float) -> float:
+    """``log F`` of one sorted row (``z1 >= z2 >= z3 >= z4``)."""
+    a, c, r, base, scale = _one_nodes(z1, z2, z3, z4)
+    r[0] *= a
+    r[1] *= c
+    i0e(r, out=r)
+    base *= r[0]
+    return _LOG_2PI2 + z1 + math.log(scale * float(base @ r[1]))
+
+
+def _one_circle_rows(r: np.ndarray, k: np.ndarray, hessian: bool) -> np.ndarray:
+    """Integrand factors of the two Hopf circles of one row, shape (rows, 2, 48).
+
+    ``r`` (2, 48) holds the radii² (``u = cos²θ``, ``v = sin²θ``) and ``k`` (2, 1) the
+    circles' concentrations ``a, c >= 0``. With ``x = r k``, rows: ``e^{-x} I0``,
+    ``r/2 e^{-x}(I0 + I1)``, ``r/2 e^{-x}(I0 - I1)`` (each circle's two second moments) and,
+    with ``hessian``, ``r²/4`` times the fourth-moment factors ``2(I0 + I1) - I1/x``,
+    ``2(I0 - I1) - I1/x``, ``I1/x`` (all scaled by ``e^{-x}``). ``r <= 1``, so ``x <= k``
+    decides once whether the asymptotic forms of the helpers above are needed.
+    """
+    x = r * k
+    kmax = float(k.max())
+    A0 = i0e(x)
+    A1 = i1e(x)
+    Am = _i0e_minus_i1e(x, A0, A1) if kmax > _ASYMPTOTIC_FROM else A0 - A1
+    out = np.empty((6 if hessian else 3,) + x.shape)
+    out[0] = A0
+    half = 0.5 * r
+    np.add(A0, A1, out=out[1])
+    if hessian:
+        np.multiply(out[1], 2.0, out=out[3])
+    out[1] *= half
+    np.multiply(Am, half, out=out[2])
+    if hessian:
+        if float(x.min()) >= 1e-6:
+            ax = np.divide(A1, x, out=out[5])
+        else:
+            out[5] = ax = _i1e_over_x(x, A1)
+        if kmax > 30.0:
+            out[4] = _fourth_minor(x, Am, ax)
+        else:
+            np.multiply(Am, 2.0, out=out[4])
+            out[4] -= ax
+        out[3] -= ax
+        out[3:] *= half * half
+    return out
+
+
+def _one_moment_sums(z1: float, z2: float, z3: float, z4: float, hessian: bool):
+    """``(log F, m, S)`` of one sorted row; ``S`` (4, 4) the fourth moments or ``None``."""
+    a, c, r, base, scale = _one_nodes(z1, z2, z3, z4)
+    rows = _one_circle_rows(r, np.array([[a], [c]]), hessian)
+    P = rows[:, 0]
+    P *= base
+    G = P @ rows[:, 1].T
+    J = G[0, 0]
+    G /= J
+    m = np.array([G[1, 0], G[2, 0], G[0, 1], G[0, 2]])
+    log_F = _LOG_2PI2 + z1 + math.log(scale * J)
+    if not hessian:
+        return log_F, m, None
+    S = np.array([[G[3, 0], G[5, 0], G[1, 1], G[1, 2]],
+                  [G[5, 0], G[4, 0], G[2, 1], G[2, 2]],
+                  [G[1, 1], G[2, 1], G[0, 3], G[0, 5]],
+                  [G[1, 2], G[2, 2], G[0, 5], G[0, 4]]])
+    return log_F, m, S
+
+
+def _hessian_from_fourth(S: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """Sorted-order Hessian (4, 4) from fourth moments ``S`` and moments ``m`` of one row.
+
+    The row and column of the largest concentration come from ``Σ_j H_ij = 0``, as in
+    :func:`bingham_moment_hessian`.
+    """
+    H = S - np.multiply.outer(m, m)
+    sub = H[1:, 1:]
+    col = sub.sum(axis=0)
+    H[0, 1:] = H[1:, 0] = -col
+    H[0, 0] = col.sum()
+    return H
+
+
+def _one_row(Z):
+    """``(sorted values, order)`` of a single finite ``Z`` of shape (4,), or ``None``."""
+    if not (isinstance(Z, np.ndarray) and Z.shape == (4,) and Z.dtype == np.float64):
+        return None
+    zl = Z.tolist()
+    if not all(map(math.isfinite, zl)):
+        raise ValueError("Z must be finite (found NaN or inf)")
+    order = sorted(range(4), key=zl.__getitem__, reverse=True)
+    return [zl[i] for i in order], order
+
+
 def _chunked(fn, zs: np.ndarray, n_out: int):
     if zs.shape[0] <= _CHUNK:
         return fn(zs)
@@ -255,6 +389,9 @@ def bingham_log_normalizer(Z) -> np.ndarray:
     ValueError
         If ``Z`` does not have last dimension 4 or is not finite.
     """
+    one = _one_row(Z)
+    if one is not None:
+        return np.array(_one_log_normalizer(*one[0]))
     Z = _as_concentrations(Z)
     zs, _ = _sorted(Z)
     return _chunked(_log_normalizer_sorted, zs, 1).reshape(Z.shape[:-1])
@@ -277,6 +414,13 @@ def bingham_moments(Z):
     moments : numpy.ndarray of shape (..., 4)
         Non-negative, summing to 1, in the order of ``Z``.
     """
+    one = _one_row(Z)
+    if one is not None:
+        zs, order = one
+        log_F, m, _ = _one_moment_sums(*zs, False)
+        out = np.empty(4)
+        out[order] = m
+        return np.array(log_F), out
     Z = _as_concentrations(Z)
     zs, order = _sorted(Z)
     J, m, _ = _chunked(lambda b: _moment_sums(b, False), zs, 3)
@@ -304,6 +448,16 @@ def bingham_moment_hessian(Z):
     hessian : numpy.ndarray of shape (..., 4, 4)
         Symmetric positive semi-definite, rows summing to 0, in the order of ``Z``.
     """
+    one = _one_row(Z)
+    if one is not None:
+        zs, order = one
+        log_F, m, S = _one_moment_sums(*zs, True)
+        H = _hessian_from_fourth(S, m)
+        out_m = np.empty(4)
+        out_m[order] = m
+        out_H = np.empty((4, 4))
+        out_H[np.ix_(order, order)] = H
+        return np.array(log_F), out_m, out_H
     Z = _as_concentrations(Z)
     zs, order = _sorted(Z)
     J, m, S = _chunked(lambda b: _moment_sums(b, True), zs, 3)
@@ -370,19 +524,15 @@ def fit_bingham_concentrations(moments, *, max_concentration: float = MAX_CONCEN
     """
     s_all = _as_moments(moments)
     shape = s_all.shape
+    if shape == (4,):
+        return _fit_one(s_all, -float(max_concentration), tol, max_iter)
     flat = s_all.reshape(-1, 4)
     order = np.argsort(-flat, axis=-1, kind="stable")
     s = np.take_along_axis(flat, order, axis=-1)  # descending
     n = s.shape[0]
     lo = -float(max_concentration)
 
-    # Initial guess: the Gaussian limit z_i ≈ -1/(2 s_i) for small moments, the near-uniform
-    # linearisation z_i - z_j ≈ 12 (s_i - s_j) (Hessian (I - 11ᵀ/4)/12 at Z = 0) otherwise.
-    with np.errstate(divide="ignore"):
-        gauss = -0.5 / s[:, 1:] + 0.5 / s[:, :1]
-    lin = 12.0 * (s[:, 1:] - s[:, :1])
-    y = np.where(s[:, 1:] > 0.2, lin, gauss)
-    y = np.clip(y, lo, 0.0)
+    y = _initial_concentrations(s, lo)
     target = s[:, 1:]
 
     def objective(yv, tv):
@@ -464,6 +614,135 @@ def fit_bingham_concentrations(moments, *, max_concentration: float = MAX_CONCEN
     Z_sorted -= Z_sorted.max(axis=1, keepdims=True)
     Z_sorted = np.maximum(Z_sorted, lo)
     return _unsort(Z_sorted, order).reshape(shape)
+
+
+def _initial_concentrations(s: np.ndarray, lo: float) -> np.ndarray:
+    """Starting point of the fit for descending moments ``s`` (B, 4): ``z_2..z_4`` (B, 3).
+
+    Near the mode of a concentrated Bingham ``q ≈ (sqrt(1 - |x|²), x)`` and the sphere's
+    measure is ``dx / sqrt(1 - |x|²) ≈ e^{|x|²/2} dx``, so each axis is Gaussian with
+    ``s_i ≈ -1 / (2 z_i + 1)``, i.e. ``z_i ≈ -1/(2 s_i) - 1/2``. Near the uniform the
+    linearisation ``z_i - z_j ≈ 12 (s_i - s_j)`` (Hessian ``(I - 11ᵀ/4)/12`` at ``Z = 0``)
+    is used instead (for ``s_i > 0.2``).
+    """
+    with np.errstate(divide="ignore"):
+        gauss = -0.5 / s[:, 1:] - 0.5
+    lin = 12.0 * (s[:, 1:] - s[:, :1])
+    return np.clip(np.where(s[:, 1:] > 0.2, lin, np.minimum(gauss, 0.0)), lo, 0.0)
+
+
+def _fit_one(s_in: np.ndarray, lo: float, tol: float, max_iter: int) -> np.ndarray:
+    """:func:`fit_bingham_concentrations` for one row of moments (4,): the same damped Newton
+    iteration with scalar control flow and the one-row quadrature.
+
+    Three equal smallest moments (within 1e-14) are an isotropic Bingham: the Newton
+    iteration then starts from the 1-D closed-form solution (:func:`fit_isotropic_concentration`),
+    which it usually accepts at once (that solution is accurate in the largest moment; the
+    Newton check makes it accurate relative to the small ones too).
+    """
+    order = np.argsort(-s_in, kind="stable")
+    s = s_in[order]
+    Z_sorted = np.zeros(4)
+    start = None
+    if s[1] - s[3] <= 1e-14 and s[0] > s[1]:
+        start = [-float(fit_isotropic_concentration(s[0], max_concentration=-lo))] * 3
+    Z_sorted[1:] = _newton_one(s, lo, tol, max_iter, start)
+    for i in range(3):  # exactly equal targets -> exactly equal concentrations
+        for j in range(i + 1, 4):
+            if s[i] == s[j]:
+                Z_sorted[i] = Z_sorted[j] = 0.5 * (Z_sorted[i] + Z_sorted[j])
+    Z_sorted -= Z_sorted.max()
+    np.maximum(Z_sorted, lo, out=Z_sorted)
+    out = np.empty(4)
+    out[order] = Z_sorted
+    return out
+
+
+def _newton_one(s: np.ndarray, lo: float, tol: float, max_iter: int, start=None) -> np.ndarray:
+    """Damped Newton for one descending row ``s`` (4,): ``z_2..z_4`` with ``z_1 = 0``.
+
+    ``start`` (three floats) replaces :func:`_initial_concentrations` as the first iterate.
+
+    The iterates stay in descending order for descending targets in practice; each is then
+    evaluated by the one-row quadrature directly (the general path otherwise).
+    """
+    t = s[1:]
+    tl = t.tolist()
+    thresh = [tol * ti + 1e-15 for ti in tl]
+    y = _initial_concentrations(s[None], lo)[0].tolist() if start is None else [max(v, lo) for v in start]
+
+    def evaluate(yv):
+        if 0.0 >= yv[0] >= yv[1] >= yv[2]:
+            log_F, m, S = _one_moment_sums(0.0, yv[0], yv[1], yv[2], True)
+            mm = m[1:]
+            H = S[1:, 1:] - np.multiply.outer(mm, mm)
+        else:
+            log_F, m, H = bingham_moment_hessian(np.array([0.0, *yv]))
+            mm, H = m[1:], H[1:, 1:]
+        g = (mm - t).tolist()
+        return float(log_F) - (tl[0] * yv[0] + tl[1] * yv[1] + tl[2] * yv[2]), g, H
+
+    def objective(yv):
+        return float(bingham_log_normalizer(np.array([0.0, *yv]))) - (tl[0] * yv[0] + tl[1] * yv[1] + tl[2] * yv[2])
+
+    f, g, H = evaluate(y)
+    for _ in range(max_iter):
+        free = [not (y[i] <= lo and g[i] > 0) for i in range(3)]
+        if all(abs(g[i]) <= thresh[i] or not free[i] for i in range(3)):
+            break
+        step = _newton_step(H, g, free)
+        slope = sum(g[i] * step[i] for i in range(3) if free[i])
+        accept = f + 1e-13 * abs(f)
+        trial = [max(y[i] + step[i], lo) for i in range(3)]
+        f1, g1, H1 = evaluate(trial)
+        if f1 <= accept + 1e-4 * slope:
+            y, f, g, H = trial, f1, g1, H1
+            continue
+        step_len = 0.5
+        for _ls in range(30):  # backtracking on the objective alone
+            trial = [max(y[i] + step_len * step[i], lo) for i in range(3)]
+            if objective(trial) <= accept + 1e-4 * step_len * slope:
+                break
+            step_len *= 0.5
+        y = trial
+        f, g, H = evaluate(y)
+    return np.maximum(np.array(y), lo)
+
+
+def _newton_step(H: np.ndarray, g: list, free: list) -> list:
+    """Newton direction ``-H⁻¹ g`` on the free variables (3 at most), others held at 0.
+
+    Diagonally scaled Cholesky in Python floats (``H`` is positive definite on the free
+    block); a least-squares solve if it is not numerically.
+    """
+    idx = [i for i in range(3) if free[i]]
+    Hl = H.tolist()
+    k = len(idx)
+    sc = [1.0 / math.sqrt(max(Hl[i][i], 1e-300)) for i in idx]
+    A = [[Hl[idx[r]][idx[c]] * sc[r] * sc[c] for c in range(k)] for r in range(k)]
+    b = [-g[idx[r]] * sc[r] for r in range(k)]
+    L = [[0.0] * k for _ in range(k)]
+    try:
+        for r in range(k):
+            for c in range(r + 1):
+                acc = A[r][c] - sum(L[r][j] * L[c][j] for j in range(c))
+                if r == c:
+                    if not acc > 0.0:
+                        raise ArithmeticError
+                    L[r][r] = math.sqrt(acc)
+                else:
+                    L[r][c] = acc / L[c][c]
+        x = [0.0] * k
+        for r in range(k):
+            x[r] = (b[r] - sum(L[r][j] * x[j] for j in range(r))) / L[r][r]
+        for r in range(k - 1, -1, -1):
+            x[r] = (x[r] - sum(L[j][r] * x[j] for j in range(r + 1, k))) / L[r][r]
+    except ArithmeticError:
+        x = np.linalg.lstsq(np.array(A), np.array(b), rcond=None)[0].tolist()
+    step = [0.0, 0.0, 0.0]
+    for r in range(k):
+        step[idx[r]] = x[r] * sc[r]
+    return step
 
 
 def _log_normalizer_sorted_any(Z: np.ndarray) -> np.ndarray:

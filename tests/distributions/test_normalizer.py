@@ -148,10 +148,39 @@ def test_batch_shapes_and_no_overflow():
     assert np.all(np.isfinite(m)) and np.all(np.isfinite(H))
     extreme = np.array([[1e6, -1e6, 0, 5e5], [-1e6, -1e6, -1e6, -1e6], [0, 0, 0, -1e7]])
     assert np.all(np.isfinite(bingham_log_normalizer(extreme)))
-    # batched equals one-by-one, also across the internal chunk size
+    # batched equals one-by-one (the single-Z path sums in another order: a few ulps),
+    # also across the internal chunk size
     big = rng.normal(scale=50, size=(5000, 4))
-    np.testing.assert_array_equal(bingham_log_normalizer(big)[[0, 4999]],
-                                  [bingham_log_normalizer(big[0]), bingham_log_normalizer(big[4999])])
+    np.testing.assert_allclose(bingham_log_normalizer(big)[[0, 4999, 2048, 2049]],
+                               [bingham_log_normalizer(big[i]) for i in (0, 4999, 2048, 2049)],
+                               rtol=4e-16, atol=0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_single_z_path_matches_batch(seed):
+    # one Z of shape (4,) takes a dedicated small-array path; it must agree with the batch
+    rng = np.random.default_rng(seed)
+    Z = -(10.0 ** rng.uniform(-3, 5, size=(200, 4)))
+    Z[::5, 1] = Z[::5, 2]  # exact ties
+    Z[::7] = rng.normal(scale=30, size=(Z[::7].shape[0], 4))  # positive entries too
+    L, m, H = bingham_moment_hessian(Z)
+    Lm, mm = bingham_moments(Z)
+    for i in range(Z.shape[0]):
+        Li, mi, Hi = bingham_moment_hessian(Z[i])
+        assert Li.shape == () and mi.shape == (4,) and Hi.shape == (4, 4)
+        np.testing.assert_allclose(Li, L[i], rtol=1e-15, atol=1e-15)
+        np.testing.assert_allclose(bingham_log_normalizer(Z[i]), L[i], rtol=1e-15, atol=1e-15)
+        np.testing.assert_allclose(mi, m[i], rtol=1e-12, atol=1e-300)
+        np.testing.assert_allclose(bingham_moments(Z[i])[1], mm[i], rtol=1e-12, atol=1e-300)
+        np.testing.assert_allclose(Hi, H[i], rtol=1e-10, atol=1e-14 * np.abs(H[i]).max())
+        np.testing.assert_array_equal(Hi, Hi.T)
+
+
+def test_single_z_path_rejects_bad_input():
+    with pytest.raises(ValueError, match="finite"):
+        bingham_log_normalizer(np.array([0.0, -1.0, np.nan, -2.0]))
+    with pytest.raises(ValueError, match="finite"):
+        bingham_moment_hessian(np.array([0.0, -np.inf, -1.0, -2.0]))
 
 
 @settings(max_examples=40, deadline=None)
@@ -287,6 +316,32 @@ def test_fit_batched_and_special_cases():
     assert float(np.ptp(Zi[1:])) == 0.0
     kappa = fit_isotropic_concentration(0.7)
     assert -Zi[1] == pytest.approx(kappa, rel=1e-10)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_fit_single_row_matches_batch(seed):
+    # one row of moments takes a scalar-control-flow Newton path; it must solve the same
+    # equations as the batch (moments reproduced relative to each target) and agree with it
+    rng = np.random.default_rng(seed)
+    Z = np.zeros((120, 4))
+    Z[:, 1:] = -(10.0 ** rng.uniform(-2, 5, size=(120, 3)))
+    Z[::4, 2] = Z[::4, 3]  # two equal
+    Z[1::4, 1:] = Z[1::4, 1:2]  # isotropic
+    Z = rng.permuted(Z, axis=1)
+    _, S = bingham_moments(Z)
+    batch = fit_bingham_concentrations(S)
+    for i in range(Z.shape[0]):
+        zi = fit_bingham_concentrations(S[i])
+        assert zi.shape == (4,) and zi.max() == 0.0
+        _, mi = bingham_moments(zi)
+        np.testing.assert_allclose(mi, S[i], rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(zi, batch[i], rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(zi, Z[i] - Z[i].max(), rtol=1e-7, atol=1e-7)
+    # exact ties give exactly equal concentrations; a zero moment hits the bound
+    assert float(np.ptp(fit_bingham_concentrations(np.array([0.1, 0.7, 0.1, 0.1]))[[0, 2, 3]])) == 0.0
+    np.testing.assert_array_equal(fit_bingham_concentrations(np.array([0.0, 0.5, 0.5, 0.0])),
+                                  [-MAX_CONCENTRATION, 0, 0, -MAX_CONCENTRATION])
+    np.testing.assert_array_equal(fit_bingham_concentrations(np.full(4, 0.25)), 0.0)
 
 
 def test_fit_very_concentrated():
