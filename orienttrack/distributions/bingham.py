@@ -24,6 +24,9 @@ _ORTHO_TOL = 1e-8
 
 # L(a) = sum_i a_i _BASIS[i]: the left-multiplication matrix is linear in a.
 _BASIS = Q.left_matrix(np.eye(4))
+_BASIS_ROWS = _BASIS.reshape(16, 4)  # rows (j, d) of E_j
+_COMPOSE_PATH = np.einsum_path("...ij,iab,...bc,jdc->...ad", np.eye(4)[None], _BASIS, np.eye(4)[None], _BASIS,
+                               optimize="optimal")[0]
 
 
 def compose_scatter(scatter_a, scatter_b) -> np.ndarray:
@@ -43,7 +46,12 @@ def compose_scatter(scatter_a, scatter_b) -> np.ndarray:
     """
     Sa = np.asarray(scatter_a, dtype=float)
     Sb = np.asarray(scatter_b, dtype=float)
-    return np.einsum("...ij,iab,...bc,jdc->...ad", Sa, _BASIS, Sb, _BASIS, optimize=True)
+    if Sa.shape == Sb.shape == (4, 4):
+        # W[a, d, i, j] = (E_i Sb E_jᵀ)[a, d]: two small matrix products, then one 16 x 16 matvec
+        T = (_BASIS @ Sb).reshape(16, 4)  # rows (i, a)
+        W = (T @ _BASIS_ROWS.T).reshape(4, 4, 4, 4).transpose(1, 3, 0, 2).reshape(16, 16)
+        return (W @ Sa.reshape(16)).reshape(4, 4)
+    return np.einsum("...ij,iab,...bc,jdc->...ad", Sa, _BASIS, Sb, _BASIS, optimize=_COMPOSE_PATH)
 
 
 def scatter_matrix(q, weights=None) -> np.ndarray:
@@ -111,6 +119,7 @@ class Bingham(Distribution):
         self._M.flags.writeable = False
         self._Z.flags.writeable = False
         self._log_norm = None if log_norm is None else float(log_norm)  # computed on first use
+        self._moments = None  # likewise
         self._A = (self._M * self._Z) @ self._M.T if A is None else A
         self._A.flags.writeable = False
 
@@ -138,8 +147,13 @@ class Bingham(Distribution):
         return self._A
 
     def moments(self) -> np.ndarray:
-        """``E[(M_iᵀ q)^2]`` along each principal axis, shape (4,), summing to 1."""
-        return bingham_moments(self._Z)[1]
+        """``E[(M_iᵀ q)^2]`` along each principal axis, shape (4,), summing to 1 (read-only,
+        computed on first use)."""
+        if self._moments is None:
+            m = bingham_moments(self._Z)[1]
+            m.flags.writeable = False
+            self._moments = m
+        return self._moments
 
     def scatter(self) -> np.ndarray:
         """Second-moment matrix ``E[q qᵀ] = M diag(moments) Mᵀ``, shape (4, 4)."""
@@ -223,9 +237,12 @@ class Bingham(Distribution):
         scatter : array_like of shape (4, 4)
             Symmetric positive semi-definite with trace 1 (within 1e-6).
         """
-        S = _check_scatter(scatter)
+        S = _check_scatter(scatter, psd=False)
         evals, evecs = np.linalg.eigh(S)
-        Z = fit_bingham_concentrations(np.clip(evals, 0.0, None) / np.clip(evals, 0.0, None).sum())
+        if evals[0] < -1e-8:
+            raise ValueError("scatter must be positive semi-definite")
+        np.maximum(evals, 0.0, out=evals)
+        Z = fit_bingham_concentrations(evals / evals.sum())
         return Bingham(evecs, Z)
 
     @classmethod
@@ -245,7 +262,8 @@ class Bingham(Distribution):
         return f"Bingham(mode={np.round(self.mode(), 4).tolist()}, Z={np.round(self._Z, 4).tolist()})"
 
 
-def _check_scatter(scatter) -> np.ndarray:
+def _check_scatter(scatter, psd: bool = True) -> np.ndarray:
+    """Validated symmetric scatter (4, 4); ``psd=False`` leaves the eigenvalue check to the caller."""
     S = as_finite_array(scatter, "scatter")
     if S.shape != (4, 4):
         raise ValueError(f"scatter must have shape (4, 4), got {S.shape}")
@@ -253,7 +271,7 @@ def _check_scatter(scatter) -> np.ndarray:
         raise ValueError("scatter must be symmetric")
     if abs(np.trace(S) - 1.0) > 1e-6:
         raise ValueError(f"scatter must have trace 1 (E[q qᵀ] of unit quaternions), got {np.trace(S):.6g}")
-    if np.linalg.eigvalsh(S)[0] < -1e-8:
+    if psd and np.linalg.eigvalsh(S)[0] < -1e-8:
         raise ValueError("scatter must be positive semi-definite")
     return 0.5 * (S + S.T)
 

@@ -712,8 +712,8 @@ def _newton_one(s: np.ndarray, lo: float, tol: float, max_iter: int, start=None)
 def _newton_step(H: np.ndarray, g: list, free: list) -> list:
     """Newton direction ``-H⁻¹ g`` on the free variables (3 at most), others held at 0.
 
-    Diagonally scaled Cholesky in Python floats (``H`` is positive definite on the free
-    block); a least-squares solve if it is not numerically.
+    Diagonally scaled Cholesky of the free block in Python floats (``H`` is positive
+    definite there); a least-squares solve if it is not numerically.
     """
     idx = [i for i in range(3) if free[i]]
     Hl = H.tolist()
@@ -721,28 +721,40 @@ def _newton_step(H: np.ndarray, g: list, free: list) -> list:
     sc = [1.0 / math.sqrt(max(Hl[i][i], 1e-300)) for i in idx]
     A = [[Hl[idx[r]][idx[c]] * sc[r] * sc[c] for c in range(k)] for r in range(k)]
     b = [-g[idx[r]] * sc[r] for r in range(k)]
-    L = [[0.0] * k for _ in range(k)]
-    try:
-        for r in range(k):
-            for c in range(r + 1):
-                acc = A[r][c] - sum(L[r][j] * L[c][j] for j in range(c))
-                if r == c:
-                    if not acc > 0.0:
-                        raise ArithmeticError
-                    L[r][r] = math.sqrt(acc)
-                else:
-                    L[r][c] = acc / L[c][c]
-        x = [0.0] * k
-        for r in range(k):
-            x[r] = (b[r] - sum(L[r][j] * x[j] for j in range(r))) / L[r][r]
-        for r in range(k - 1, -1, -1):
-            x[r] = (x[r] - sum(L[j][r] * x[j] for j in range(r + 1, k))) / L[r][r]
-    except ArithmeticError:
-        x = np.linalg.lstsq(np.array(A), np.array(b), rcond=None)[0].tolist()
+    x = _cholesky_solve(A, b) if k == 3 else None
+    if x is None:
+        x = np.linalg.lstsq(np.array(A).reshape(k, k), np.array(b), rcond=None)[0].tolist() if k else []
     step = [0.0, 0.0, 0.0]
     for r in range(k):
         step[idx[r]] = x[r] * sc[r]
     return step
+
+
+def _cholesky_solve(A: list, b: list):
+    """Solve the 3 x 3 system ``A x = b`` by an unrolled Cholesky factorisation; ``None``
+    if ``A`` is not numerically positive definite."""
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = A
+    if not a00 > 0.0:
+        return None
+    l00 = math.sqrt(a00)
+    l10 = a01 / l00
+    l20 = a02 / l00
+    d1 = a11 - l10 * l10
+    if not d1 > 0.0:
+        return None
+    l11 = math.sqrt(d1)
+    l21 = (a12 - l20 * l10) / l11
+    d2 = a22 - l20 * l20 - l21 * l21
+    if not d2 > 0.0:
+        return None
+    l22 = math.sqrt(d2)
+    y0 = b[0] / l00
+    y1 = (b[1] - l10 * y0) / l11
+    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
+    x2 = y2 / l22
+    x1 = (y1 - l21 * x2) / l11
+    x0 = (y0 - l10 * x1 - l20 * x2) / l00
+    return [x0, x1, x2]
 
 
 def _log_normalizer_sorted_any(Z: np.ndarray) -> np.ndarray:
@@ -844,10 +856,12 @@ def fit_isotropic_concentration(m, *, allow_negative: bool = False,
         raise ValueError("m must be finite (found NaN or inf)")
     if np.any((m_arr < 0.0) | (m_arr > 1.0)):
         raise ValueError("m must lie in [0, 1] (it is E[(mu·q)^2])")
+    K = float(max_concentration)
+    if m_arr.ndim == 0:
+        return np.array(_fit_isotropic_one(float(m_arr), allow_negative, K))
     target = np.atleast_1d(m_arr).astype(float).ravel()
     if not allow_negative:
         target = np.maximum(target, 0.25)
-    K = float(max_concentration)
     lo = np.full(target.shape, -K if allow_negative else 0.0)
     hi = np.full(target.shape, K)
     m_hi, _ = isotropic_bingham_moment(hi)
@@ -875,3 +889,55 @@ def fit_isotropic_concentration(m, *, allow_negative: bool = False,
     else:
         k = np.where(target <= 0.25, 0.0, k)
     return k.reshape(m_arr.shape)
+
+
+def _isotropic_moment_one(kappa: float):
+    """:func:`isotropic_bingham_moment` for one float: ``(m, dm/dkappa)`` as floats."""
+    x = 0.5 * kappa
+    y = abs(x)
+    if y > _ASYMPTOTIC_FROM or y < 1e-4:  # asymptotic or series branches: the array code
+        m, dm = isotropic_bingham_moment(kappa)
+        return float(m), float(dm)
+    a0, a1, a2 = float(i0e(y)), float(i1e(y)), float(ive(2, y))
+    G = a0 - a1 if x >= 0 else a0 + a1
+    G1 = a1 / y
+    G2 = G1 + (a2 / y if x >= 0 else -a2 / y)
+    r1 = G1 / G
+    return 0.5 * r1, max(0.25 * (G2 / G - r1 * r1), 0.0)
+
+
+@lru_cache(maxsize=64)
+def _isotropic_moment_at(kappa: float) -> float:
+    """``m(kappa)`` at a bound of the fit (cached: the bounds rarely change)."""
+    return _isotropic_moment_one(kappa)[0]
+
+
+def _fit_isotropic_one(m: float, allow_negative: bool, K: float) -> float:
+    """:func:`fit_isotropic_concentration` for one float (the same safeguarded Newton)."""
+    target = m if allow_negative else max(m, 0.25)
+    if not allow_negative and target <= 0.25:
+        return 0.0
+    lo, hi = (-K if allow_negative else 0.0), K
+    if target >= _isotropic_moment_at(hi):
+        return K
+    if allow_negative and target <= _isotropic_moment_at(lo):
+        return -K
+    if target < 0.15:
+        k = -0.5 / target
+    elif target > 0.5:
+        k = 1.5 / (1.0 - target)
+    else:
+        k = 16.0 * (target - 0.25)
+    k = min(max(k, lo), hi)
+    for _ in range(200):
+        mk, dm = _isotropic_moment_one(k)
+        r = mk - target
+        if r < 0:
+            lo = k
+        elif r > 0:
+            hi = k
+        if abs(r) <= 1e-14 + 1e-13 * target or hi - lo <= 1e-15 * max(1.0, abs(k)):
+            break
+        newton = k - r / dm if dm > 0 else math.nan
+        k = newton if (math.isfinite(newton) and lo < newton < hi) else 0.5 * (lo + hi)
+    return k

@@ -372,6 +372,17 @@ def test_fit_isotropic_round_trip(kappa):
     assert float(got) == pytest.approx(kappa, rel=1e-8, abs=1e-8)
 
 
+def test_fit_isotropic_scalar_matches_vectorised():
+    # a scalar target takes a float-only Newton path; same answers as the array path
+    rng = np.random.default_rng(4)
+    m = np.concatenate([rng.uniform(0.0, 1.0, 200), [0.0, 0.25, 1.0, 0.2499999, 1.0 - 1e-7, 1e-9, 0.5]])
+    for neg in (False, True):
+        vec = fit_isotropic_concentration(m, allow_negative=neg)
+        one = np.array([fit_isotropic_concentration(x, allow_negative=neg) for x in m])
+        assert all(np.ndim(fit_isotropic_concentration(x, allow_negative=neg)) == 0 for x in m[:3])
+        np.testing.assert_allclose(one, vec, rtol=1e-10, atol=1e-12)
+
+
 def test_fit_isotropic_clipping_and_limits():
     assert float(fit_isotropic_concentration(0.25)) == 0.0
     assert float(fit_isotropic_concentration(0.1)) == 0.0  # clipped by default
