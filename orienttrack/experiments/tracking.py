@@ -2,13 +2,36 @@
 
 For one object, a learned estimator gives an orientation distribution per video frame
 (the "per-frame" estimate); each filter of :data:`~.components.FILTERS` fuses those frames
-with a random-walk motion model. The motion between frames is treated as unknown (no
-odometry): the filters predict with isotropic process noise sized from the video's mean
-angular speed, and use an outlier weight so that a wrong frame cannot end a track.
+with a motion model, in up to three forms (:class:`Variant`):
 
-For every frame and every estimate (per-frame and each filter's posterior) the metrics are
-those of :func:`orienttrack.metrics.evaluate`: symmetric rotation-angle error of the mode,
-clipped log-likelihood of the truth and HDR coverage (50% / 90%).
+* **random walk** (the filter rows): the motion between frames is unknown; the filters
+  predict with isotropic process noise sized from the video's mean angular speed and use
+  an outlier weight so that a wrong frame cannot end a track;
+* **histogram smoother (offline)**: :meth:`HistogramFilter.smooth`, the forward-backward
+  recursion over the whole video with the same random-walk model. Each frame's belief then
+  uses the later frames too, which removes the filter's lag; it is an offline estimate
+  (evaluation after the fact), not a causal tracker;
+* **known motion**: the filter is handed the true frame-to-frame rotations (the video
+  generator's body-frame angular velocity, as a gyroscope or odometry would give) through
+  ``predict(delta=...)``; only the residual needs process noise.
+
+The Bingham filter holds one Bingham mode (with its antipode), so it cannot represent the
+``|G|`` equally likely modes of a symmetric object's likelihood: for an object with a
+non-trivial finite symmetry its rows are reported as not applicable instead of being run.
+
+How much a frame's likelihood counts (``likelihood_power``, :func:`temper`) and how wide the
+process noise is (``noise_scale``) decide the filter's memory: a long memory averages more
+frames but lags behind the motion and carries a per-frame error that persists over many
+frames (a learned estimator's errors are view-dependent, so consecutive frames share them).
+:func:`choose_by_validation` sets both per variant, automatically, on a **validation video
+of a different seed**: the candidate pair with the highest mean log-likelihood of the truth
+(a proper score, so it rewards a belief that is both accurate and honestly spread). The
+evaluated video is never used for the choice.
+
+For every frame and every estimate the metrics are those of
+:func:`orienttrack.metrics.evaluate`: symmetric rotation-angle error of the mode, clipped
+log-likelihood of the truth and HDR coverage (50% / 90%); :func:`lag_frames` measures how
+many frames an estimate trails the truth.
 
 ``orienttrack track`` (:func:`run_track`) runs this for one video and writes a table, a
 figure of error and log-likelihood over time, and ``results.json``.
@@ -18,7 +41,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,13 +49,43 @@ import numpy as np
 from .. import metrics
 from .. import quaternion as quat
 from .components import FILTERS, MissingComponentError, get_method, require
-from .pipeline import (BaseEstimatorSettings, Progress, base_estimator, estimator_inputs, fast_modes, fit_method,
-                       grid_features, scene_settings, torch_threads)
+from .pipeline import (
+    BaseEstimatorSettings,
+    Progress,
+    base_estimator,
+    estimator_inputs,
+    fast_modes,
+    fit_method,
+    grid_features,
+    scene_settings,
+    torch_threads,
+)
 from .report import Report, markdown_table
 
-__all__ = ["TrackingSettings", "TrackingResult", "temper", "noise_concentration", "make_filter", "track_video",
-           "tracking_table", "tracking_figure", "default_method", "prepare_estimator", "per_frame_distributions",
-           "run_track"]
+__all__ = [
+    "TrackingResult",
+    "TrackingSettings",
+    "ValidationChoice",
+    "Variant",
+    "choose_all_by_validation",
+    "choose_by_validation",
+    "default_method",
+    "error_correlation",
+    "is_symmetric",
+    "lag_frames",
+    "make_filter",
+    "noise_concentration",
+    "per_frame_distributions",
+    "prepare_estimator",
+    "render_video",
+    "run_track",
+    "run_variant",
+    "temper",
+    "track_video",
+    "tracking_figure",
+    "tracking_table",
+    "variants",
+]
 
 
 @dataclass(frozen=True)
@@ -59,6 +112,15 @@ class TrackingSettings:
         the same), and multiplying ``T`` such likelihoods as if independent makes the
         posterior over-confident by about that factor; ``a = 1 / n_eff`` counts about
         ``n_eff`` frames as one.
+    power_candidates : tuple of float
+        Values of ``likelihood_power`` searched by :func:`choose_by_validation`, each in ``(0, 1]``.
+    noise_scale_candidates : tuple of float
+        Values of ``noise_scale`` searched by :func:`choose_by_validation`, each positive.
+
+    Notes
+    -----
+    ``likelihood_power`` and ``noise_scale`` are used as they are when no validation video
+    is given; with one, every variant gets its own pair from the candidates.
     """
 
     noise_scale: float = 2.0
@@ -67,10 +129,17 @@ class TrackingSettings:
     n_particles: int = 2000
     hdr_samples: int = 300
     likelihood_power: float = 1.0
+    power_candidates: tuple = (0.1, 0.3, 1.0)
+    noise_scale_candidates: tuple = (0.5, 1.0, 2.0, 4.0, 8.0)
 
     def __post_init__(self):
         if not 0.0 < float(self.likelihood_power) <= 1.0:
             raise ValueError(f"likelihood_power must be in (0, 1], got {self.likelihood_power!r}")
+        if not self.power_candidates or not all(0.0 < float(a) <= 1.0 for a in self.power_candidates):
+            raise ValueError(f"power_candidates must be non-empty values in (0, 1], got {self.power_candidates!r}")
+        if not self.noise_scale_candidates or not all(float(c) > 0.0 for c in self.noise_scale_candidates):
+            raise ValueError("noise_scale_candidates must be non-empty positive values, "
+                             f"got {self.noise_scale_candidates!r}")
 
 
 def temper(distribution, power: float):
@@ -170,6 +239,287 @@ def make_filter(key: str, kappa: float, settings: TrackingSettings, seed: int = 
     return cls(n_particles=settings.n_particles, noise=noise, outlier_weight=settings.outlier_weight, rng=seed)
 
 
+#: Reason reported instead of the Bingham filter's numbers for a symmetric object.
+#: (One Bingham mode, with its antipode, cannot hold the ``|G|`` equivalent modes of a symmetric object.)
+BINGHAM_NOT_APPLICABLE = "n/a (symmetric object)"
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One way of fusing the frames: a filter, its smoother, with or without known motion.
+
+    Attributes
+    ----------
+    filter : str
+        Filter key (``"bingham"``, ``"histogram"`` or ``"particle"``).
+    smoother : bool
+        Forward-backward smoothing over the whole video (histogram filter only; offline).
+    known_motion : bool
+        Predict with the true frame-to-frame rotations (``predict(delta=...)``) instead of a
+        pure random walk.
+    """
+
+    filter: str
+    smoother: bool = False
+    known_motion: bool = False
+
+    def __post_init__(self):
+        if self.smoother and self.filter != "histogram":
+            raise ValueError(f"only the histogram filter has a smoother, got filter {self.filter!r}")
+
+    @property
+    def key(self) -> str:
+        """Name in :attr:`TrackingResult.estimates`: ``"histogram"``, ``"histogram smoother"``,
+        ``"bingham known motion"``, ..."""
+        return self.filter + (" smoother" if self.smoother else "") + (" known motion" if self.known_motion else "")
+
+    @property
+    def label(self) -> str:
+        """Row label: ``"histogram filter"``, ``"histogram smoother (offline)"``, ``"... + known motion"``."""
+        base = f"{self.filter} smoother (offline)" if self.smoother else f"{self.filter} filter"
+        return base + (" + known motion" if self.known_motion else "")
+
+
+def variants(filters=("bingham", "histogram", "particle"), *, smoother: bool = False,
+             known_motion=()) -> list:
+    """The variants to run: each filter with a random walk, then the smoother and known-motion rows.
+
+    Parameters
+    ----------
+    filters : sequence of str
+        Filter keys run with a random-walk model.
+    smoother : bool
+        Add the histogram smoother (when ``"histogram"`` is among ``filters``).
+    known_motion : sequence of str
+        Filter keys also run with the known motion (those not in ``filters`` are left out).
+
+    Returns
+    -------
+    list of Variant
+    """
+    out = [Variant(f) for f in filters]
+    if smoother and "histogram" in filters:
+        out.append(Variant("histogram", smoother=True))
+    out += [Variant(f, known_motion=True) for f in known_motion if f in filters]
+    return out
+
+
+def is_symmetric(obj) -> bool:
+    """Whether ``obj`` (or its ``.symmetry``) has a finite symmetry group of order > 1."""
+    g = getattr(obj, "symmetry", obj)
+    return g is not None and getattr(g, "order", 1) > 1
+
+
+def run_variant(variant: Variant, measurements, *, angular_speed: float, deltas=None, power: float = 1.0,
+                noise_scale: float = 2.0, settings: TrackingSettings | None = None, seed: int = 0,
+                return_filtered: bool = False):
+    """Fuse per-frame likelihoods with one variant and return its belief at every frame.
+
+    Parameters
+    ----------
+    variant : Variant
+    measurements : sequence of T Distributions or None
+        Per-frame likelihoods (``None``: missing frame).
+    angular_speed : float
+        Mean rotation per frame of the video, radians (sizes the process noise).
+    deltas : array_like of shape (T - 1, 4), optional
+        True body-frame rotations between frames, ``q[t+1] = q[t] ⊗ deltas[t]``; required for a
+        known-motion variant, ignored otherwise.
+    power : float
+        Likelihood exponent (:func:`temper`).
+    noise_scale : float
+        Process noise as a multiple of the per-axis angular-velocity standard deviation
+        (:func:`noise_concentration`).
+    settings : TrackingSettings, optional
+        Grid level, particle count and outlier weight.
+    seed : int
+        Seed of the particle filter.
+    return_filtered : bool
+        For a smoother variant, also return the filtered beliefs of its forward pass (the
+        same as the filter variant's with these settings).
+
+    Returns
+    -------
+    list of T Distributions
+        Filtered (or, for the smoother, smoothed) beliefs; with ``return_filtered`` and a
+        smoother, the pair ``(smoothed, filtered)``.
+    """
+    settings = settings or TrackingSettings()
+    if variant.known_motion and deltas is None:
+        raise ValueError(f"variant {variant.key!r} needs deltas (the known motion)")
+    flt = make_filter(variant.filter, noise_concentration(angular_speed, noise_scale), settings, seed=seed)
+    likelihoods = [None if z is None else temper(z, power) for z in measurements]
+    steps = np.asarray(deltas) if variant.known_motion else None
+    if variant.smoother:
+        if return_filtered:
+            smoothed, filtered = flt.smooth(likelihoods, deltas=steps, return_filtered=True)
+            return list(smoothed), list(filtered)
+        return list(flt.smooth(likelihoods, deltas=steps))
+    return list(flt.run(likelihoods, deltas=steps))
+
+
+@dataclass(frozen=True)
+class ValidationChoice:
+    """The likelihood power and noise scale chosen for one variant on a validation video.
+
+    Attributes
+    ----------
+    power : float
+    noise_scale : float
+    scores : dict
+        ``(power, noise_scale) -> mean clipped log-likelihood of the truth`` for every candidate.
+    """
+
+    power: float
+    noise_scale: float
+    scores: dict
+
+
+def choose_by_validation(variant: Variant, video, measurements, *, settings: TrackingSettings | None = None,
+                         seed: int = 0) -> ValidationChoice:
+    """Pick ``(likelihood_power, noise_scale)`` for ``variant`` on a validation video.
+
+    Every pair of ``settings.power_candidates`` x ``settings.noise_scale_candidates`` is run
+    over the validation video; the pair with the highest mean clipped log-likelihood of the
+    truth wins (on a tie, the first in the order noise scale outer, power inner). The
+    log-likelihood is a proper score: it is maximised by a belief that puts its mass where
+    the truth is, so it penalises both a lagging mode and an over- or under-confident
+    spread, which are what the two parameters control.
+
+    Parameters
+    ----------
+    variant : Variant
+    video : orienttrack.data.Video
+        The validation video (a different seed from the evaluated one); supplies the truth,
+        the angular speed and the deltas.
+    measurements : sequence of T Distributions
+        The per-frame estimates of the validation video.
+    settings : TrackingSettings, optional
+    seed : int
+        Seed of the particle filter (the choice is deterministic for a seed).
+
+    Returns
+    -------
+    ValidationChoice
+    """
+    return choose_all_by_validation([variant], video, measurements, settings=settings, seed=seed)[variant.key]
+
+
+def choose_all_by_validation(variant_list, video, measurements, *, settings: TrackingSettings | None = None,
+                             seed: int = 0) -> dict:
+    """:func:`choose_by_validation` for several variants, sharing the runs they have in common.
+
+    A smoother's forward pass is its filter's run, so a filter variant and the smoother
+    variant of the same filter and motion are scored from one run per candidate pair.
+
+    Returns
+    -------
+    dict
+        ``variant key -> ValidationChoice``.
+    """
+    settings = settings or TrackingSettings()
+    truth = np.asarray(video.quaternions)
+    measurements = list(measurements)
+    if len(measurements) != len(truth):
+        raise ValueError(f"measurements has {len(measurements)} frames, the validation video {len(truth)}")
+    speed = float(video.params.get("angular_speed", 0.05))
+    deltas = getattr(video, "deltas", None)
+    by_key = {v.key: v for v in variant_list}
+    scores = {key: {} for key in by_key}
+
+    def score(beliefs) -> float:
+        return float(np.mean(metrics.log_likelihood(beliefs, truth)))
+
+    # noise scale outer: the histogram filter's diffusion kernel is then reused across powers
+    for scale in settings.noise_scale_candidates:
+        for power in settings.power_candidates:
+            pair = (float(power), float(scale))
+            kw = {"angular_speed": speed, "deltas": deltas, "power": pair[0], "noise_scale": pair[1],
+                  "settings": settings, "seed": seed}
+            for key, variant in by_key.items():
+                if pair in scores[key]:
+                    continue
+                partner = replace(variant, smoother=not variant.smoother).key if variant.filter == "histogram" else None
+                if partner in by_key:
+                    smoother = variant if variant.smoother else by_key[partner]
+                    smoothed, filtered = run_variant(smoother, measurements, return_filtered=True, **kw)
+                    scores[smoother.key][pair] = score(smoothed)
+                    scores[replace(smoother, smoother=False).key][pair] = score(filtered)
+                else:
+                    scores[key][pair] = score(run_variant(variant, measurements, **kw))
+    out = {}
+    for key, table in scores.items():
+        pairs = list(table)
+        best = pairs[int(np.argmax([table[k] for k in pairs]))]
+        out[key] = ValidationChoice(best[0], best[1], table)
+    return out
+
+
+def lag_frames(modes, truth, symmetry=None, max_lag: int = 15) -> int:
+    """How many frames an estimate trails the truth.
+
+    Parameters
+    ----------
+    modes : array_like of shape (T, 4)
+        Point estimates per frame.
+    truth : array_like of shape (T, 4)
+    symmetry : FiniteSymmetry or None
+    max_lag : int
+        Largest shift tried (capped at ``T // 2``).
+
+    Returns
+    -------
+    int
+        The shift ``k`` in ``[0, max_lag]`` that minimises the mean symmetric angle between
+        ``modes[t]`` and ``truth[t - k]``: 0 for an estimate that follows the truth, about
+        the filter's memory for one that averages past frames.
+    """
+    m = quat.as_quaternion(modes, "modes")
+    t = quat.as_quaternion(truth, "truth")
+    if m.shape != t.shape or m.ndim != 2:
+        raise ValueError(f"modes and truth must both have shape (T, 4), got {m.shape} and {t.shape}")
+    n = len(t)
+    top = max(0, min(int(max_lag), n // 2))
+    means = [np.mean(metrics.symmetric_angular_error(m[k:], t[: n - k], symmetry)) for k in range(top + 1)]
+    return int(np.argmin(means))
+
+
+def error_correlation(modes, truth, lag: int = 5, symmetry=None) -> float:
+    """Correlation of a point estimate's error between frames ``lag`` apart.
+
+    The error of frame ``t`` is the body-frame rotation vector ``e_t = log(q_t⁻¹ ⊗ m_t)`` of the
+    estimate ``m_t`` (for a symmetric object, its equivalent ``m_t ⊗ g`` nearest the truth).
+
+    Parameters
+    ----------
+    modes, truth : array_like of shape (T, 4)
+    lag : int
+        Frame distance, ``1 <= lag < T``.
+    symmetry : FiniteSymmetry or None
+
+    Returns
+    -------
+    float
+        ``mean_t <e_t, e_{t+lag}> / mean_t |e_t|^2``: about 0 for errors that are independent
+        from frame to frame, 1 for a constant error (a bias that no averaging of frames can
+        remove).
+    """
+    m = quat.as_quaternion(modes, "modes")
+    t = quat.as_quaternion(truth, "truth")
+    if m.shape != t.shape or m.ndim != 2:
+        raise ValueError(f"modes and truth must both have shape (T, 4), got {m.shape} and {t.shape}")
+    if not 1 <= int(lag) < len(t):
+        raise ValueError(f"lag must lie in [1, {len(t) - 1}] for {len(t)} frames, got {lag!r}")
+    if is_symmetric(symmetry):
+        g = np.asarray(getattr(symmetry, "symmetry", symmetry).elements)
+        equivalents = quat.multiply(m[:, None, :], g[None, :, :])
+        nearest = np.argmax(np.abs(np.sum(equivalents * t[:, None, :], axis=-1)), axis=1)
+        m = equivalents[np.arange(len(m)), nearest]
+    e = quat.to_rotvec(quat.canonical(quat.multiply(quat.conjugate(t), m)))
+    lag = int(lag)
+    return float(np.mean(np.sum(e[:-lag] * e[lag:], axis=1)) / np.mean(np.sum(e * e, axis=1)))
+
+
 @dataclass
 class TrackingResult:
     """Per-frame and filtered metrics of one video.
@@ -182,11 +532,22 @@ class TrackingResult:
     truth : numpy.ndarray of shape (T, 4)
     occluded : numpy.ndarray of shape (T,), bool
     estimates : dict
-        ``name -> list of T distributions``; ``"per-frame"`` and one entry per filter.
+        ``name -> list of T distributions``; ``"per-frame"`` and one entry per variant
+        (:attr:`Variant.key`).
     evaluations : dict
         ``name -> orienttrack.metrics.Evaluation``.
     times_s : dict
-        ``name -> seconds`` spent running each filter.
+        ``name -> seconds`` spent running each variant (without its validation).
+    labels : dict
+        ``name -> row label`` (:attr:`Variant.label`).
+    choices : dict
+        ``name -> (likelihood_power, noise_scale)`` each variant ran with.
+    validated : bool
+        Whether ``choices`` came from a validation video (else from the settings).
+    not_applicable : dict
+        ``name -> reason`` for variants that were not run (the Bingham filter on a symmetric object).
+    symmetry : FiniteSymmetry or None
+        The object's symmetry (for the lag).
     """
 
     object_name: str
@@ -196,31 +557,58 @@ class TrackingResult:
     estimates: dict = field(default_factory=dict)
     evaluations: dict = field(default_factory=dict)
     times_s: dict = field(default_factory=dict)
+    labels: dict = field(default_factory=dict)
+    choices: dict = field(default_factory=dict)
+    validated: bool = False
+    not_applicable: dict = field(default_factory=dict)
+    symmetry: object = None
 
     def summary(self) -> dict:
         """``name -> dict`` of scalar metrics (see :meth:`orienttrack.metrics.Evaluation.summary`),
-        plus the same metrics over the occluded frames only (``occluded_*``)."""
+        plus the same metrics over the occluded frames only (``occluded_*``), the lag in frames,
+        the correlation of the mode's error between frames 5 apart (``error_correlation_5``),
+        the ``likelihood_power`` and ``noise_scale`` used, and ``{"not_applicable": reason}``
+        for a variant that was not run."""
         out = {}
         occ = np.asarray(self.occluded, dtype=bool)
-        for name, ev in self.evaluations.items():
+        names = list(self.evaluations) + [n for n in self.labels if n not in self.evaluations]
+        names = ["per-frame"] + sorted((n for n in names if n != "per-frame"), key=self._row_order)
+        for name in names:
+            if name in self.not_applicable:
+                out[name] = {"not_applicable": self.not_applicable[name]}
+                continue
+            if name not in self.evaluations:
+                continue
+            ev = self.evaluations[name]
             s = ev.summary()
             s["time_s"] = float(self.times_s.get(name, float("nan")))
+            s["lag_frames"] = lag_frames(ev.mode, self.truth, self.symmetry)
+            if len(self.truth) > 5:
+                s["error_correlation_5"] = error_correlation(ev.mode, self.truth, 5, self.symmetry)
+            if name in self.choices:
+                s["likelihood_power"], s["noise_scale"] = (float(v) for v in self.choices[name])
             if occ.any():
                 s["occluded_mean_mode_error_deg"] = float(np.degrees(np.mean(ev.mode_error[occ])))
                 s["occluded_mean_log_likelihood"] = float(np.mean(ev.log_likelihood[occ]))
             out[name] = s
         return out
 
+    def _row_order(self, name) -> int:
+        order = list(self.labels)
+        return order.index(name) if name in order else len(order)
+
 
 def track_video(video, measurements, obj, *, method: str, filters=("bingham", "histogram", "particle"),
                 settings: TrackingSettings | None = None, seed: int = 0, progress: Progress | None = None,
-                skip_missing: bool = True) -> TrackingResult:
+                skip_missing: bool = True, smoother: bool = False, known_motion=(),
+                validation=None) -> TrackingResult:
     """Run the filters over one video's per-frame distributions and evaluate everything.
 
     Parameters
     ----------
     video : orienttrack.data.Video
-        Supplies the truth, the occlusion flags and the angular speed (``params``).
+        Supplies the truth, the occlusion flags, the angular speed (``params``) and, for the
+        known-motion variants, the true frame-to-frame rotations (``deltas``).
     measurements : sequence of T Distributions
         The per-frame estimates, used as the filters' likelihoods.
     obj : SyntheticObject
@@ -228,12 +616,21 @@ def track_video(video, measurements, obj, *, method: str, filters=("bingham", "h
     method : str
         Key of the estimator that produced ``measurements`` (for the record).
     filters : sequence of str
-        Filter keys.
+        Filter keys run with a random-walk model. For a symmetric object the Bingham filter's
+        rows are recorded as not applicable (:data:`BINGHAM_NOT_APPLICABLE`).
     settings : TrackingSettings, optional
     seed : int
     progress : Progress, optional
     skip_missing : bool
         Leave out (with a progress line) a filter that is not available instead of failing.
+    smoother : bool
+        Add the histogram filter's forward-backward smoother (an offline estimate).
+    known_motion : sequence of str
+        Filter keys also run with the video's true motion (``predict(delta=...)``).
+    validation : (Video, sequence of Distributions), optional
+        A validation video of another seed and its per-frame estimates: each variant's
+        likelihood power and noise scale are then chosen on it (:func:`choose_by_validation`)
+        instead of taken from ``settings``.
 
     Returns
     -------
@@ -246,32 +643,84 @@ def track_video(video, measurements, obj, *, method: str, filters=("bingham", "h
     if len(measurements) != len(truth):
         raise ValueError(f"measurements has {len(measurements)} frames, the video {len(truth)}")
     speed = float(video.params.get("angular_speed", 0.05))
-    kappa = noise_concentration(speed, settings.noise_scale)
-    res = TrackingResult(obj.name, method, truth, np.asarray(video.occluded, dtype=bool))
+    symmetry = getattr(obj, "symmetry", None)
+    res = TrackingResult(obj.name, method, truth, np.asarray(video.occluded, dtype=bool),
+                         validated=validation is not None, symmetry=symmetry)
     res.estimates["per-frame"] = measurements
     res.times_s["per-frame"] = 0.0
-    for key in filters:
+    runnable = []
+    for variant in variants(filters, smoother=smoother, known_motion=known_motion):
+        res.labels[variant.key] = variant.label
+        if variant.filter == "bingham" and is_symmetric(obj):
+            res.not_applicable[variant.key] = BINGHAM_NOT_APPLICABLE
+            log(f"{obj.name}: {variant.label}: not applicable to a symmetric object")
+            continue
         try:
-            flt = make_filter(key, kappa, settings, seed=seed)
+            make_filter(variant.filter, 1.0, settings, seed=seed)
         except MissingComponentError as exc:
             if not skip_missing:
                 raise
-            log(f"{obj.name}: skipping the {key} filter: {exc}")
+            log(f"{obj.name}: skipping the {variant.label}: {exc}")
+            del res.labels[variant.key]
             continue
+        runnable.append(variant)
+    choices = {}
+    if validation is not None and runnable:
         t = time.perf_counter()
-        likelihoods = [None if z is None else temper(z, settings.likelihood_power) for z in measurements]
-        beliefs = flt.run(likelihoods)
-        res.times_s[key] = time.perf_counter() - t
-        res.estimates[key] = list(beliefs)
-        log(f"{obj.name}: {key} filter over {len(measurements)} frames in {res.times_s[key]:.1f} s")
+        choices = choose_all_by_validation(runnable, validation[0], validation[1], settings=settings, seed=seed)
+        n_pairs = len(settings.power_candidates) * len(settings.noise_scale_candidates)
+        log(f"{obj.name}: chose likelihood power and noise scale for {len(runnable)} variants on the "
+            f"{len(validation[0].quaternions)}-frame validation video ({n_pairs} candidate pairs each) in "
+            f"{time.perf_counter() - t:.1f} s")
+    for variant in runnable:
+        if variant.key in choices:
+            power, scale = choices[variant.key].power, choices[variant.key].noise_scale
+        else:
+            power, scale = settings.likelihood_power, settings.noise_scale
+        t = time.perf_counter()
+        beliefs = run_variant(variant, measurements, angular_speed=speed, deltas=getattr(video, "deltas", None),
+                              power=power,
+                              noise_scale=scale, settings=settings, seed=seed)
+        res.times_s[variant.key] = time.perf_counter() - t
+        res.estimates[variant.key] = beliefs
+        res.choices[variant.key] = (power, scale)
+        log(f"{obj.name}: {variant.label} over {len(measurements)} frames in {res.times_s[variant.key]:.1f} s "
+            f"(likelihood power {power:g}, noise scale {scale:g}{', validated' if validation is not None else ''})")
     for name, dists in res.estimates.items():
         res.evaluations[name] = metrics.evaluate(dists, truth, symmetry=obj, hdr_samples=settings.hdr_samples,
                                                  rng=seed, mode=fast_modes(dists))
     return res
 
 
+#: Filters also run with the known motion by :func:`run_track` and the demo.
+KNOWN_MOTION_FILTERS = ("bingham", "histogram")
+
+#: How the metrics are defined (report text).
+METRICS_TEXT = ("Errors are symmetric rotation angles of each distribution's mode (degrees); lag is the shift in "
+                "frames at which the mode best matches the past truth; log-likelihoods are of the truth, clipped "
+                "at 1e-6 (uniform: -2.29); HDR columns give the fraction of frames whose truth lies in the "
+                "estimate's 50% / 90% highest-density region (calibrated: 0.50 / 0.90).")
+
+
+def method_text(validation_frames: int) -> str:
+    """Report text describing the fused rows and how their settings were chosen."""
+    return ("Filter rows use a random-walk motion model (no knowledge of the motion); the histogram smoother "
+            "runs forward-backward over the whole video with the same model, so each frame also uses later "
+            "frames: an offline estimate, not a causal tracker. Rows marked + known motion are handed the true "
+            "frame-to-frame rotation (the generator's angular velocity, as a gyroscope or odometry would give). "
+            "Each row's likelihood power and process-noise scale (power / noise column; noise as a multiple of "
+            "the per-axis angular-velocity spread) were chosen automatically on a validation video of another "
+            f"seed ({validation_frames} frames): the candidate pair with the highest mean log-likelihood of the "
+            "truth. The Bingham filter is not applicable to a symmetric object: one Bingham mode cannot hold "
+            "its equivalent modes.")
+
+
 def tracking_table(results) -> str:
-    """Markdown table: one row per (object, estimate) with error, log-likelihood and HDR coverage.
+    """Markdown table: one row per (object, estimate) with error, lag, log-likelihood and HDR coverage.
+
+    The ``power / noise`` column gives the likelihood power and noise scale a row ran with;
+    ``lag`` the frames its mode trails the truth (:func:`lag_frames`). A variant that does not
+    apply to the object gets a row with its reason and no numbers.
 
     Parameters
     ----------
@@ -279,21 +728,29 @@ def tracking_table(results) -> str:
     """
     rows = []
     for r in results:
-        for name, s in r.summary().items():
-            rows.append([r.object_name, r.method if name == "per-frame" else f"{name} filter",
-                         s["mean_mode_error_deg"], s["median_mode_error_deg"], s["mean_log_likelihood"],
-                         s.get("occluded_mean_mode_error_deg"), s.get("hdr_50"), s.get("hdr_90")])
-    return markdown_table(["object", "estimate", "mean err (deg)", "median err (deg)", "mean loglik",
-                           "occluded err (deg)", "HDR 50%", "HDR 90%"], rows)
+        summary = r.summary()
+        for name, s in summary.items():
+            label = r.method if name == "per-frame" else r.labels.get(name, f"{name} filter")
+            if "not_applicable" in s:
+                rows.append([r.object_name, f"{label}: {s['not_applicable']}"] + [None] * 8)
+                continue
+            choice = r.choices.get(name)
+            rows.append([r.object_name, label, s["mean_mode_error_deg"], s["median_mode_error_deg"],
+                         s.get("occluded_mean_mode_error_deg"), s["lag_frames"], s["mean_log_likelihood"],
+                         s.get("hdr_50"), s.get("hdr_90"), "-" if choice is None else f"{choice[0]:g} / {choice[1]:g}"])
+    return markdown_table(["object", "estimate", "mean err (deg)", "median err (deg)", "occluded err (deg)",
+                           "lag (frames)", "mean loglik", "HDR 50%", "HDR 90%", "power / noise"], rows)
 
 
 def tracking_figure(result: TrackingResult, path) -> Path:
     """Save error and log-likelihood over time (one line per estimate) to ``path`` (PNG)."""
     plot = require("orienttrack.plot", "the tracking figure")
-    errors = {n: ev.mode_error for n, ev in result.evaluations.items()}
-    lls = {n: ev.log_likelihood for n, ev in result.evaluations.items()}
+    names = {n: result.labels.get(n, n) for n in result.evaluations}
+    names["per-frame"] = f"per-frame ({result.method})"
+    errors = {names[n]: ev.mode_error for n, ev in result.evaluations.items()}
+    lls = {names[n]: ev.log_likelihood for n, ev in result.evaluations.items()}
     fig = plot.tracking(errors=errors, log_likelihoods=lls,
-                        title=f"{result.object_name}: per-frame ({result.method}) vs filtered")
+                        title=f"{result.object_name}: per-frame vs fused estimates")
     if result.occluded.any():
         for ax in fig.axes:
             idx = np.nonzero(result.occluded)[0]
@@ -319,6 +776,7 @@ class _TrackSize:
     frames: int
     settings: TrackingSettings
     fit_epochs: int = 60
+    validation_frames: int = 40
 
 
 def _track_size(tiny: bool, seed: int) -> _TrackSize:
@@ -327,8 +785,9 @@ def _track_size(tiny: bool, seed: int) -> _TrackSize:
         return _TrackSize(BaseEstimatorSettings(n_train=64, image_size=32, time_budget_s=1.5, epochs=1, width=8,
                                                 feature_dim=32, seed=seed),
                           n_fit=64, fit_budget_s=1.0, frames=8,
-                          settings=TrackingSettings(histogram_level=1, n_particles=300, hdr_samples=50),
-                          fit_epochs=2)
+                          settings=TrackingSettings(histogram_level=1, n_particles=300, hdr_samples=50,
+                                                    power_candidates=(0.3, 1.0), noise_scale_candidates=(1.0, 4.0)),
+                          fit_epochs=2, validation_frames=8)
     return _TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=50.0, epochs=30, width=16,
                                             feature_dim=128, seed=seed, scene="simple"),
                       n_fit=1200, fit_budget_s=10.0, frames=100,
@@ -381,6 +840,44 @@ def prepare_estimator(obj_name: str, method_key: str, size, *, seed: int = 0, ca
                                epochs=size.fit_epochs, seed=seed)
     info = {**info, "fit_time_s": fit_time, "method": method.key}
     return net, est, gf_eval, info
+
+
+#: Offset added to the seed for the evaluated video and for the validation video of :func:`render_video`.
+VIDEO_SEED_OFFSET = 100
+VALIDATION_SEED_OFFSET = 200
+
+
+def render_video(obj_name: str, n_frames: int, size, net, estimator, method_key: str, *, grid_features_eval=None,
+                 seed: int = 0, validation: bool = False, cache: bool = True):
+    """Render a video with one occlusion event (from 20 frames) and estimate a distribution per frame.
+
+    Parameters
+    ----------
+    obj_name : str
+    n_frames : int
+    size : _TrackSize
+        Image size and scene.
+    net, estimator, method_key, grid_features_eval
+        As for :func:`per_frame_distributions`.
+    seed : int
+        The evaluated video has seed ``seed + 100``, the validation video ``seed + 200`` (never
+        the same trajectory, scene or noise).
+    validation : bool
+        Render the validation video.
+    cache : bool
+
+    Returns
+    -------
+    (Video, list of Distributions)
+    """
+    data = require("orienttrack.data", "the tracking experiments")
+    offset = VALIDATION_SEED_OFFSET if validation else VIDEO_SEED_OFFSET
+    video = data.make_video(obj_name, n_frames=int(n_frames), seed=seed + offset, size=size.base.image_size,
+                            occlusion_events=1 if n_frames >= 20 else 0, settings=scene_settings(size.base.scene),
+                            cache=cache)
+    dists = per_frame_distributions(net, estimator, method_key, video.frames, grid_features_eval=grid_features_eval,
+                                    seed=seed)
+    return video, dists
 
 
 def per_frame_distributions(net, estimator, method_key: str, frames, *, grid_features_eval=None, seed: int = 0):
@@ -452,18 +949,16 @@ def _run_track(obj, frames, out, method, filters, tiny, seed, progress, cache) -
     filters = tuple(filters) if filters else tuple(f.key for f in FILTERS)
     out = Path(out) if out is not None else Path(f"orienttrack-track-{o.name}")
     net, est, gf_eval, info = prepare_estimator(o.name, method, size, seed=seed, cache=cache, progress=log)
-    log(f"{o.name}: rendering a {n_frames}-frame video")
-    video = data.make_video(o.name, n_frames=n_frames, seed=seed + 100, size=size.base.image_size,
-                            occlusion_events=1 if n_frames >= 20 else 0, settings=scene_settings(size.base.scene),
-                            cache=cache)
-    dists = per_frame_distributions(net, est, method, video.frames, grid_features_eval=gf_eval, seed=seed)
+    log(f"{o.name}: rendering a {n_frames}-frame video and a {size.validation_frames}-frame validation video")
+    video, dists = render_video(o.name, n_frames, size, net, est, method, grid_features_eval=gf_eval, seed=seed,
+                                cache=cache)
+    validation = render_video(o.name, size.validation_frames, size, net, est, method, grid_features_eval=gf_eval,
+                              seed=seed, validation=True, cache=cache)
     res = track_video(video, dists, o, method=method, filters=filters, settings=size.settings, seed=seed,
-                      progress=log)
+                      progress=log, smoother=True, known_motion=KNOWN_MOTION_FILTERS, validation=validation)
     report = Report(out, f"Tracking {o.name} over {n_frames} frames")
-    report.text(f"Per-frame estimator: {get_method(method).long_label}; filters: {', '.join(res.estimates)}. "
-                "Errors are symmetric rotation angles of each distribution's mode; log-likelihoods are of the "
-                "truth, clipped at 1e-6; HDR columns give the fraction of frames whose truth lies in the "
-                "estimate's 50% / 90% highest-density region (calibrated: 0.50 / 0.90).")
+    report.text(f"Per-frame estimator: {get_method(method).long_label}. " + method_text(size.validation_frames)
+                + " " + METRICS_TEXT)
     table = tracking_table([res])
     report.table(table)
     fig = tracking_figure(res, report.figure_dir / f"tracking-{o.name}.png")
