@@ -10,9 +10,14 @@ second run, which reuses the cached data and base estimators):
    Regression** for the box and its **Learned Comparison** histogram for the block
    (the method the paper recommends for each kind of object);
 3. render a short video of each object along a smooth random trajectory with one
-   occlusion event, estimate a distribution per frame and fuse the frames with the
-   Bingham, histogram and particle filters (:mod:`.tracking`);
-4. print a compact table (error, log-likelihood, HDR coverage per estimate) and write
+   occlusion event, estimate a distribution per frame and fuse the frames
+   (:mod:`.tracking`) with the Bingham, histogram and particle filters under a random-walk
+   model, the histogram filter's forward-backward smoother (offline), and the Bingham and
+   histogram filters given the known motion (the generator's angular velocity). Each
+   row's likelihood power and process noise are chosen on a validation video of another
+   seed (:func:`~.tracking.choose_by_validation`), never on the evaluated one; the Bingham
+   filter is reported as not applicable to the symmetric block;
+4. print a compact table (error, lag, log-likelihood, HDR coverage per estimate) and write
    figures to the output folder: the paper's axis-angle heat map of a per-frame and a
    filtered distribution for each object, and error / log-likelihood over time.
 
@@ -30,25 +35,69 @@ import numpy as np
 
 from .components import get_method, require
 from .figures import heatmap_figure
-from .pipeline import Progress, scene_settings, torch_threads
+from .pipeline import Progress, torch_threads
 from .report import Report
-from .tracking import (_TrackSize, _track_size, per_frame_distributions, prepare_estimator, track_video,
-                       tracking_figure, tracking_table)
+from .tracking import (
+    KNOWN_MOTION_FILTERS,
+    METRICS_TEXT,
+    _track_size,
+    _TrackSize,
+    method_text,
+    prepare_estimator,
+    render_video,
+    track_video,
+    tracking_figure,
+    tracking_table,
+)
 
-__all__ = ["DEMO_OBJECTS", "demo_size", "run_demo"]
+__all__ = ["DEMO_OBJECTS", "READING_TEXT", "demo_size", "evidence_text", "run_demo"]
 
 #: (object, per-frame estimator) pairs of the demo: a non-symmetric and a symmetric object.
 DEMO_OBJECTS = (("box", "bingham_regression"), ("block", "comparison"))
+
+
+#: What the table can and cannot show (report text).
+READING_TEXT = (
+    "How to read it. A learned estimator's error on a video is mostly view-dependent: consecutive frames look "
+    "alike and share their error, so it persists over many frames and averaging the frames cannot remove it. "
+    "Without the motion, a filter can only trade lag against noise: a long memory (small likelihood power, "
+    "narrow process noise) trails the moving object by several frames and carries old errors forward, a short "
+    "one stays close to the per-frame estimate. So a random-walk filter cannot do much better than a good "
+    "per-frame estimator; it damps isolated failures of single frames (spikes in the error plot) and can "
+    "still lose a few degrees to lag. The smoother also uses later frames and cuts the lag; given the known "
+    "motion a filter aligns the frames and averages many different views: those rows show what fusion buys "
+    "when its assumptions hold.")
+
+
+def evidence_text(results) -> str:
+    """One sentence of measured evidence for :data:`READING_TEXT`: error correlation and lags.
+
+    Parameters
+    ----------
+    results : sequence of TrackingResult
+    """
+    parts = []
+    for r in results:
+        s = r.summary()
+        per_frame = s["per-frame"]
+        corr = per_frame.get("error_correlation_5")
+        lags = {n: v["lag_frames"] for n, v in s.items() if n != "per-frame" and "lag_frames" in v}
+        text = f"{r.object_name}: per-frame error correlation between frames 5 apart "
+        text += "-" if corr is None else f"{corr:.2f}"
+        if lags:
+            text += "; lag in frames: " + ", ".join(f"{r.labels.get(n, n)} {k}" for n, k in lags.items())
+        parts.append(text)
+    return "Measured here: " + "; ".join(parts) + "."
 
 
 def demo_size(tiny: bool = False, seed: int = 0) -> _TrackSize:
     """Data, training and filter sizes of the demo (``tiny``: a seconds-long smoke run).
 
     The same base estimator and estimator settings as ``orienttrack track`` (so the two share
-    the cache), with 60-frame videos (8 with ``tiny``).
+    the cache), with 60-frame videos and 40-frame validation videos (8 each with ``tiny``).
     """
     size = _track_size(tiny, seed)
-    return replace(size, frames=8 if tiny else 60)
+    return replace(size, frames=8 if tiny else 60, validation_frames=8 if tiny else 40)
 
 
 @dataclass
@@ -113,13 +162,15 @@ def _run_demo(out, frames, tiny, seed, progress, cache) -> dict:
         log(f"{obj_name}: symmetry {obj.symmetry!r}; per-frame estimator {method.long_label}")
         net, est, gf_eval, info = prepare_estimator(obj_name, method_key, size, seed=seed, cache=cache,
                                                     progress=log)
-        log(f"{obj_name}: rendering a {n_frames}-frame video")
-        video = data.make_video(obj_name, n_frames=n_frames, seed=seed + 100, size=size.base.image_size,
-                                occlusion_events=1 if n_frames >= 20 else 0,
-                                settings=scene_settings(size.base.scene), cache=cache)
-        dists = per_frame_distributions(net, est, method_key, video.frames, grid_features_eval=gf_eval, seed=seed)
-        log(f"{obj_name}: tracking with the filters")
-        res = track_video(video, dists, obj, method=method_key, settings=size.settings, seed=seed, progress=log)
+        log(f"{obj_name}: rendering a {n_frames}-frame video and a {size.validation_frames}-frame validation "
+            "video (another seed)")
+        video, dists = render_video(obj_name, n_frames, size, net, est, method_key, grid_features_eval=gf_eval,
+                                    seed=seed, cache=cache)
+        validation = render_video(obj_name, size.validation_frames, size, net, est, method_key,
+                                  grid_features_eval=gf_eval, seed=seed, validation=True, cache=cache)
+        log(f"{obj_name}: tracking (settings chosen on the validation video)")
+        res = track_video(video, dists, obj, method=method_key, settings=size.settings, seed=seed, progress=log,
+                          smoother=True, known_motion=KNOWN_MOTION_FILTERS, validation=validation)
         t = _pick_frame(res)
         shown = {f"per-frame ({method.label}), frame {t}": res.estimates["per-frame"][t]}
         for name in ("histogram", "bingham", "particle"):
@@ -139,19 +190,16 @@ def _run_demo(out, frames, tiny, seed, progress, cache) -> dict:
         "A non-symmetric object (box) and a symmetric one (block, 8 indistinguishable orientations) "
         f"filmed for {n_frames} frames with one occlusion event. Per-frame distributions come from the "
         "paper's Bingham Regression (box) and Learned Comparison histogram (block) on a small base pose "
-        "estimator trained here; the filters fuse them with a random-walk motion model, each frame's "
-        f"likelihood raised to the power {size.settings.likelihood_power:g} (consecutive frames' errors are "
-        "correlated, so they are not counted as independent). Errors are "
-        "symmetric rotation angles of the mode (degrees), log-likelihoods of the truth are clipped at 1e-6 "
-        "(uniform: -2.29), HDR columns are the fraction of frames whose truth lies in the estimate's "
-        "50% / 90% highest-density region (calibrated: 0.50 / 0.90)."
+        "estimator trained here. " + method_text(size.validation_frames) + " " + METRICS_TEXT
         + (" **Tiny run: the numbers are meaningless.**" if tiny else ""))
     report.table(table)
+    report.text(READING_TEXT + " " + evidence_text([r.result for r in runs]))
     for r in runs:
         report.figure(r.heatmap, f"{r.name}: axis-angle heat maps of a per-frame and a filtered distribution")
         report.figure(r.tracking, f"{r.name}: error and log-likelihood over time")
     report.results = {
-        "tiny": tiny, "frames": n_frames, "seed": seed, "wall_time_s": wall,
+        "tiny": tiny, "frames": n_frames, "validation_frames": size.validation_frames, "seed": seed,
+        "wall_time_s": wall,
         "objects": {r.name: {"method": r.method, "base_estimator": r.info, "summary": r.result.summary()}
                     for r in runs},
     }
