@@ -155,6 +155,19 @@ def main():
         t_pr = median_time(lambda: _pr_F_dF(zt), 15, 5)
         print(f"| log F, one Z | {fmt_t(t_ours)} | {fmt_t(t_pr)} (F and dF together, uncached) | {t_pr / t_ours:.0f}x |")
         print(f"| log F and moments, one Z | {fmt_t(t_ours_m)} | {fmt_t(t_pr)} | {t_pr / t_ours_m:.0f}x |")
+        # one call per Z over the accuracy spread (those pyrecest can evaluate), medians over Z
+        spread = [z for z, v in zip(cases, pr) if np.isfinite(v)]
+        per_ours, per_pr = [], []
+        for z in spread:
+            zq = tuple(np.sort(z) - np.sort(z)[-1])
+            per_ours.append(median_time(lambda z=z: bingham_log_normalizer(z), 7, 50))
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore")
+                per_pr.append(median_time(lambda zq=zq: _pr_F_dF(zq), 3, 2))
+        per_ours, per_pr = np.array(per_ours), np.array(per_pr)
+        print(f"| log F, one Z, each of the {len(spread)} Z above that pyrecest evaluates (median over Z) | "
+              f"{fmt_t(np.median(per_ours))} | {fmt_t(np.median(per_pr))} (range {fmt_t(per_pr.min())} to "
+              f"{fmt_t(per_pr.max())}) | {np.median(per_pr / per_ours):.0f}x (median of per-Z ratios) |")
         print(f"| log F, 10^5 different Z | {fmt_t(t_batch)} | {fmt_t(t_pr * 1e5)} (extrapolated) | "
               f"{t_pr * 1e5 / t_batch:.0f}x |")
         print(f"| log F and moments, 10^5 Z | {fmt_t(t_batch_m)} | {fmt_t(t_pr * 1e5)} (extrapolated) | "

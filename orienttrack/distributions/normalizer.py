@@ -339,15 +339,21 @@ def _hessian_from_fourth(S: np.ndarray, m: np.ndarray) -> np.ndarray:
     return H
 
 
-def _one_row(Z):
-    """``(sorted values, order)`` of a single finite ``Z`` of shape (4,), or ``None``."""
+def _one_row(Z, order: bool = True):
+    """``(sorted values, order)`` of a single finite ``Z`` of shape (4,), or ``None``.
+
+    With ``order=False`` only the descending values are returned (``order`` is ``None``).
+    """
     if not (isinstance(Z, np.ndarray) and Z.shape == (4,) and Z.dtype == np.float64):
         return None
     zl = Z.tolist()
-    if not all(map(math.isfinite, zl)):
+    if not math.isfinite(zl[0] + zl[1] + zl[2] + zl[3]) and not all(map(math.isfinite, zl)):
         raise ValueError("Z must be finite (found NaN or inf)")
-    order = sorted(range(4), key=zl.__getitem__, reverse=True)
-    return [zl[i] for i in order], order
+    if not order:
+        zl.sort(reverse=True)
+        return zl, None
+    idx = sorted(range(4), key=zl.__getitem__, reverse=True)
+    return [zl[i] for i in idx], idx
 
 
 def _chunked(fn, zs: np.ndarray, n_out: int):
@@ -389,7 +395,7 @@ def bingham_log_normalizer(Z) -> np.ndarray:
     ValueError
         If ``Z`` does not have last dimension 4 or is not finite.
     """
-    one = _one_row(Z)
+    one = _one_row(Z, order=False)
     if one is not None:
         return np.array(_one_log_normalizer(*one[0]))
     Z = _as_concentrations(Z)
