@@ -243,7 +243,7 @@ def _acg_round(env: _AcgEnvelope, need: int, rng):
     batch = _batch_size(need, env.rate)
     y = rng.standard_normal((4, batch))
     y *= env.inv_sd[:, None]
-    norm2, quad = env.weights @ np.square(y)
+    norm2, quad = np.einsum("ij,jn->in", env.weights, np.square(y))  # no threaded BLAS call
     t = np.divide(quad, norm2, out=quad)  # xᵀΛx for x = y / |y|
     ratio = t * env.two_over_b
     ratio += 1.0
