@@ -165,9 +165,10 @@ class Grid:
 
         Grids of up to 32,768 vertices that answer a second batch of at least 32,768
         queries (``k <= 8``) build a cell table once (:class:`_CellIndex`; 2 to 4 seconds
-        at levels 2 and 3, and ``4 m^3 x width`` int64 entries, 43 MiB at level 2 and
-        130 MiB at level 3 of :func:`so3_grid`) and answer large batches through it on two
-        threads, 1.4 to 2 times faster than the KD-tree. It returns the same indices and
+        at levels 2 and 3, and ``4 m^3 x width`` int16 entries, 10 MiB at level 2 and
+        31 MiB at level 3 of :func:`so3_grid`) and answer large batches through it on two
+        threads, about 5 (level 2) and 2 (level 3) times faster than the KD-tree for
+        uniformly random queries with ``k = 4``. It returns the same indices and
         bit-identical distances, except that exactly tied neighbours may come in another
         order.
         """
@@ -176,10 +177,13 @@ class Grid:
             raise TypeError(f"k must be an integer, got {k!r}")
         if not 1 <= k <= n:
             raise ValueError(f"k must be between 1 and the number of vertices ({n}), got {k}")
-        k = int(k)
         q = quat.as_quaternion(q, "q")
         batch = q.shape[:-1]
-        flat = q.reshape(-1, 4)
+        idx, angles = self._nearest_flat(q.reshape(-1, 4), int(k))
+        return idx.reshape(batch + (k,)), angles.reshape(batch + (k,))
+
+    def _nearest_flat(self, flat: np.ndarray, k: int):
+        """:meth:`nearest` of validated unit quaternions ``flat`` (n, 4): indices and angles, (n, k)."""
         cells = self._cell_index(k, flat.shape[0])
         if cells is not None:
             idx, chord, rest = cells.query(flat)
@@ -187,9 +191,11 @@ class Grid:
                 idx[rest], chord[rest] = self._tree_query(flat[rest], k)
         else:
             idx, chord = self._tree_query(flat, k)
-        angles = 4.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))
-        angles = np.minimum(angles, np.pi)
-        return idx.reshape(batch + (k,)), angles.reshape(batch + (k,))
+        chord *= 0.5
+        np.minimum(chord, 1.0, out=chord)
+        angles = np.arcsin(chord, out=chord)
+        angles *= 4.0
+        return idx, np.minimum(angles, np.pi, out=angles)
 
     def _cell_index(self, k: int, n_queries: int):
         """The cell table for ``k`` neighbours, once this grid has answered large batches.
@@ -239,7 +245,7 @@ _CELL_MAX_K = 8
 #: At most this many cells (4 m^3).
 _CELL_MAX_CELLS = 1 << 19
 #: Queries per vectorised block.
-_CELL_CHUNK = 16384
+_CELL_CHUNK = 2048
 #: Threads answering blocks.
 _CELL_THREADS = 2
 # The three coordinates other than the largest one, per hypercube face.
@@ -269,10 +275,14 @@ class _CellIndex:
     ``arc_k(c)`` being the arc to the ``k``-th nearest vertex of ``c``. By the triangle
     inequality of the arc metric this holds the ``k`` nearest vertices of every query in
     the cell. A query takes ``|<x, v>|`` over its cell's candidates (padded with a zero
-    vertex), keeps the ``k`` largest and returns their chord distances ``|x - s v|`` (``s``
-    the sign of the nearer copy) computed as the KD-tree computes them, so indices and
-    distances agree with the KD-tree search except for exact ties. Cells whose candidate
-    list would be too long are answered by the KD-tree.
+    vertex), ranks them by one sort of int64 keys that pack each value with its position in
+    the list (:func:`_pack`), keeps the ``k`` largest and returns their chord distances
+    ``|x - s v|`` (``s`` the sign of the nearer copy) computed as the KD-tree computes them.
+    The packing perturbs a value by less than 64 units in its last place; a query whose
+    ``k + 1`` largest keys are not all well apart (a tie or a near tie) is ranked again on
+    the exact values and by chord, so indices and distances agree with the KD-tree search
+    except for exact ties. Cells whose candidate list would be too long are answered by the
+    KD-tree. The table holds int16 vertex indices (int32 for grids of 32,767 or more).
     """
 
     def __init__(self, vertices: np.ndarray, tree: cKDTree, k: int):
@@ -290,14 +300,14 @@ class _CellIndex:
         slow = (count >= arc.shape[1]) | (reach >= np.pi / 2.0 - 1e-6)
         fast_counts = count[~slow]
         self.useful = fast_counts.size > 0 and float(np.mean(slow)) < 0.05
-        w = int(fast_counts.max()) if fast_counts.size else k
-        table = np.where(inside[:, :w], near[:, :w] % n, n).astype(np.intp)
+        # at least k + 1 columns, so that every row has a (k + 1)-th value to compare with
+        w = max(int(fast_counts.max()) if fast_counts.size else k, k + 1)  # at most 4 k + 16 <= 2**_SLOT_BITS
+        table = np.where(inside[:, :w], near[:, :w] % n, n)
         table[slow] = n
-        self.table = table
+        self.table = table.astype(np.int16 if n < np.iinfo(np.int16).max else np.int32)
         self.slow = slow
         self.vertices = vertices
-        padded = np.concatenate([vertices, np.zeros((1, 4))])
-        self.columns = [np.ascontiguousarray(padded[:, j]) for j in range(4)]
+        self.padded = np.concatenate([vertices, np.zeros((1, 4))])  # vertex n: the padding vertex
         # cell number of face f: f m^3 + ijk @ weights[:, f] (exact in float64)
         weights = np.zeros((4, 4))
         for f in range(4):
@@ -332,14 +342,28 @@ class _CellIndex:
 
     def cell_of(self, x: np.ndarray) -> np.ndarray:
         """Cell number of each query row (n, 4)."""
+        return self._cell_of_rows(np.ascontiguousarray(x.T))
+
+    def _cell_of_rows(self, x: np.ndarray) -> np.ndarray:
+        """Cell number of each query column of ``x`` (4, n): the face of the first largest ``|x_f|``."""
         m = self.m
-        face = np.argmax(np.abs(x), axis=1)
-        ratio = x / x[np.arange(x.shape[0]), face][:, None]
+        size = np.abs(x)
+        face = np.zeros(x.shape[1], dtype=np.intp)
+        top = size[0].copy()
+        lead = x[0].copy()
+        for j in (1, 2, 3):
+            larger = size[j] > top
+            face[larger] = j
+            np.maximum(top, size[j], out=top)
+            np.copyto(lead, x[j], where=larger)
+        ratio = np.divide(x, lead, out=size)
         ratio += 1.0
         ratio *= 0.5 * m
         np.floor(ratio, out=ratio)
         np.clip(ratio, 0.0, m - 1.0, out=ratio)
-        local = np.take_along_axis(ratio @ self.weights, face[:, None], axis=1)[:, 0]
+        local = ratio[0] * self.weights[0][face]
+        for j in (1, 2, 3):
+            local += ratio[j] * self.weights[j][face]
         return face * m**3 + local.astype(np.intp)
 
     def query(self, x: np.ndarray):
@@ -359,33 +383,100 @@ class _CellIndex:
         return idx, chord, np.concatenate(rest)
 
     def _block(self, x, s, idx, chord):
-        """Answer rows ``s : s + _CELL_CHUNK`` into ``idx`` and ``chord``; return the slow rows."""
+        """Answer rows ``s : s + _CELL_CHUNK`` into ``idx`` and ``chord``; return the slow rows.
+
+        The block works on rows (coordinate or candidate, query), so that every elementwise
+        step runs over contiguous memory. Each candidate's ``|<x, v>|`` is packed with its
+        position in the candidate list into one int64 (see :func:`_pack`) and a row sort
+        ranks them. Where the ``k + 1`` largest packed values are pairwise at least
+        ``_PACK_GAP`` apart their order is that of the exact ``|<x, v>|`` (the packing moves
+        a value by less than half the gap); the other rows (near ties) are ranked by their
+        chords instead.
+        """
         k = self.k
-        xb = x[s : s + _CELL_CHUNK]
-        cell = self.cell_of(xb)
-        cand = self.table[cell]
-        dot = np.take(self.columns[0], cand)
-        dot *= xb[:, 0:1]
+        xb = np.ascontiguousarray(x[s : s + _CELL_CHUNK].T)  # (4, b)
+        cell = self._cell_of_rows(xb)
+        cand = np.take(self.table, cell, axis=0).T.copy()  # (w, b): one table row per query, then rows
+        dot = self._dots(xb, cand)
+        packed = _pack(dot).T.copy()  # (b, w)
+        packed.sort(axis=1)
+        top = np.ascontiguousarray(packed[:, : -k - 2 : -1].T)  # the k + 1 largest, descending
+        slot = np.bitwise_and(top[:k], _SLOT_MASK)  # (k, b) positions in the candidate lists
+        near = np.take_along_axis(cand, slot, axis=0).astype(np.int64)
+        dist = self._chords(xb, near, np.take_along_axis(dot, slot, axis=0))
+        gap = np.subtract(top[0], top[1])
+        for j in range(1, k):
+            np.minimum(gap, top[j] - top[j + 1], out=gap)
+        unclear = np.nonzero(gap < _PACK_GAP)[0]
+        idx[s : s + _CELL_CHUNK] = near.T
+        chord[s : s + _CELL_CHUNK] = dist.T
+        if unclear.size:
+            rows = s + unclear
+            idx[rows], chord[rows] = self._exact_rows(xb[:, unclear], dot[:, unclear], cand[:, unclear])
+        return s + np.nonzero(self.slow[cell])[0]
+
+    def _dots(self, x: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+        """``<x, v>`` (r, b) for queries ``x`` (4, b) and vertex indices ``vertices`` (r, b).
+
+        One gather of whole vertex rows (r, b, 4), then the products coordinate by
+        coordinate along the queries.
+        """
+        v = np.take(self.padded, vertices, axis=0)
+        dot = np.multiply(v[..., 0], x[0])
+        term = np.empty_like(dot)
         for j in (1, 2, 3):
-            term = np.take(self.columns[j], cand)
-            term *= xb[:, j : j + 1]
+            np.multiply(v[..., j], x[j], out=term)
             dot += term
-        top = np.argpartition(np.abs(dot), -k, axis=1)[:, -k:]
-        near = np.take_along_axis(cand, top, axis=1)
-        sign = np.where(np.take_along_axis(dot, top, axis=1) < 0.0, -1.0, 1.0)
-        # chord |x - s v| summed over the coordinates in order, as the KD-tree does
+        return dot
+
+    def _chords(self, x: np.ndarray, near: np.ndarray, dot: np.ndarray) -> np.ndarray:
+        """Chords ``|x - s v|`` (k, b) to the vertices ``near`` (k, b), ``s`` the sign of ``dot = <x, v>``.
+
+        Summed over the coordinates in order, as the KD-tree does, so the distances are
+        the KD-tree's bit for bit.
+        """
+        v = np.take(self.padded, near, axis=0)  # (k, b, 4)
+        sign = np.where(dot < 0.0, -1.0, 1.0)
         sq = np.zeros(near.shape)
+        d = np.empty(near.shape)
         for j in range(4):
-            d = np.take(self.columns[j], near)
-            d *= sign
-            np.subtract(xb[:, j : j + 1], d, out=d)
+            np.multiply(v[..., j], sign, out=d)
+            np.subtract(x[j], d, out=d)
             d *= d
             sq += d
-        dist = np.sqrt(sq)
+        return np.sqrt(sq, out=sq)
+
+    def _exact_rows(self, x, dot, cand):
+        """Indices and chords (r, k) of the ``k`` largest ``|<x, v>|`` (``argpartition`` on the
+        exact values), ordered by chord, for queries ``x`` (4, r) with candidates ``cand`` (w, r)
+        and their dot products ``dot`` (w, r)."""
+        k = self.k
+        slot = np.argpartition(np.abs(dot), -k, axis=0)[-k:]  # (k, r)
+        near = np.take_along_axis(cand, slot, axis=0).astype(np.int64)
+        dist = self._chords(x, near, np.take_along_axis(dot, slot, axis=0)).T
         order = np.argsort(dist, axis=1, kind="stable")
-        idx[s : s + _CELL_CHUNK] = np.take_along_axis(near, order, axis=1)
-        chord[s : s + _CELL_CHUNK] = np.take_along_axis(dist, order, axis=1)
-        return s + np.nonzero(self.slow[cell])[0]
+        return np.take_along_axis(near.T, order, axis=1), np.take_along_axis(dist, order, axis=1)
+
+
+#: Low bits of a packed ``|<x, v>|`` that hold the candidate's position in its list.
+_SLOT_BITS = 6
+_SLOT_MASK = (1 << _SLOT_BITS) - 1
+#: Packed values at least this far apart (as int64) rank as the ``|<x, v>|`` they pack.
+_PACK_GAP = 1 << (_SLOT_BITS + 1)
+
+
+def _pack(dot: np.ndarray) -> np.ndarray:
+    """``|dot|`` (w, b) viewed as int64 with its low ``_SLOT_BITS`` bits replaced by the row number.
+
+    The int64 view of a non-negative float64 is increasing in its value, and the packed
+    value lies within ``2**_SLOT_BITS`` of it; so two packed values ``_PACK_GAP`` or more
+    apart compare as the values they came from (equal values pack in row order). Rows
+    number at most ``2**_SLOT_BITS``.
+    """
+    packed = np.abs(dot).view(np.int64)
+    packed &= ~_SLOT_MASK
+    packed |= np.arange(dot.shape[0], dtype=np.int64)[:, None]
+    return packed
 
 
 # ------------------------------------------------------------- 600-cell construction

@@ -501,3 +501,93 @@ def test_nearest_switches_to_the_cell_index_for_repeated_large_batches():
     # small batches keep the KD-tree; k = 1 has its own table
     few = grid.nearest(x[:10], k=1)
     assert np.array_equal(few[0], base.nearest(x[:10], k=1)[0])
+
+
+def _near_vertex_and_tie_queries(grid, rng):
+    """Queries within 1e-12 to 1e-2 rad of vertices, midpoints of close vertex pairs (exact
+    or near ties of the nearest two) and both signs of each."""
+    v = grid.vertices
+    n = 12_000
+    base = v[rng.integers(0, len(v), n)]
+    step = rng.normal(size=(n, 4)) * 10.0 ** rng.uniform(-12, -2, size=(n, 1))
+    near = base + step
+    i = rng.integers(0, len(v), n)
+    _, j = grid._kdtree().query(v[i], k=2)
+    j = j[:, 1]
+    sign = np.where(np.sum(v[i] * v[j % len(v)] * np.where(j < len(v), 1.0, -1.0)[:, None], axis=1) < 0, -1.0, 1.0)
+    mid = v[i] + sign[:, None] * grid._kdtree().data[j]
+    q = np.concatenate([near, mid])
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q[::2] *= -1.0
+    return q
+
+
+@pytest.mark.parametrize("make, level, k", [(grids.so3_grid, 2, 4), (grids.so3_grid, 1, 8), (grids.healpix_so3_grid, 1, 1)])
+def test_cell_index_near_vertices_and_ties(make, level, k):
+    grid = make(level)
+    rng = np.random.default_rng(10 + level + k)
+    index = grids._CellIndex(grid.vertices, grid._kdtree(), k)
+    x = _near_vertex_and_tie_queries(grid, rng)
+    idx, chord, rest = index.query(x)
+    kd_idx, kd_chord = grid._tree_query(x, k)
+    fast = np.ones(len(x), dtype=bool)
+    fast[rest] = False
+    assert fast.mean() > 0.95
+    # chords are the KD-tree's bit for bit near vertices; the midpoints tie, and a tied
+    # neighbour may be the other one of the pair, whose chord is equal up to rounding
+    _, kd_more = grid._tree_query(x, k + 1)
+    apart = np.all(np.diff(kd_more, axis=1) > 1e-12, axis=1)
+    near = fast & apart
+    near[len(x) // 2 :] = False
+    assert near.sum() > 0.3 * len(x) // 2
+    assert np.array_equal(chord[near], kd_chord[near])
+    assert np.array_equal(idx[near], kd_idx[near])
+    assert np.allclose(chord[fast], kd_chord[fast], rtol=0.0, atol=1e-15)
+    # the neighbours are the KD-tree's; where they differ, they tie exactly in |<x, v>|
+    row, col = np.nonzero((idx != kd_idx) & fast[:, None])
+    mine = np.abs(np.einsum("ij,ij->i", x[row], grid.vertices[idx[row, col]]))
+    theirs = np.abs(np.einsum("ij,ij->i", x[row], grid.vertices[kd_idx[row, col]]))
+    assert np.allclose(mine, theirs, rtol=0.0, atol=1e-15)
+    # brute force: the k largest |<x, v>| as a set, on a subset
+    sub = np.nonzero(fast)[0][::20]
+    order, angle = brute_nearest(grid.vertices, x[sub], k)
+    tied = np.isclose(np.sort(np.abs(x[sub] @ grid.vertices.T), axis=1)[:, -k - 1 : -1], np.sort(np.abs(x[sub] @ grid.vertices.T), axis=1)[:, -k:], rtol=0, atol=1e-14).any(axis=1)
+    assert np.array_equal(np.sort(idx[sub][~tied], axis=1), np.sort(order[~tied], axis=1))
+    got = 4.0 * np.arcsin(np.minimum(chord[sub] / 2.0, 1.0))
+    assert np.allclose(got, angle, atol=1e-7)
+
+
+def test_packed_keys_rank_like_their_values():
+    rng = np.random.default_rng(3)
+    a = rng.random((64, 500))
+    a[1] = np.nextafter(a[0], 2.0)  # neighbours one unit in the last place apart
+    a[2] = a[0]  # exact ties
+    a[3] = -a[4]  # the sign is dropped
+    a[5] = 0.0
+    key = grids._pack(a)
+    assert np.array_equal(key & grids._SLOT_MASK, np.broadcast_to(np.arange(64)[:, None], a.shape))
+    value = np.abs(a).view(np.int64)
+    assert np.all(np.abs(key - value) < 2**grids._SLOT_BITS)
+    # keys far enough apart rank as the values; equal values rank by row
+    i, j = np.triu_indices(64, 1)
+    apart = np.abs(key[i] - key[j]) >= grids._PACK_GAP
+    assert np.array_equal((key[i] > key[j])[apart], (np.abs(a[i]) > np.abs(a[j]))[apart])
+    assert np.all(key[2] > key[0])
+
+
+def test_nearest_through_the_cell_table_keeps_batch_shapes_and_signs():
+    base = grids.so3_grid(2)
+    grid = grids.Grid(base.vertices, name="so3-shape-copy", level=2)  # fresh caches
+    q = quat.random((2, grids._CELL_MIN_BATCH // 2, 4)[:-1], rng=5)
+    for _ in range(2):
+        idx, ang = grid.nearest(q, k=4)
+    assert isinstance(grid._buckets[4], grids._CellIndex)
+    assert idx.shape == ang.shape == (2, grids._CELL_MIN_BATCH // 2, 4)
+    assert idx.dtype == np.int64 and ang.dtype == np.float64
+    assert np.all(np.diff(ang, axis=-1) >= 0.0)
+    neg_idx, neg_ang = grid.nearest(-q, k=4)
+    assert np.array_equal(neg_ang, ang)
+    # the KD-tree on the same batch (a fresh copy answers its first large batch with it)
+    kd_idx, kd_ang = grids.Grid(base.vertices, name="so3-kd-copy", level=2).nearest(q, k=4)
+    assert np.array_equal(ang, kd_ang)
+    assert np.array_equal(idx, kd_idx)
