@@ -339,7 +339,10 @@ def _canonical(q: np.ndarray) -> np.ndarray:
 
 
 def _kgm(M, Z, total, rng, method=None):
-    """Draw ``total`` samples; returns (samples (total, 4), accepted, proposed)."""
+    """Draw ``total`` samples; returns (samples (total, 4), accepted, proposed).
+
+    ``method`` as in :func:`_principal_draws`; the samples have the canonical sign.
+    """
     x, accepted, proposed = _principal_draws(Z, total, rng, method)
     # einsum is single-threaded: a threaded BLAS product of this thin shape stalls when
     # the cores are busy
