@@ -458,9 +458,12 @@ class GridHistogram(Distribution):
     def prob(self, q) -> np.ndarray:
         """Interpolated density at ``q`` (..., 4), either sign; shape (...)."""
         q = Q.as_quaternion(q)
+        if self._transformed:
+            q = Q.as_quaternion(self._pull(q))
         # canonical sign first, so that ties among the k nearest break the same way for q and -q
-        x = _canonical(Q.as_quaternion(self._pull(q)))
-        idx, d = self._grid.nearest(x, k=self._k)
+        x = _canonical(q)
+        idx, d = self._grid._nearest_flat(x.reshape(-1, 4), self._k)
+        idx, d = idx.reshape(x.shape[:-1] + (self._k,)), d.reshape(x.shape[:-1] + (self._k,))
         vals = self._values[idx]
         if self._k == 1:
             return vals[..., 0]

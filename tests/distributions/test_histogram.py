@@ -118,6 +118,43 @@ def test_density_matches_brute_force_idw(g1, k):
         np.testing.assert_allclose(h.log_prob(q), np.log(expected), rtol=1e-10)
 
 
+def test_density_through_the_cell_table_matches_the_kd_tree_and_brute_force():
+    # a fresh copy of the level-1 grid: its second large batch builds the cell table
+    from orienttrack import grids
+
+    base = so3_grid(1)
+    grid = Grid(base.vertices, name="so3-density-copy", level=1)
+    f = np.random.default_rng(5).random(len(grid)) ** 3
+    h = GridHistogram(grid, f, k=4)
+    ref = GridHistogram(base, f, k=4)
+    n = grids._CELL_MIN_BATCH
+    rng = np.random.default_rng(6)
+    q = Q.random(n, rng=rng)
+    near = grid.vertices[rng.integers(0, len(grid), n // 4)]
+    near = near + rng.normal(size=near.shape) * 10.0 ** rng.uniform(-13, -3, size=(n // 4, 1))
+    q[: n // 4] = near / np.linalg.norm(near, axis=1, keepdims=True)  # close to vertices
+    q[n // 4 : n // 2] *= -1.0
+    q = q.reshape(2, n // 2, 4)
+    kd = h.prob(q)  # first large batch: the KD-tree
+    cells = h.prob(q)  # second: the cell table
+    assert isinstance(grid._buckets[4], grids._CellIndex)
+    assert cells.shape == (2, n // 2)
+    np.testing.assert_array_equal(cells, kd)
+    np.testing.assert_array_equal(h.prob(-q), cells)
+    np.testing.assert_allclose(cells, ref.prob(q), rtol=1e-15)
+    # brute force with chord-based angles, accurate next to the vertices too
+    x = q.reshape(-1, 4)[n // 4 - 500 : n // 4 + 500]
+    dot = x @ grid.vertices.T
+    chord = np.linalg.norm(x[:, None, :] - np.sign(dot)[..., None] * grid.vertices[None], axis=-1)
+    ang = 4.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))
+    order = np.argsort(ang, axis=1, kind="stable")[:, :4]
+    w = 1.0 / np.take_along_axis(ang, order, axis=1)
+    expected = np.sum(w * h.values[order], axis=1) / np.sum(w, axis=1)
+    hit = np.take_along_axis(ang, order[:, :1], axis=1)[:, 0] <= 1e-12  # the vertex's value
+    expected[hit] = h.values[order[hit, 0]]
+    np.testing.assert_allclose(cells.reshape(-1)[n // 4 - 500 : n // 4 + 500], expected, rtol=1e-8)
+
+
 def test_exact_vertex_hit_returns_vertex_value(g1):
     f = np.random.default_rng(3).random(len(g1))
     h = GridHistogram(g1, f, k=4)
