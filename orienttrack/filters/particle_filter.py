@@ -184,15 +184,23 @@ def _interp_table(x: np.ndarray, cdf, theta, slopes, lookup) -> np.ndarray:
 
 
 def _isotropic_noise_rows(kappa: float, n: int, gen: np.random.Generator) -> np.ndarray:
-    """The draws of :func:`sample_isotropic_noise` as rows ``(4, n)`` (w, x, y, z), C-contiguous."""
+    """The draws of :func:`sample_isotropic_noise` as rows ``(4, n)`` (w, x, y, z), C-contiguous.
+
+    The angle from one uniform per draw, then the axis from three standard normals per draw
+    (drawn as rows ``(3, n)``), normalised together with the sine of the half angle.
+    """
     angle = _interp_table(gen.random(n), *_angle_table(float(kappa)))
-    axis = gen.standard_normal((n, 3)).T.copy()
-    norm = np.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
-    axis /= norm
-    half = 0.5 * angle
+    axis = gen.standard_normal((3, n))
+    half = np.multiply(angle, 0.5, out=angle)
     out = np.empty((4, n))
     np.cos(half, out=out[0])
-    np.multiply(np.sin(half), axis, out=out[1:])
+    scale = np.sin(half)
+    norm = axis[0] * axis[0]
+    norm += axis[1] * axis[1]
+    norm += axis[2] * axis[2]
+    np.sqrt(norm, out=norm)
+    scale /= norm
+    np.multiply(axis, scale, out=out[1:])
     return out
 
 
@@ -209,23 +217,57 @@ def sample_isotropic_noise(kappa: float, n: int, rng=None) -> np.ndarray:
     return np.ascontiguousarray(_isotropic_noise_rows(kappa, int(n), as_rng(rng)).T)
 
 
-def _multiply_rows(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Hamilton product of quaternions stored as rows ``(4, n)``; same arithmetic as ``Q.multiply``."""
-    pw, px, py, pz = p
-    qw, qx, qy, qz = q
-    return np.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ]
-    )
+def _multiply_rows(p: np.ndarray, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Hamilton product of quaternions stored as rows ``(4, n)``; same arithmetic as ``Q.multiply``.
+
+    ``p`` and ``q`` may be strided views (the transpose of an ``(n, 4)`` array, say); the
+    product is written into ``out`` (rows ``(4, n)``, a new array by default).
+    """
+    if out is None:
+        out = np.empty((4, p.shape[1]))
+    tmp = np.empty_like(out[0])
+    for row, terms in enumerate(_PRODUCT_TERMS):
+        acc = out[row]
+        for j, (sign, a, b) in enumerate(terms):
+            if j == 0:
+                np.multiply(p[a], q[b], out=acc)
+                continue
+            np.multiply(p[a], q[b], out=tmp)
+            if sign > 0:
+                acc += tmp
+            else:
+                acc -= tmp
+    return out
 
 
-def _normalized_rows(q: np.ndarray) -> np.ndarray:
-    """Rows ``(4, n)`` divided by their norm, as ``q / np.linalg.norm(q.T, axis=-1)``."""
-    return q / np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+# Terms of the Hamilton product, row by row, in the order ``Q._raw_multiply`` sums them:
+# (sign, index into p, index into q).
+_PRODUCT_TERMS = (
+    ((1, 0, 0), (-1, 1, 1), (-1, 2, 2), (-1, 3, 3)),
+    ((1, 0, 1), (1, 1, 0), (1, 2, 3), (-1, 3, 2)),
+    ((1, 0, 2), (-1, 1, 3), (1, 2, 0), (1, 3, 1)),
+    ((1, 0, 3), (1, 1, 2), (-1, 2, 1), (1, 3, 0)),
+)
+
+
+def _normalized_rows(q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Rows ``(4, n)`` divided by their norm, as ``q / np.linalg.norm(q.T, axis=-1)``.
+
+    Written into ``out`` (any ``(4, n)`` array or view, e.g. the transpose of an ``(n, 4)``
+    array; a new array by default).
+    """
+    norm = q[0] * q[0]
+    for j in (1, 2, 3):
+        norm += q[j] * q[j]
+    np.sqrt(norm, out=norm)
+    return np.divide(q, norm, out=out)
+
+
+def _rows_to_particles(rows: np.ndarray) -> np.ndarray:
+    """Normalised rows ``(4, n)`` as a C-contiguous ``(n, 4)`` array (one pass, no extra copy)."""
+    out = np.empty((rows.shape[1], 4))
+    _normalized_rows(rows, out=out.T)
+    return out
 
 
 def _rotvec_rows(v: np.ndarray) -> np.ndarray:
@@ -347,21 +389,24 @@ class ParticleFilter(Filter):
         noise = self._noise(noise)
         d = as_delta(delta, "delta")
         q = self._q
-        if d is not None:  # q ⊗ d = R(d) q, d ⊗ q = L(d) q: one (n, 4) x (4, 4) product
-            q = q @ (Q.right_matrix(d) if frame == "body" else Q.left_matrix(d)).T
         if noise is not None and isinstance(noise, Uniform):
-            q = Q.random(self.n_particles, rng=self.rng)
+            self._q = Q.random(self.n_particles, rng=self.rng)
             self._w = np.full(self.n_particles, 1.0 / self.n_particles)
-        elif noise is not None:
-            # rows (4, n): every elementwise step runs over contiguous memory
+            return
+        if noise is not None:
+            # noise as rows (4, n): every elementwise step runs over contiguous memory
             if isinstance(noise, IsotropicBingham) and abs(abs(noise.mean[0]) - 1.0) < 1e-15:
                 w = _isotropic_noise_rows(noise.kappa, self.n_particles, self.rng)
             else:
                 w = np.asarray(noise.sample(self.n_particles, rng=self.rng), dtype=float).T
-            rows = np.ascontiguousarray(q.T)
-            rows = _multiply_rows(rows, w) if frame == "body" else _multiply_rows(w, rows)
-            self._q = np.ascontiguousarray(_normalized_rows(rows).T)
+            if d is not None:  # d ⊗ w = L(d) w, w ⊗ d = R(d) w: one (4, 4) x (4, n) product
+                w = (Q.left_matrix(d) if frame == "body" else Q.right_matrix(d)) @ w
+            # q ⊗ (d ⊗ w) or (w ⊗ d) ⊗ q, reading the particles through their transpose
+            rows = _multiply_rows(q.T, w) if frame == "body" else _multiply_rows(w, q.T)
+            self._q = _rows_to_particles(rows)
             return
+        if d is not None:  # q ⊗ d = R(d) q, d ⊗ q = L(d) q: one (n, 4) x (4, 4) product
+            q = q @ (Q.right_matrix(d) if frame == "body" else Q.left_matrix(d)).T
         self._q = q / np.linalg.norm(q, axis=-1, keepdims=True)
 
     # ---------------------------------------------------------------- update
@@ -394,8 +439,9 @@ class ParticleFilter(Filter):
         q = self._q[idx]
         if sigma > 0:
             s = self.roughening * sigma * self.n_particles ** (-1.0 / 3.0)
-            jitter = _rotvec_rows(s * self.rng.standard_normal((self.n_particles, 3)).T)
-            q = np.ascontiguousarray(_multiply_rows(np.ascontiguousarray(q.T), jitter).T)
+            step = self.rng.standard_normal((3, self.n_particles))
+            step *= s
+            q = _rows_to_particles(_multiply_rows(q.T, _rotvec_rows(step)))
         self._q = q
         self._w = np.full(self.n_particles, 1.0 / self.n_particles)
         self.n_resamples += 1

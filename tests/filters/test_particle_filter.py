@@ -198,3 +198,31 @@ def test_row_layout_helpers_match_the_quaternion_module():
     assert np.array_equal(pfm._rotvec_rows(v.T.copy()).T, Q.from_rotvec(v))
     x = 1.5 * q
     assert np.array_equal(pfm._normalized_rows(x.T.copy()).T, x / np.linalg.norm(x, axis=-1, keepdims=True))
+
+
+def test_row_helpers_accept_strided_views_and_write_into_out():
+    rng = np.random.default_rng(6)
+    p, q = Q.random(700, rng=rng), Q.random(700, rng=rng)
+    out = np.empty((4, 700))
+    got = pfm._multiply_rows(p.T, q.T, out=out)  # transposed views, no copies
+    assert got is out and np.array_equal(out.T, Q._raw_multiply(p, q))
+    x = 1.5 * q
+    rows = pfm._rows_to_particles(x.T)
+    assert rows.flags.c_contiguous and rows.shape == (700, 4)
+    assert np.array_equal(rows, x / np.linalg.norm(x, axis=-1, keepdims=True))
+
+
+@pytest.mark.parametrize("frame", ["body", "world"])
+def test_predict_with_noise_composes_particle_increment_and_noise(frame):
+    prior = IsotropicBingham(Q.identity(), 20.0)
+    noise = IsotropicBingham(Q.identity(), 300.0)
+    d = Q.from_rotvec([0.2, -0.1, 0.3])
+    pf = ParticleFilter(prior, n_particles=5000, noise=noise, rng=7)
+    q0 = pf.particles
+    state = pf.rng.bit_generator.state
+    w = pfm.sample_isotropic_noise(noise.kappa, 5000, rng=pf.rng)  # the draws predict makes
+    pf.rng.bit_generator.state = state
+    pf.predict(d, frame=frame)
+    expect = Q.multiply(Q.multiply(q0, d), w) if frame == "body" else Q.multiply(Q.multiply(w, d), q0)
+    np.testing.assert_allclose(np.abs(np.sum(pf.particles * expect, axis=1)), 1.0, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(np.linalg.norm(pf.particles, axis=1), 1.0, rtol=0, atol=1e-15)
