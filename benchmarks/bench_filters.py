@@ -279,13 +279,25 @@ def _particle_rows(rows):
         prior = IsotropicBingham(Q.from_rotvec([0.1, 0.2, 0.3]), 50.0)
         pf = ParticleFilter(prior, n_particles=n, noise=noise, rng=0)
         for label, like in (("Bingham likelihood", like_b), ("histogram likelihood (level 2)", hist_like)):
+            parts = {"predict": [], "update": []}
+
             def step(like=like):
+                t0 = time.perf_counter()
                 pf.predict(delta)
+                t1 = time.perf_counter()
                 pf.update(like)
+                parts["predict"].append(t1 - t0)
+                parts["update"].append(time.perf_counter() - t1)
 
             for _ in range(2):  # steady state: lazily built lookup tables are in place
                 step()
-            t = median_time(step, repeats=max(REPEATS // 2, 3))
+            parts["predict"].clear()
+            parts["update"].clear()
+            resamples = pf.n_resamples
+            steps = max(REPEATS, 10)  # enough steps that the median sees resampling at its rate
+            t = median_time(step, repeats=steps)
+            split = (f"; per step: predict {ms(statistics.median(parts['predict']))}, update "
+                     f"{ms(statistics.median(parts['update']))}, resampled in {pf.n_resamples - resamples} of {steps}")
             t_py = None
             if HAVE_PYRECEST and n == 10_000 and label.startswith("Bingham"):
                 try:
@@ -308,7 +320,7 @@ def _particle_rows(rows):
             py_note = ""
             if n == 100_000 and label.startswith("Bingham"):
                 py_note = " (pyrecest not run: its predict loops over particles in Python)"
-            rows.append(f"| ParticleFilter {n:,} particles, {label}{py_note} | {ms(t_py)} | {ms(t)} | {ratio(t_py, t)} |")
+            rows.append(f"| ParticleFilter {n:,} particles, {label}{py_note}{split} | {ms(t_py)} | {ms(t)} | {ratio(t_py, t)} |")
 
     if filterpy_mc is not None:
         for n in (10_000, 100_000):
