@@ -94,10 +94,12 @@ def demo_size(tiny: bool = False, seed: int = 0) -> _TrackSize:
     """Data, training and filter sizes of the demo (``tiny``: a seconds-long smoke run).
 
     The same base estimator and estimator settings as ``orienttrack track`` (so the two share
-    the cache), with 60-frame videos and 40-frame validation videos (8 each with ``tiny``).
+    the cache), with 60-frame videos and validation videos of the same length (8 each with
+    ``tiny``): the choice of :func:`~.tracking.choose_by_validation` is a noisy estimate from one
+    correlated walk, and a validation video as long as the evaluated one gives it as many frames.
     """
     size = _track_size(tiny, seed)
-    return replace(size, frames=8 if tiny else 60, validation_frames=8 if tiny else 40)
+    return replace(size, frames=8 if tiny else 60, validation_frames=8 if tiny else 60)
 
 
 @dataclass

@@ -17,7 +17,8 @@ with a motion model, in up to three forms (:class:`Variant`):
 
 The Bingham filter holds one Bingham mode (with its antipode), so it cannot represent the
 ``|G|`` equally likely modes of a symmetric object's likelihood: for an object with a
-non-trivial finite symmetry its rows are reported as not applicable instead of being run.
+non-trivial finite symmetry its rows are reported as not applicable instead of being run;
+the particle filter's belief is read modulo the symmetry (:func:`as_symmetric_estimate`).
 
 How much a frame's likelihood counts (``likelihood_power``, :func:`temper`) and how wide the
 process noise is (``noise_scale``) decide the filter's memory: a long memory averages more
@@ -67,6 +68,7 @@ __all__ = [
     "TrackingSettings",
     "ValidationChoice",
     "Variant",
+    "as_symmetric_estimate",
     "choose_all_by_validation",
     "choose_by_validation",
     "default_method",
@@ -358,6 +360,32 @@ def run_variant(variant: Variant, measurements, *, angular_speed: float, deltas=
     return list(flt.run(likelihoods, deltas=steps))
 
 
+def as_symmetric_estimate(beliefs, variant: Variant, symmetry) -> list:
+    """A variant's beliefs read modulo the object's symmetry, where that changes them.
+
+    Resampling leaves a particle filter's particles on one of a symmetric object's
+    equivalent modes, although the orientation is known only up to the group, so its density
+    at the truth itself (rather than at an equivalent) is arbitrary. For a symmetric object
+    the particle filter's beliefs are therefore symmetrised (the equal mixture of their
+    copies under the group, :func:`orienttrack.symmetry.symmetrize`); the grid beliefs
+    already hold every mode and are returned as they are.
+
+    Parameters
+    ----------
+    beliefs : list of Distributions
+    variant : Variant
+    symmetry : FiniteSymmetry or None
+
+    Returns
+    -------
+    list of Distributions
+    """
+    if variant.filter != "particle" or not is_symmetric(symmetry):
+        return beliefs
+    sym = require("orienttrack.symmetry:symmetrize", "reading a particle belief modulo the symmetry")
+    return [sym(b, symmetry) for b in beliefs]
+
+
 @dataclass(frozen=True)
 class ValidationChoice:
     """The likelihood power and noise scale chosen for one variant on a validation video.
@@ -376,7 +404,7 @@ class ValidationChoice:
 
 
 def choose_by_validation(variant: Variant, video, measurements, *, settings: TrackingSettings | None = None,
-                         seed: int = 0) -> ValidationChoice:
+                         seed: int = 0, symmetry=None) -> ValidationChoice:
     """Pick ``(likelihood_power, noise_scale)`` for ``variant`` on a validation video.
 
     Every pair of ``settings.power_candidates`` x ``settings.noise_scale_candidates`` is run
@@ -397,20 +425,24 @@ def choose_by_validation(variant: Variant, video, measurements, *, settings: Tra
     settings : TrackingSettings, optional
     seed : int
         Seed of the particle filter (the choice is deterministic for a seed).
+    symmetry : FiniteSymmetry, optional
+        The object's symmetry (:func:`as_symmetric_estimate`).
 
     Returns
     -------
     ValidationChoice
     """
-    return choose_all_by_validation([variant], video, measurements, settings=settings, seed=seed)[variant.key]
+    return choose_all_by_validation([variant], video, measurements, settings=settings, seed=seed,
+                                    symmetry=symmetry)[variant.key]
 
 
 def choose_all_by_validation(variant_list, video, measurements, *, settings: TrackingSettings | None = None,
-                             seed: int = 0) -> dict:
+                             seed: int = 0, symmetry=None) -> dict:
     """:func:`choose_by_validation` for several variants, sharing the runs they have in common.
 
     A smoother's forward pass is its filter's run, so a filter variant and the smoother
     variant of the same filter and motion are scored from one run per candidate pair.
+    ``symmetry`` (the object's) is used as by :func:`as_symmetric_estimate`.
 
     Returns
     -------
@@ -446,7 +478,8 @@ def choose_all_by_validation(variant_list, video, measurements, *, settings: Tra
                     scores[smoother.key][pair] = score(smoothed)
                     scores[replace(smoother, smoother=False).key][pair] = score(filtered)
                 else:
-                    scores[key][pair] = score(run_variant(variant, measurements, **kw))
+                    beliefs = as_symmetric_estimate(run_variant(variant, measurements, **kw), variant, symmetry)
+                    scores[key][pair] = score(beliefs)
     out = {}
     for key, table in scores.items():
         pairs = list(table)
@@ -667,7 +700,8 @@ def track_video(video, measurements, obj, *, method: str, filters=("bingham", "h
     choices = {}
     if validation is not None and runnable:
         t = time.perf_counter()
-        choices = choose_all_by_validation(runnable, validation[0], validation[1], settings=settings, seed=seed)
+        choices = choose_all_by_validation(runnable, validation[0], validation[1], settings=settings, seed=seed,
+                                           symmetry=symmetry)
         n_pairs = len(settings.power_candidates) * len(settings.noise_scale_candidates)
         log(f"{obj.name}: chose likelihood power and noise scale for {len(runnable)} variants on the "
             f"{len(validation[0].quaternions)}-frame validation video ({n_pairs} candidate pairs each) in "
@@ -682,7 +716,7 @@ def track_video(video, measurements, obj, *, method: str, filters=("bingham", "h
                               power=power,
                               noise_scale=scale, settings=settings, seed=seed)
         res.times_s[variant.key] = time.perf_counter() - t
-        res.estimates[variant.key] = beliefs
+        res.estimates[variant.key] = as_symmetric_estimate(beliefs, variant, symmetry)
         res.choices[variant.key] = (power, scale)
         log(f"{obj.name}: {variant.label} over {len(measurements)} frames in {res.times_s[variant.key]:.1f} s "
             f"(likelihood power {power:g}, noise scale {scale:g}{', validated' if validation is not None else ''})")
@@ -712,7 +746,8 @@ def method_text(validation_frames: int) -> str:
             "the per-axis angular-velocity spread) were chosen automatically on a validation video of another "
             f"seed ({validation_frames} frames): the candidate pair with the highest mean log-likelihood of the "
             "truth. The Bingham filter is not applicable to a symmetric object: one Bingham mode cannot hold "
-            "its equivalent modes.")
+            "its equivalent modes; the particle filter's belief, whose particles settle on one equivalent mode, "
+            "is read modulo the symmetry.")
 
 
 def tracking_table(results) -> str:
@@ -776,7 +811,7 @@ class _TrackSize:
     frames: int
     settings: TrackingSettings
     fit_epochs: int = 60
-    validation_frames: int = 40
+    validation_frames: int = 60
 
 
 def _track_size(tiny: bool, seed: int) -> _TrackSize:

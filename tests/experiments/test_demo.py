@@ -23,7 +23,7 @@ def tiny_demo(tmp_path_factory):
 
 def test_demo_sizes_have_a_separate_validation_video():
     full, tiny = demo.demo_size(False), demo.demo_size(True)
-    assert (full.frames, full.validation_frames) == (60, 40)
+    assert (full.frames, full.validation_frames) == (60, 60)
     assert (tiny.frames, tiny.validation_frames) == (8, 8)
     assert T.VALIDATION_SEED_OFFSET != T.VIDEO_SEED_OFFSET
 

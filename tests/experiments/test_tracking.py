@@ -237,3 +237,19 @@ def test_error_correlation_of_independent_and_constant_errors():
     assert T.error_correlation(flipped, truth, 5, g) == pytest.approx(1.0)
     with pytest.raises(ValueError, match="lag must lie in"):
         T.error_correlation(truth, truth, 400)
+
+
+def test_particle_beliefs_of_a_symmetric_object_are_read_modulo_the_group():
+    from orienttrack.distributions.particles import Particles
+    from orienttrack.symmetry import dihedral
+
+    g = dihedral(4)
+    rng = np.random.default_rng(9)
+    one_mode = Particles(quat.multiply(quat.random(rng=rng), IsotropicBingham(quat.identity(), 200.0).sample(
+        300, rng=rng)))
+    (sym,) = T.as_symmetric_estimate([one_mode], T.Variant("particle"), g)
+    q = quat.random(5, rng=rng)
+    for e in g.elements:  # the density is the same at every equivalent rotation
+        np.testing.assert_allclose(sym.log_prob(quat.multiply(q, e)), sym.log_prob(q), atol=1e-9)
+    assert T.as_symmetric_estimate([one_mode], T.Variant("particle"), None)[0] is one_mode
+    assert T.as_symmetric_estimate([one_mode], T.Variant("histogram"), g)[0] is one_mode
