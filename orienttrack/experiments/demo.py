@@ -64,9 +64,13 @@ READING_TEXT = (
     "narrow process noise) trails the moving object by several frames and carries old errors forward, a short "
     "one stays close to the per-frame estimate. So a random-walk filter cannot do much better than a good "
     "per-frame estimator; it damps isolated failures of single frames (spikes in the error plot) and can "
-    "still lose a few degrees to lag. The smoother also uses later frames and cuts the lag; given the known "
-    "motion a filter aligns the frames and averages many different views: those rows show what fusion buys "
-    "when its assumptions hold.")
+    "still lose a few degrees to lag. The smoother also uses later frames and cuts the lag. Given the known "
+    "motion a filter aligns the frames and averages different views: that helps where the per-frame error "
+    "changes with the view, not where the estimator has a persistent bias, and a process noise narrower than "
+    "the histogram grid's spacing leaves that filter unable to move off a wrong cell. One 60-frame video is a "
+    "single correlated walk, and the base estimator is retrained within a time budget, so these rows move "
+    "by several degrees from one fresh run to the next; the lags and the correlation below are the stable "
+    "part of the picture.")
 
 
 def evidence_text(results) -> str:
