@@ -360,8 +360,8 @@ class ParticleFilter(Filter):
 
     @property
     def effective_sample_size(self) -> float:
-        """``1 / Σ w_i²``."""
-        return float(1.0 / np.dot(self._w, self._w))
+        """``1 / Σ w_i²`` (summed by einsum: a threaded BLAS dot can stall on busy cores)."""
+        return float(1.0 / np.einsum("i,i->", self._w, self._w))
 
     @property
     def belief(self) -> Particles:
