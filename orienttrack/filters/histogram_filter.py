@@ -39,6 +39,7 @@ from ..distributions.histogram import GridHistogram, diffusion_kernel
 from ..distributions.uniform import Uniform
 from ..grids import Grid
 from .base import Filter, as_delta, as_deltas
+from .grid_noise import grid_matched_noise
 
 __all__ = ["HistogramFilter"]
 
@@ -90,18 +91,24 @@ class HistogramFilter(Filter):
         Neighbours interpolated by the belief's density (see ``GridHistogram``).
     tol : float
         Relative truncation of the diffusion kernels.
+    match_noise : bool
+        Diffuse with the grid-matched noise of :func:`~orienttrack.filters.grid_noise.grid_matched_noise`
+        (default): an isotropic Bingham noise about the identity that is narrow against the
+        grid spacing is replaced by the one whose kernel on this grid has the noise's mean
+        squared step angle. ``False`` samples the given noise's density at the vertices as is.
 
     Notes
     -----
-    The grid must resolve the noise and the likelihoods (spacing well below their
-    ``sqrt(2/kappa)``): level 2 has a mean nearest-vertex distance of 7.8 degrees, level 3
-    of 3.9 degrees. A noise narrower than the spacing moves no mass (each column of the
-    kernel keeps at least its nearest vertex), so the filter then behaves as if there were
-    no process noise.
+    The grid must resolve the likelihoods (spacing well below their ``sqrt(2/kappa)``):
+    level 2 has a mean nearest-vertex distance of 7.8 degrees, level 3 of 3.9 degrees. The
+    point-sampled kernel of a noise narrower than the spacing is far too narrow (at level 2
+    an isotropic noise of kappa 400, a mean squared step of 49 deg², moves almost no mass);
+    with ``match_noise`` the kernel keeps the noise's spread, so the belief broadens over a
+    sequence as the true random walk does. Other noise kinds are used as given.
     """
 
     def __init__(self, prior=None, grid=None, noise=None, outlier_weight=None, frame: str = "body",
-                 k: int = 4, tol: float = 1e-6):
+                 k: int = 4, tol: float = 1e-6, match_noise: bool = True):
         super().__init__(noise=noise, outlier_weight=outlier_weight, frame=frame)
         if prior is None:
             prior = Uniform()
@@ -115,9 +122,12 @@ class HistogramFilter(Filter):
             raise TypeError(f"grid must be an orienttrack.grids.Grid, got {type(grid).__name__}")
         if not (isinstance(tol, float) and 0.0 < tol < 1.0):
             raise ValueError(f"tol must be a float in (0, 1), got {tol!r}")
+        if not isinstance(match_noise, bool):
+            raise TypeError(f"match_noise must be a bool, got {type(match_noise).__name__}")
         self.grid = grid
         self.k = k
         self.tol = tol
+        self.match_noise = match_noise
         self._left = Q.identity()
         self._right = Q.identity()
         self._probs = self._tabulate(prior)
@@ -166,6 +176,8 @@ class HistogramFilter(Filter):
     # --------------------------------------------------------------- predict
     def _kernel(self, noise, frame, left, right):
         """Transition matrix on the base grid for ``noise`` in ``frame`` with the current frame."""
+        if self.match_noise:
+            noise = grid_matched_noise(self.grid, noise)
         if frame == "body":
             return diffusion_kernel(self.grid, _conjugated(noise, Q.conjugate(right)), side="right", tol=self.tol)
         return diffusion_kernel(self.grid, _conjugated(noise, left), side="left", tol=self.tol)

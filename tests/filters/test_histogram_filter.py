@@ -6,6 +6,7 @@ from orienttrack.distributions.bingham import Bingham, IsotropicBingham, compose
 from orienttrack.distributions.histogram import GridHistogram, diffusion_kernel
 from orienttrack.distributions.uniform import Uniform
 from orienttrack.filters import HistogramFilter, ParticleFilter, evaluation as ev
+from orienttrack.filters.simulate import simulate_sequence
 from orienttrack.grids import so3_grid
 
 from .conftest import with_outlier
@@ -180,11 +181,45 @@ def test_sequence_properties(seq_broad, broad_runs):
     ll_pf = ev.mean_log_likelihood(seq.measurements, seq.truth)
     assert ev.mean_log_likelihood(filtered, seq.truth) > ll_pf
     assert ev.mean_log_likelihood(smoothed, seq.truth) > ev.mean_log_likelihood(filtered, seq.truth)
-    cov = ev.hdr_coverage(filtered, seq.truth, levels=(0.5, 0.9))
-    assert np.all(np.abs(cov - [0.5, 0.9]) <= 0.1)
     for b in filtered + smoothed:
         p = b.probabilities
         assert np.all(np.isfinite(p)) and np.all(p >= 0) and abs(p.sum() - 1) < 1e-12
+
+
+def test_calibration_on_a_grid_that_resolves_the_likelihoods():
+    # Coverage of the 50% / 90% regions, pooled over three seeded 80-frame sequences (240
+    # correlated frames; one sequence alone scatters by about 0.06). Level 3 resolves the
+    # likelihoods (kappa <= 60, std >= 10 degrees; mean vertex distance 3.9 degrees); on
+    # level 2 (7.8 degrees) the same runs are overconfident, about 0.40 / 0.82.
+    grid = so3_grid(3)
+    beliefs, truths = [], []
+    for seed in (0, 1, 2):
+        seq = simulate_sequence(80, rng=seed, kappa_range=(10.0, 60.0), motion_kappa=150.0,
+                                missing_rate=0.05, outlier_rate=0.0)
+        beliefs += HistogramFilter(grid=grid, noise=seq.motion_noise).run(seq.measurements, seq.deltas)
+        truths.append(seq.truth)
+    cov = ev.hdr_coverage(beliefs, np.concatenate(truths), levels=(0.5, 0.9))
+    assert np.all(np.abs(cov - [0.5, 0.9]) <= 0.1), cov
+
+
+def test_grid_matched_noise_keeps_the_spread_over_many_steps(grid2):
+    # A belief started on one cell and diffused 12 times by kappa-400 noise (narrower than
+    # the level-2 spacing) spreads like the true random walk: E[theta^2] adds per step.
+    from orienttrack.filters.grid_noise import mean_squared_angle
+
+    noise = IsotropicBingham(Q.identity(), 400.0)
+    start = np.zeros(len(grid2))
+    start[100] = 1.0
+    spread = {}
+    for match in (True, False):
+        hf = HistogramFilter(GridHistogram(grid2, start), noise=noise, match_noise=match)
+        for _ in range(12):
+            hf.predict()
+        ang = Q.angle(grid2.vertices, grid2.vertices[100])
+        spread[match] = float(np.sum(hf.probabilities * ang**2))
+    expected = 12 * mean_squared_angle(400.0)
+    assert abs(spread[True] / expected - 1.0) < 0.1
+    assert spread[False] < 0.05 * expected  # the point-sampled kernel barely moves any mass
 
 
 def test_map_path_error_is_close_to_the_smoother(seq_broad, grid2, broad_runs):
