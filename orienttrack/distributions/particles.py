@@ -419,7 +419,13 @@ class Particles(Distribution):
 
     @classmethod
     def _from_state(cls, state: dict) -> "Particles":
-        return cls(state["quats"], state["weights"], bandwidth=state.get("bandwidth"))
+        fresh = cls(state["quats"], state["weights"], bandwidth=state.get("bandwidth"))
+        # The stored rotations are already unit and canonical; rescaling them again can move
+        # a coordinate by one rounding step, so keep them bit for bit once validated.
+        stored = np.asarray(state["quats"], dtype=float)
+        if stored.shape == fresh._q.shape and np.max(np.abs(stored - fresh._q)) <= 1e-12:
+            fresh._init(stored, fresh._w, fresh._bandwidth_arg)
+        return fresh
 
     def __repr__(self) -> str:
         return f"Particles(n={len(self)}, n_eff={self.effective_sample_size():.4g}, kappa={self._kappa:.4g})"

@@ -28,7 +28,10 @@ def test_odometry_model_holds_exactly():
 
 def test_rates_and_kappa_range():
     seq = simulate_sequence(1000, rng=2, kappa_range=(30.0, 90.0), missing_rate=0.1, outlier_rate=0.05)
-    assert abs(seq.missing.mean() - 0.1) < 0.03 and abs(seq.outliers.mean() - 0.045) < 0.02
+    # Bernoulli rates over 1000 frames: 4-sigma bounds (false-alarm rate about 6e-5 each)
+    n = seq.missing.size
+    assert abs(seq.missing.mean() - 0.1) < 4.0 * np.sqrt(0.1 * 0.9 / n)
+    assert abs(seq.outliers.mean() - 0.045) < 4.0 * np.sqrt(0.045 * 0.955 / n)
     assert not seq.missing[0] and not np.any(seq.missing & seq.outliers)
     assert np.all((seq.kappas >= 30.0) & (seq.kappas <= 90.0))
     assert all((m is None) == miss for m, miss in zip(seq.measurements, seq.missing))
