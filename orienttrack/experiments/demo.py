@@ -69,7 +69,7 @@ READING_TEXT = (
     "changes with the view, not where the estimator has a persistent bias, and a process noise narrower than "
     "the histogram grid's spacing leaves that filter unable to move off a wrong cell. One 60-frame video is a "
     "single correlated walk, and the base estimator is retrained within a time budget, so these rows move "
-    "by several degrees from one fresh run to the next; the lags and the correlation below are the stable "
+    "by several degrees from one fresh run to the next; the error correlation below is the stable "
     "part of the picture.")
 
 
