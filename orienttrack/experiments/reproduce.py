@@ -19,7 +19,7 @@ objects) the pipeline
    comparison with the paper's claims), ``figures/`` and ``results.json`` (every number).
 
 Profiles: ``quick`` (four objects, under ten minutes on two CPU cores), ``full`` (all ten
-objects, 48-pixel images, larger data and budgets; about 90 minutes on two cores) and ``tiny`` (a smoke test
+objects, 48-pixel images, larger data and budgets; about 70 minutes on two cores) and ``tiny`` (a smoke test
 of the pipeline in about a minute; its numbers are meaningless).
 
 No number is made up: if a part of the library is missing the run stops before any work,
@@ -125,7 +125,7 @@ PROFILES = {
                     eval_grid_level=2, hdr_samples=300, video_frames=100,
                     tracking=TrackingSettings(histogram_level=2, n_particles=2000, hdr_samples=300,
                                               likelihood_power=0.1),
-                    expected_minutes=90.0),
+                    expected_minutes=70.0),
 }
 """Named profiles of :func:`run_reproduce`."""
 
