@@ -528,10 +528,11 @@ def fit_bingham_concentrations(moments, *, max_concentration: float = MAX_CONCEN
     ValueError
         If ``moments`` has the wrong shape, is not finite, is negative or does not sum to 1.
     """
+    one = _moments_one(moments)
+    if one is not None:
+        return _fit_one(one, -float(max_concentration), tol, max_iter)
     s_all = _as_moments(moments)
     shape = s_all.shape
-    if shape == (4,):
-        return _fit_one(s_all, -float(max_concentration), tol, max_iter)
     flat = s_all.reshape(-1, 4)
     order = np.argsort(-flat, axis=-1, kind="stable")
     s = np.take_along_axis(flat, order, axis=-1)  # descending
@@ -637,45 +638,61 @@ def _initial_concentrations(s: np.ndarray, lo: float) -> np.ndarray:
     return np.clip(np.where(s[:, 1:] > 0.2, lin, np.minimum(gauss, 0.0)), lo, 0.0)
 
 
-def _fit_one(s_in: np.ndarray, lo: float, tol: float, max_iter: int) -> np.ndarray:
-    """:func:`fit_bingham_concentrations` for one row of moments (4,): the same damped Newton
-    iteration with scalar control flow and the one-row quadrature.
+def _fit_one(s_in: list, lo: float, tol: float, max_iter: int) -> np.ndarray:
+    """:func:`fit_bingham_concentrations` for one row of moments (four floats, validated): the
+    same damped Newton iteration with scalar control flow and the one-row quadrature.
 
     Three equal smallest moments (within 1e-14) are an isotropic Bingham: the Newton
     iteration then starts from the 1-D closed-form solution (:func:`fit_isotropic_concentration`),
     which it usually accepts at once (that solution is accurate in the largest moment; the
     Newton check makes it accurate relative to the small ones too).
     """
-    order = np.argsort(-s_in, kind="stable")
-    s = s_in[order]
-    Z_sorted = np.zeros(4)
+    order = sorted(range(4), key=s_in.__getitem__, reverse=True)  # stable, descending
+    s = [s_in[i] for i in order]
     start = None
     if s[1] - s[3] <= 1e-14 and s[0] > s[1]:
-        start = [-float(fit_isotropic_concentration(s[0], max_concentration=-lo))] * 3
-    Z_sorted[1:] = _newton_one(s, lo, tol, max_iter, start)
+        start = [-_fit_isotropic_one(s[0], False, -lo)] * 3
+    Z = [0.0, *_newton_one(s, lo, tol, max_iter, start)]
     for i in range(3):  # exactly equal targets -> exactly equal concentrations
         for j in range(i + 1, 4):
             if s[i] == s[j]:
-                Z_sorted[i] = Z_sorted[j] = 0.5 * (Z_sorted[i] + Z_sorted[j])
-    Z_sorted -= Z_sorted.max()
-    np.maximum(Z_sorted, lo, out=Z_sorted)
+                Z[i] = Z[j] = 0.5 * (Z[i] + Z[j])
+    top = max(Z)
     out = np.empty(4)
-    out[order] = Z_sorted
+    out[order] = [max(z - top, lo) for z in Z]
     return out
 
 
-def _newton_one(s: np.ndarray, lo: float, tol: float, max_iter: int, start=None) -> np.ndarray:
-    """Damped Newton for one descending row ``s`` (4,): ``z_2..z_4`` with ``z_1 = 0``.
+def _moments_one(moments):
+    """Four validated, renormalised floats for one row of moments (4,), or ``None``."""
+    if not (isinstance(moments, np.ndarray) and moments.shape == (4,) and moments.dtype == np.float64):
+        return None
+    m = moments.tolist()
+    if not all(map(math.isfinite, m)):
+        raise ValueError("moments must be finite (found NaN or inf)")
+    if min(m) < -1e-12:
+        raise ValueError("moments must be non-negative (eigenvalues of a scatter matrix)")
+    if abs(m[0] + m[1] + m[2] + m[3] - 1.0) > 1e-8:
+        raise ValueError("moments must sum to 1 along the last axis (within 1e-8)")
+    m = [max(v, 0.0) for v in m]
+    total = m[0] + m[1] + m[2] + m[3]
+    return [v / total for v in m]
+
+
+def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> list:
+    """Damped Newton for one descending row ``s`` (four floats): ``z_2..z_4`` with ``z_1 = 0``.
 
     ``start`` (three floats) replaces :func:`_initial_concentrations` as the first iterate.
 
     The iterates stay in descending order for descending targets in practice; each is then
     evaluated by the one-row quadrature directly (the general path otherwise).
     """
-    t = s[1:]
-    tl = t.tolist()
+    tl = list(s[1:])
+    t = np.array(tl)
     thresh = [tol * ti + 1e-15 for ti in tl]
-    y = _initial_concentrations(s[None], lo)[0].tolist() if start is None else [max(v, lo) for v in start]
+    if start is None:  # _initial_concentrations, in floats
+        start = [12.0 * (si - s[0]) if si > 0.2 else (min(-0.5 / si - 0.5, 0.0) if si > 0.0 else lo) for si in tl]
+    y = [min(max(v, lo), 0.0) for v in start]
 
     def evaluate(yv):
         if 0.0 >= yv[0] >= yv[1] >= yv[2]:
@@ -712,7 +729,7 @@ def _newton_one(s: np.ndarray, lo: float, tol: float, max_iter: int, start=None)
             step_len *= 0.5
         y = trial
         f, g, H = evaluate(y)
-    return np.maximum(np.array(y), lo)
+    return [max(v, lo) for v in y]
 
 
 def _newton_step(H: np.ndarray, g: list, free: list) -> list:
