@@ -118,6 +118,7 @@ class Bingham(Distribution):
         self._Z = np.array(Z, dtype=float)
         self._M.flags.writeable = False
         self._Z.flags.writeable = False
+        self._Z_and_ones = np.stack([self._Z, np.ones(4)], axis=1)  # (4, 2), for log_prob
         self._log_norm = None if log_norm is None else float(log_norm)  # computed on first use
         self._moments = None  # likewise
         self._A = (self._M * self._Z) @ self._M.T if A is None else A
@@ -169,11 +170,19 @@ class Bingham(Distribution):
         # projections on the principal axes: Σ z_i (M_iᵀq)^2 with z <= 0 has no cancellation,
         # unlike qᵀAq, which loses digits at high concentration. M is orthogonal, so the
         # squared projections also give |q|^2 for the unit check and the exact rescaling.
+        # One BLAS product against [Z, 1] gives both Σ z_i p_i² and |q|² = Σ p_i².
         proj = q @ self._M
-        p2 = proj * proj
-        n2 = p2.sum(axis=-1)
+        np.multiply(proj, proj, out=proj)
+        r = proj @ self._Z_and_ones
+        n2 = r[..., 1]
         Q.check_unit_norm2(q, n2)
-        return (_LOG2 - self.log_normalizer) + (p2 @ self._Z) / n2
+        out = r[..., 0] / n2
+        out += _LOG2 - self.log_normalizer
+        return out
+
+    def prob(self, q) -> np.ndarray:
+        out = self.log_prob(q)
+        return np.exp(out, out=out) if isinstance(out, np.ndarray) and out.ndim else np.exp(out)
 
     def sample(self, n, rng=None) -> np.ndarray:
         return sample_bingham(self._M, self._Z, n, rng=rng)
