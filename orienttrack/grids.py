@@ -244,8 +244,8 @@ _CELL_MAX_VERTICES = 1 << 15
 _CELL_MAX_K = 8
 #: At most this many cells (4 m^3).
 _CELL_MAX_CELLS = 1 << 19
-#: Queries per vectorised block.
-_CELL_CHUNK = 2048
+#: Queries per block (two threads share the blocks; smaller blocks lose to lock contention).
+_CELL_CHUNK = 8192
 #: Threads answering blocks.
 _CELL_THREADS = 2
 # The three coordinates other than the largest one, per hypercube face.
