@@ -54,6 +54,7 @@ _N_NODES = 48
 _SCALE = 2.5  # sinh-map scale, in units of the peak width 1/sqrt(c)
 _TRUNC = 36.0  # integrate only where e^{-v d} >= e^{-36}
 _MU_MIN = 0.05
+_FINAL_STEP = 1e-7  # one-row fit: a Newton step this small (relative) ends the iteration
 _CHUNK = 2048
 _ASYMPTOTIC_FROM = 200.0  # above it Bessel differences use their asymptotic series
 
@@ -683,6 +684,9 @@ def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> li
     """Damped Newton for one descending row ``s`` (four floats): ``z_2..z_4`` with ``z_1 = 0``.
 
     ``start`` (three floats) replaces :func:`_initial_concentrations` as the first iterate.
+    After a full Newton step, a next step below ``_FINAL_STEP`` relative is taken without
+    evaluating its end point: Newton's quadratic convergence leaves a residual of the order
+    of its square there, many orders below ``tol``.
 
     The iterates stay in descending order for descending targets in practice; each is then
     evaluated by the one-row quadrature directly (the general path otherwise).
@@ -709,16 +713,21 @@ def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> li
         return float(bingham_log_normalizer(np.array([0.0, *yv]))) - (tl[0] * yv[0] + tl[1] * yv[1] + tl[2] * yv[2])
 
     f, g, H = evaluate(y)
+    quadratic = False  # the last step was a full Newton step
     for _ in range(max_iter):
         free = [not (y[i] <= lo and g[i] > 0) for i in range(3)]
         if all(abs(g[i]) <= thresh[i] or not free[i] for i in range(3)):
             break
         step = _newton_step(H, g, free)
+        trial = [max(y[i] + step[i], lo) for i in range(3)]
+        if quadratic and all(abs(step[i]) <= _FINAL_STEP * (1.0 + abs(y[i])) for i in range(3)):
+            y = trial  # in the quadratic regime the residual after this step is ~ step², far below tol
+            break
         slope = sum(g[i] * step[i] for i in range(3) if free[i])
         accept = f + 1e-13 * abs(f)
-        trial = [max(y[i] + step[i], lo) for i in range(3)]
         f1, g1, H1 = evaluate(trial)
-        if f1 <= accept + 1e-4 * slope:
+        quadratic = f1 <= accept + 1e-4 * slope
+        if quadratic:
             y, f, g, H = trial, f1, g1, H1
             continue
         step_len = 0.5
