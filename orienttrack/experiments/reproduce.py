@@ -41,8 +41,7 @@ from .figures import filtering_figure, grouped_bar_figure, heatmap_figure
 from .pipeline import (BaseEstimatorSettings, Progress, base_estimator, estimator_inputs, evaluate_method,
                        fit_method, grid_features, scene_settings, torch_threads)
 from .report import Report, markdown_table, score_table
-from .tracking import (KNOWN_MOTION_FILTERS, TrackingSettings, default_method, method_text, track_video,
-                       tracking_figure, tracking_table)
+from .tracking import TrackingSettings, default_method, track_video, tracking_figure, tracking_table
 
 __all__ = ["Profile", "PROFILES", "ObjectResult", "preflight", "run_object", "run_reproduce", "PAPER_CLAIMS",
            "TABLE1_ORDER", "FILTERING_THRESHOLDS"]
@@ -502,9 +501,11 @@ def _write_report(report: Report, profile: Profile, results, methods, tracking_r
     if tracking_results:
         report.heading("Filters on videos")
         report.text("Per-frame distributions of the learned estimator (Bingham Regression for the non-symmetric "
-                    "object, Learned Comparison for the symmetric one) fused by each filter (outlier weight "
-                    f"{profile.tracking.outlier_weight:g}). " + method_text(profile.video_frames)
-                    + " Errors are symmetric rotation angles of the mode. " + _video_caveat(results, tracking_results))
+                    "object, Learned Comparison for the symmetric one) fused by each filter with a random-walk "
+                    "motion model (process noise from the video's mean angular speed, outlier weight "
+                    f"{profile.tracking.outlier_weight:g}, each frame's likelihood raised to the power "
+                    f"{profile.tracking.likelihood_power:g} because consecutive frames' errors are correlated). "
+                    "Errors are symmetric rotation angles of the mode. " + _video_caveat(results, tracking_results))
         report.table(tracking_table(tracking_results))
         for tr in tracking_results:
             fig = tracking_figure(tr, report.figure_dir / f"tracking-{tr.object_name}.png")
@@ -618,17 +619,9 @@ def _tracking_section(results, profile: Profile, seed: int, cache: bool, log: Pr
         video = data.make_video(r.name, n_frames=profile.video_frames, seed=seed + 100, size=profile.base.image_size,
                                 occlusion_events=1 if profile.video_frames >= 20 else 0,
                                 settings=scene_settings(profile.base.scene), cache=cache)
-        check = data.make_video(r.name, n_frames=profile.video_frames, seed=seed + 300, size=profile.base.image_size,
-                                occlusion_events=1 if profile.video_frames >= 20 else 0,
-                                settings=scene_settings(profile.base.scene), cache=cache)
-
-        def estimates(v):
-            rec = estimator_inputs(r.net, v.frames, mc_dropout=0, seed=seed)
-            return predict_method(method, r.fitted[key], rec, grid_features_eval=r.grid_features_eval)
-
-        out.append(track_video(video, estimates(video), obj, method=key, settings=profile.tracking, seed=seed,
-                               progress=log, smoother=True, known_motion=KNOWN_MOTION_FILTERS,
-                               validation=(check, estimates(check))))
+        rec = estimator_inputs(r.net, video.frames, mc_dropout=0, seed=seed)
+        dists = predict_method(method, r.fitted[key], rec, grid_features_eval=r.grid_features_eval)
+        out.append(track_video(video, dists, obj, method=key, settings=profile.tracking, seed=seed, progress=log))
     return out
 
 
