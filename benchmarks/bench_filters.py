@@ -274,11 +274,13 @@ def _particle_rows(rows):
     noise = IsotropicBingham(Q.identity(), 400.0)
     like_b = IsotropicBingham(Q.from_rotvec([0.1, 0.2, 0.3]), 100.0)
     hist_like = GridHistogram.from_distribution(like_b, so3_grid(2))
+    cell_like = GridHistogram(hist_like.grid, hist_like.probabilities, k=1)
     delta = Q.from_rotvec([0.01, 0.02, 0.0])
     for n in (10_000, 100_000):
         prior = IsotropicBingham(Q.from_rotvec([0.1, 0.2, 0.3]), 50.0)
         pf = ParticleFilter(prior, n_particles=n, noise=noise, rng=0)
-        for label, like in (("Bingham likelihood", like_b), ("histogram likelihood (level 2)", hist_like)):
+        for label, like in (("Bingham likelihood", like_b), ("histogram likelihood (level 2, k = 4 interpolation)", hist_like),
+                            ("histogram likelihood (level 2, k = 1, the cell's value)", cell_like)):
             parts = {"predict": [], "update": []}
 
             def step(like=like):
