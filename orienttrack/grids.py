@@ -167,8 +167,9 @@ class Grid:
         queries (``k <= 8``) build a cell table once (:class:`_CellIndex`; 2 to 4 seconds
         at levels 2 and 3, and ``4 m^3 x width`` int16 entries, 10 MiB at level 2 and
         31 MiB at level 3 of :func:`so3_grid`) and answer large batches through it on two
-        threads, about 5 (level 2) and 2 (level 3) times faster than the KD-tree for
-        uniformly random queries with ``k = 4``. It returns the same indices and
+        threads, about 2.2 (level 2) and 2.0 (level 3) times faster than the threaded
+        KD-tree for 10^5 uniformly random queries with ``k = 4`` (34 / 59 ms against 77 /
+        116 ms on two idle cores). It returns the same indices and
         bit-identical distances, except that exactly tied neighbours may come in another
         order.
         """
