@@ -114,6 +114,16 @@ class _NonNeuralEstimator(Estimator):
         return {}
 
 
+class _SharedKappaEstimator(_NonNeuralEstimator):
+    """Non-neural estimators whose fitted state is one shared concentration ``kappa``."""
+
+    def _get_state(self):
+        return {}, {"kappa": self.kappa}
+
+    def _set_state(self, tensors, meta):
+        self.kappa = float(meta["kappa"])
+
+
 # ------------------------------------------------------------------------ uniform
 
 
@@ -149,7 +159,7 @@ class UniformEstimator(_NonNeuralEstimator):
 
 
 @register_estimator
-class FixedIsotropicBingham(_NonNeuralEstimator):
+class FixedIsotropicBingham(_SharedKappaEstimator):
     """``IsotropicBingham(point, kappa)`` with a single ``kappa`` for all frames.
 
     ``kappa`` maximises the validation log-likelihood over ``2**search_m`` candidates of a
@@ -200,18 +210,12 @@ class FixedIsotropicBingham(_NonNeuralEstimator):
         batch = self._check_batch(batch, need_truth=True)
         return _iso_log_likelihood(batch.truth, batch.point, self.kappa)
 
-    def _get_state(self):
-        return {}, {"kappa": self.kappa}
-
-    def _set_state(self, tensors, meta):
-        self.kappa = float(meta["kappa"])
-
 
 # ------------------------------------------------------------ mixture of Binghams
 
 
 @register_estimator
-class IsotropicBinghamMixture(_NonNeuralEstimator):
+class IsotropicBinghamMixture(_SharedKappaEstimator):
     """Mixture of isotropic Binghams on the hypotheses, weighted by normalised confidences.
 
     Frame ``i`` gets ``Σ_h c_ih / Σ_h c_ih · IsotropicBingham(hypotheses[i, h], kappa)``
@@ -263,12 +267,6 @@ class IsotropicBinghamMixture(_NonNeuralEstimator):
         self._check_fitted()
         batch = self._check_batch(batch, need_truth=True)
         return self._mixture_ll(batch, self.kappa)
-
-    def _get_state(self):
-        return {}, {"kappa": self.kappa}
-
-    def _set_state(self, tensors, meta):
-        self.kappa = float(meta["kappa"])
 
 
 # -------------------------------------------------------------------- MC dropout
