@@ -245,38 +245,36 @@ def _orbit(elements: np.ndarray, point) -> np.ndarray:
     return _unique_rows(pts)
 
 
+def _regular_polyhedron(name: str, group, verts, count: int, color, description: str):
+    """Convex hull of ``verts`` (unit directions, ``count`` of them) at circumradius 60 mm."""
+    if len(verts) != count:
+        raise RuntimeError(f"{name}: the symmetry group gives {len(verts)} vertex directions, expected {count}")
+    return _finalize(name, meshes.convex_hull(0.060 * verts, color), group, description)
+
+
 def _tetrahedron():
     from .. import symmetry as sym
 
     g = sym.tetrahedral()
-    ax = _axes_of_order(g.elements, 3)
-    verts = _orbit(g.elements, ax[0])
-    if len(verts) != 4:
-        raise RuntimeError("tetrahedral group does not give a 4-vertex orbit")
-    mesh = meshes.convex_hull(0.060 * verts, (0.30, 0.70, 0.85))
-    return _finalize("tetrahedron", mesh, g, "regular tetrahedron, circumradius 60 mm (tetrahedral, 12)")
+    verts = _orbit(g.elements, _axes_of_order(g.elements, 3)[0])
+    return _regular_polyhedron("tetrahedron", g, verts, 4, (0.30, 0.70, 0.85),
+                               "regular tetrahedron, circumradius 60 mm (tetrahedral, 12)")
 
 
 def _cube():
     from .. import symmetry as sym
 
     g = sym.octahedral()
-    verts = _axes_of_order(g.elements, 3)
-    if len(verts) != 8:
-        raise RuntimeError("octahedral group does not give 8 three-fold axis directions")
-    mesh = meshes.convex_hull(0.060 * verts, (0.85, 0.45, 0.30))
-    return _finalize("cube", mesh, g, "cube, circumradius 60 mm (octahedral, 24)")
+    return _regular_polyhedron("cube", g, _axes_of_order(g.elements, 3), 8, (0.85, 0.45, 0.30),
+                               "cube, circumradius 60 mm (octahedral, 24)")
 
 
 def _icosahedron():
     from .. import symmetry as sym
 
     g = sym.icosahedral()
-    verts = _axes_of_order(g.elements, 5)
-    if len(verts) != 12:
-        raise RuntimeError("icosahedral group does not give 12 five-fold axis directions")
-    mesh = meshes.convex_hull(0.060 * verts, (0.55, 0.80, 0.35))
-    return _finalize("icosahedron", mesh, g, "regular icosahedron, circumradius 60 mm (icosahedral, 60)")
+    return _regular_polyhedron("icosahedron", g, _axes_of_order(g.elements, 5), 12, (0.55, 0.80, 0.35),
+                               "regular icosahedron, circumradius 60 mm (icosahedral, 60)")
 
 
 def _cone():
