@@ -694,8 +694,8 @@ def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> li
     tl = list(s[1:])
     t = np.array(tl)
     thresh = [tol * ti + 1e-15 for ti in tl]
-    if start is None:  # _initial_concentrations, in floats
-        start = [12.0 * (si - s[0]) if si > 0.2 else (min(-0.5 / si - 0.5, 0.0) if si > 0.0 else lo) for si in tl]
+    if start is None:
+        start = _initial_concentrations(np.array(s)[None], lo)[0].tolist()
     y = [min(max(v, lo), 0.0) for v in start]
 
     def evaluate(yv):
