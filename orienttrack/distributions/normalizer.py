@@ -61,8 +61,9 @@ _ASYMPTOTIC_FROM = 200.0  # above it Bessel differences use their asymptotic ser
 
 # --------------------------------------------------------------------------- helpers
 @lru_cache(maxsize=None)
-def _gauss_legendre_01():
-    x, w = np.polynomial.legendre.leggauss(_N_NODES)
+def _gauss_legendre_01(n: int = _N_NODES):
+    """Gauss–Legendre nodes and weights on [0, 1] (read-only)."""
+    x, w = np.polynomial.legendre.leggauss(n)
     s = 0.5 * (x + 1.0)
     w = 0.5 * w
     s.flags.writeable = False
@@ -228,102 +229,148 @@ def _moment_sums(zs: np.ndarray, hessian: bool):
 # has exactly one ``Z`` (the common case inside fits, compositions and constructors).
 
 
-def _one_nodes(z1: float, z2: float, z3: float, z4: float):
-    """Nodes of one sorted row: ``(a, c, r, base, scale)``.
+# Quadrature rules of the one-Z path are cached: ``sin²Θ = 36/d`` is rounded up to a power
+# of ``2^(1/8)`` (a wider truncation is as exact) and the sinh-map scale ``μ`` to a multiple
+# of ``_MU_STEP``; the node count follows the spread ``z1 - z4`` (fewer nodes where the
+# integrand is smooth). Within a bucket every ``Z`` shares one rule, so a call costs a
+# cache look-up plus the ``Z``-dependent factors; the rounding moves the rule, not its
+# accuracy (compared with the batch path in the tests: a few 1e-15 relative).
+_TAU_PER_OCTAVE = 8
+_MU_STEP = 0.05
+_NODES_BY_SPREAD = ((10.0, 24), (300.0, 32))  # spread <= bound -> nodes; otherwise _N_NODES
 
-    ``r`` (2, 48) holds ``u = cos²θ`` and ``v = sin²θ`` at the nodes; ``J = scale * Σ base ...``.
+
+@lru_cache(maxsize=1024)
+def _one_rule(k_tau: int, j_mu: int, n: int):
+    """Nodes of the cached rule ``(k_tau, j_mu, n)``: ``(r, base0)``, read-only.
+
+    ``sin²Θ = 2^(-k_tau/8)``, ``μ = j_mu * _MU_STEP``, ``n`` Gauss–Legendre nodes in ``s``;
+    ``r`` (2, n) holds ``u = cos²θ`` and ``v = sin²θ``, and ``base0`` (n,) the weights with
+    the Jacobian, ``2 w sinθ cosθ dθ/ds``, so that ``J = Σ base0 e^{-v d} i0e(u a) i0e(v c)``.
     """
-    s, w = _gauss_legendre_01()
+    s, w = _gauss_legendre_01(n)
+    theta_max = math.asin(math.sqrt(2.0 ** (-k_tau / _TAU_PER_OCTAVE)))
+    mu = j_mu * _MU_STEP
+    sinh_mu = math.sinh(mu)
+    theta = np.sinh(mu * s) * (theta_max / sinh_mu)
+    st = np.sin(theta)
+    ct = np.cos(theta)
+    r = np.stack([ct * ct, st * st])
+    base0 = (2.0 * theta_max * mu / sinh_mu) * w * np.cosh(mu * s) * st * ct
+    r.flags.writeable = False
+    base0.flags.writeable = False
+    return r, base0
+
+
+def _one_nodes(z1: float, z2: float, z3: float, z4: float):
+    """Nodes of one sorted row: ``(a, c, r, base)``.
+
+    ``r`` (2, n) holds ``u = cos²θ`` and ``v = sin²θ`` at the nodes (read-only, shared by
+    the rule's bucket) and ``J = Σ base i0e(u a) i0e(v c)``.
+    """
     a = 0.5 * (z1 - z2)
     c = 0.5 * (z3 - z4)
     d = z1 - z3
-    theta_max = math.asin(math.sqrt(_TRUNC / max(d, _TRUNC)))
-    mu = max(math.asinh(theta_max * math.sqrt(c) / _SCALE), _MU_MIN)
-    sinh_mu = math.sinh(mu)
-    ms = mu * s
-    theta = np.sinh(ms)
-    theta *= theta_max / sinh_mu
-    st = np.sin(theta)
-    ct = np.cos(theta)
-    r = np.empty((2, _N_NODES))
-    np.multiply(ct, ct, out=r[0])
-    np.multiply(st, st, out=r[1])
-    base = np.cosh(ms)
-    base *= st
-    base *= ct
-    base *= w
-    e = r[1] * -d
-    np.exp(e, out=e)
-    base *= e
-    return a, c, r, base, 2.0 * theta_max * mu / sinh_mu
+    k_tau = int(_TAU_PER_OCTAVE * math.log2(d / _TRUNC)) if d > _TRUNC else 0
+    theta_max = _THETA_MAX[k_tau] if k_tau < len(_THETA_MAX) else _theta_max(k_tau)
+    mu = math.asinh(theta_max * math.sqrt(c) / _SCALE)
+    j_mu = max(round(mu / _MU_STEP), 1)
+    spread = z1 - z4
+    n = _N_NODES
+    for bound, count in _NODES_BY_SPREAD:
+        if spread <= bound:
+            n = count
+            break
+    r, base0 = _one_rule(k_tau, j_mu, n)
+    base = r[1] * -d
+    np.exp(base, out=base)
+    base *= base0
+    return a, c, r, base
+
+
+def _theta_max(k_tau: int) -> float:
+    """``Θ`` of the truncation bucket ``k_tau``: ``sin²Θ = 2^(-k_tau/8)``."""
+    return math.asin(math.sqrt(2.0 ** (-k_tau / _TAU_PER_OCTAVE)))
+
+
+_THETA_MAX = tuple(_theta_max(k) for k in range(256))
 
 
 def _one_log_normalizer(z1: float, z2: float, z3: float, z4: float) -> float:
     """``log F`` of one sorted row (``z1 >= z2 >= z3 >= z4``)."""
-    a, c, r, base, scale = _one_nodes(z1, z2, z3, z4)
-    r[0] *= a
-    r[1] *= c
-    i0e(r, out=r)
-    base *= r[0]
-    return _LOG_2PI2 + z1 + math.log(scale * float(base @ r[1]))
+    a, c, r, base = _one_nodes(z1, z2, z3, z4)
+    x = r * np.array(((a,), (c,)))
+    i0e(x, out=x)
+    base *= x[0]
+    return _LOG_2PI2 + z1 + math.log(float(base @ x[1]))
 
 
-def _one_circle_rows(r: np.ndarray, k: np.ndarray, hessian: bool) -> np.ndarray:
-    """Integrand factors of the two Hopf circles of one row, shape (rows, 2, 48).
+def _one_circle_rows(r: np.ndarray, a: float, c: float, hessian: bool) -> np.ndarray:
+    """Integrand factors of the two Hopf circles of one row, shape (rows, 2, n).
 
-    ``r`` (2, 48) holds the radii² (``u = cos²θ``, ``v = sin²θ``) and ``k`` (2, 1) the
-    circles' concentrations ``a, c >= 0``. With ``x = r k``, rows: ``e^{-x} I0``,
+    ``r`` (2, n) holds the radii² (``u = cos²θ``, ``v = sin²θ``) and ``a, c >= 0`` the
+    circles' concentrations. With ``x = r (a, c)``, rows: ``e^{-x} I0``,
     ``r/2 e^{-x}(I0 + I1)``, ``r/2 e^{-x}(I0 - I1)`` (each circle's two second moments) and,
     with ``hessian``, ``r²/4`` times the fourth-moment factors ``2(I0 + I1) - I1/x``,
-    ``2(I0 - I1) - I1/x``, ``I1/x`` (all scaled by ``e^{-x}``). ``r <= 1``, so ``x <= k``
+    ``2(I0 - I1) - I1/x``, ``I1/x`` (all scaled by ``e^{-x}``). ``r <= 1``, so ``x <= max(a, c)``
     decides once whether the asymptotic forms of the helpers above are needed.
     """
-    x = r * k
-    kmax = float(k.max())
-    A0 = i0e(x)
-    A1 = i1e(x)
-    Am = _i0e_minus_i1e(x, A0, A1) if kmax > _ASYMPTOTIC_FROM else A0 - A1
+    x = r * np.array(((a,), (c,)))
+    kmax = max(a, c)
     out = np.empty((6 if hessian else 3,) + x.shape)
-    out[0] = A0
-    half = 0.5 * r
+    A0 = i0e(x, out=out[0])
+    A1 = i1e(x)
     np.add(A0, A1, out=out[1])
+    if kmax > _ASYMPTOTIC_FROM:
+        out[2] = _i0e_minus_i1e(x, A0, A1)
+    else:
+        np.subtract(A0, A1, out=out[2])
     if hessian:
-        np.multiply(out[1], 2.0, out=out[3])
-    out[1] *= half
-    np.multiply(Am, half, out=out[2])
-    if hessian:
-        if float(x.min()) >= 1e-6:
+        if min(a, c) > 0.0 and float(x.min()) >= 1e-6:
             ax = np.divide(A1, x, out=out[5])
         else:
             out[5] = ax = _i1e_over_x(x, A1)
+        np.multiply(out[1:3], 2.0, out=out[3:5])
+        out[3:5] -= ax
         if kmax > 30.0:
-            out[4] = _fourth_minor(x, Am, ax)
-        else:
-            np.multiply(Am, 2.0, out=out[4])
-            out[4] -= ax
-        out[3] -= ax
-        out[3:] *= half * half
+            out[4] = _fourth_minor(x, out[2], ax)
+    out[1:3] *= 0.5 * r
+    if hessian:
+        out[3:] *= 0.25 * (r * r)
     return out
+
+
+def _one_gram(z1: float, z2: float, z3: float, z4: float, hessian: bool):
+    """``(log F, G)`` of one sorted row: ``G[i, j] = ∫ P_i Q_j / J``, the products of the two
+    circles' factor rows (:func:`_one_circle_rows`) integrated, (6, 6) or (3, 3).
+
+    ``G[1, 0], G[2, 0], G[0, 1], G[0, 2]`` are the moments ``E[q_1²] ... E[q_4²]``; with
+    ``hessian`` the fourth moments are ``E[q_1⁴] = G[3, 0]``, ``E[q_2⁴] = G[4, 0]``,
+    ``E[q_1² q_2²] = G[5, 0]``, ``E[q_3⁴] = G[0, 3]``, ``E[q_4⁴] = G[0, 4]``,
+    ``E[q_3² q_4²] = G[0, 5]`` and ``E[q_i² q_j²] = G[i, j - 2]`` across the circles.
+    """
+    a, c, r, base = _one_nodes(z1, z2, z3, z4)
+    rows = _one_circle_rows(r, a, c, hessian)
+    P = rows[:, 0]
+    P *= base
+    G = P @ rows[:, 1].T
+    J = float(G[0, 0])
+    G /= J
+    return _LOG_2PI2 + z1 + math.log(J), G
+
+
+# flat indices of G (6, 6) holding the moments and the fourth moments, see _one_gram
+_MOMENT_INDEX = np.array([6, 12, 1, 2])
+_FOURTH_INDEX = np.array([[18, 30, 7, 8], [30, 24, 13, 14], [7, 13, 3, 5], [8, 14, 5, 4]])
 
 
 def _one_moment_sums(z1: float, z2: float, z3: float, z4: float, hessian: bool):
     """``(log F, m, S)`` of one sorted row; ``S`` (4, 4) the fourth moments or ``None``."""
-    a, c, r, base, scale = _one_nodes(z1, z2, z3, z4)
-    rows = _one_circle_rows(r, np.array([[a], [c]]), hessian)
-    P = rows[:, 0]
-    P *= base
-    G = P @ rows[:, 1].T
-    J = G[0, 0]
-    G /= J
-    m = np.array([G[1, 0], G[2, 0], G[0, 1], G[0, 2]])
-    log_F = _LOG_2PI2 + z1 + math.log(scale * J)
+    log_F, G = _one_gram(z1, z2, z3, z4, hessian)
     if not hessian:
-        return log_F, m, None
-    S = np.array([[G[3, 0], G[5, 0], G[1, 1], G[1, 2]],
-                  [G[5, 0], G[4, 0], G[2, 1], G[2, 2]],
-                  [G[1, 1], G[2, 1], G[0, 3], G[0, 5]],
-                  [G[1, 2], G[2, 2], G[0, 5], G[0, 4]]])
-    return log_F, m, S
+        return log_F, G.ravel()[[3, 6, 1, 2]], None
+    flat = G.ravel()
+    return log_F, flat[_MOMENT_INDEX], flat[_FOURTH_INDEX]
 
 
 def _hessian_from_fourth(S: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -643,17 +690,24 @@ def _fit_one(s_in: list, lo: float, tol: float, max_iter: int) -> np.ndarray:
     """:func:`fit_bingham_concentrations` for one row of moments (four floats, validated): the
     same damped Newton iteration with scalar control flow and the one-row quadrature.
 
-    Three equal smallest moments (within 1e-14) are an isotropic Bingham: the Newton
-    iteration then starts from the 1-D closed-form solution (:func:`fit_isotropic_concentration`),
-    which it usually accepts at once (that solution is accurate in the largest moment; the
-    Newton check makes it accurate relative to the small ones too).
+    Three equal smallest moments are an isotropic Bingham ``Z = (0, -k, -k, -k)``. Equal to
+    1e-13 relative, ``k`` is solved in closed form (:func:`_fit_isotropic_small_one`, accurate
+    relative to the small moments, so no 4-D quadrature is needed); equal only to 1e-14
+    absolute, the Newton iteration starts from the 1-D solution of the largest moment.
     """
     order = sorted(range(4), key=s_in.__getitem__, reverse=True)  # stable, descending
     s = [s_in[i] for i in order]
     start = None
+    Z = None
     if s[1] - s[3] <= 1e-14 and s[0] > s[1]:
-        start = [-_fit_isotropic_one(s[0], False, -lo)] * 3
-    Z = [0.0, *_newton_one(s, lo, tol, max_iter, start)]
+        if s[1] - s[3] <= 1e-13 * s[3]:
+            k = _fit_isotropic_small_one((s[1] + s[2] + s[3]) / 3.0, -lo, 0.5 * tol)
+            if k is not None:
+                Z = [0.0, -k, -k, -k]
+        if Z is None:
+            start = [-_fit_isotropic_one(s[0], False, -lo)] * 3
+    if Z is None:
+        Z = [0.0, *_newton_one(s, lo, tol, max_iter, start)]
     for i in range(3):  # exactly equal targets -> exactly equal concentrations
         for j in range(i + 1, 4):
             if s[i] == s[j]:
@@ -699,14 +753,19 @@ def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> li
     y = [min(max(v, lo), 0.0) for v in start]
 
     def evaluate(yv):
+        """Objective, gradient (3 floats) and Hessian (3 x 3 nested lists) at ``yv``."""
         if 0.0 >= yv[0] >= yv[1] >= yv[2]:
-            log_F, m, S = _one_moment_sums(0.0, yv[0], yv[1], yv[2], True)
-            mm = m[1:]
-            H = S[1:, 1:] - np.multiply.outer(mm, mm)
+            log_F, G = _one_gram(0.0, yv[0], yv[1], yv[2], True)
+            G = G.tolist()
+            m1, m2, m3 = G[2][0], G[0][1], G[0][2]
+            H = [[G[4][0] - m1 * m1, G[2][1] - m1 * m2, G[2][2] - m1 * m3],
+                 [G[2][1] - m1 * m2, G[0][3] - m2 * m2, G[0][5] - m2 * m3],
+                 [G[2][2] - m1 * m3, G[0][5] - m2 * m3, G[0][4] - m3 * m3]]
+            g = [m1 - tl[0], m2 - tl[1], m3 - tl[2]]
         else:
-            log_F, m, H = bingham_moment_hessian(np.array([0.0, *yv]))
-            mm, H = m[1:], H[1:, 1:]
-        g = (mm - t).tolist()
+            log_F, m, Hs = bingham_moment_hessian(np.array([0.0, *yv]))
+            g = (m[1:] - t).tolist()
+            H = Hs[1:, 1:].tolist()
         return float(log_F) - (tl[0] * yv[0] + tl[1] * yv[1] + tl[2] * yv[2]), g, H
 
     def objective(yv):
@@ -741,14 +800,15 @@ def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> li
     return [max(v, lo) for v in y]
 
 
-def _newton_step(H: np.ndarray, g: list, free: list) -> list:
+def _newton_step(H: list, g: list, free: list) -> list:
     """Newton direction ``-H⁻¹ g`` on the free variables (3 at most), others held at 0.
 
-    Diagonally scaled Cholesky of the free block in Python floats (``H`` is positive
-    definite there); a least-squares solve if it is not numerically.
+    ``H`` (3 x 3 nested lists of floats). Diagonally scaled Cholesky of the free block in
+    Python floats (``H`` is positive definite there); a least-squares solve if it is not
+    numerically.
     """
     idx = [i for i in range(3) if free[i]]
-    Hl = H.tolist()
+    Hl = H
     k = len(idx)
     sc = [1.0 / math.sqrt(max(Hl[i][i], 1e-300)) for i in idx]
     A = [[Hl[idx[r]][idx[c]] * sc[r] * sc[c] for c in range(k)] for r in range(k)]
@@ -936,6 +996,55 @@ def _isotropic_moment_one(kappa: float):
     G2 = G1 + (a2 / y if x >= 0 else -a2 / y)
     r1 = G1 / G
     return 0.5 * r1, max(0.25 * (G2 / G - r1 * r1), 0.0)
+
+
+def _asymptotic_one(x: float, nu_weights: tuple, n_terms: int) -> float:
+    """:func:`_asymptotic` for one float."""
+    acc = 0.0
+    inv = 1.0 / x
+    for coef in _asymptotic_coefficients(nu_weights, n_terms).tolist()[::-1]:
+        acc = acc * inv + coef
+    return acc / math.sqrt(2.0 * math.pi * x)
+
+
+def _isotropic_small_moment_one(kappa: float) -> float:
+    """``t = E[(e·q)²]`` for a unit ``e ⟂ mean`` under ``exp(kappa (mean·q)²)``, ``kappa >= 0``.
+
+    ``t = (1 - m) / 3 = e^{-x}(2 I0 - 2 I1 - I1/x) / (6 e^{-x}(I0 - I1))`` at ``x = kappa/2``,
+    with both differences in stable forms (direct below ``x = 20``, asymptotic series above),
+    so ``t`` keeps its relative accuracy (better than 3e-13) however small.
+    """
+    x = 0.5 * kappa
+    if x < 1e-6:
+        return 0.25 - kappa / 48.0  # dt/dkappa = -Var/3 = -1/48 at kappa = 0
+    a0, a1 = float(i0e(x)), float(i1e(x))
+    am = a0 - a1 if x <= _ASYMPTOTIC_FROM else _asymptotic_one(x, ((0, 1.0), (1, -1.0)), 12)
+    # the direct difference loses up to ~2e-13 (relative) near x = 20; the 40-term series is
+    # accurate to 6e-16 from there on (both checked against mpmath in the tests)
+    fm = 2.0 * am - a1 / x if x <= 20.0 else _asymptotic_one(x, ((0, 1.5), (1, -2.0), (2, 0.5)), 40)
+    return fm / (6.0 * am)
+
+
+def _fit_isotropic_small_one(t: float, K: float, rtol: float):
+    """``kappa`` in ``[0, K]`` whose isotropic Bingham has small moments ``t`` (each of the three
+    axes orthogonal to the mean), to ``rtol`` relative in ``t``; ``None`` if not reached.
+
+    Starts from the 1-D solution for the largest moment ``1 - 3t``
+    (:func:`_fit_isotropic_one`, accurate in absolute terms) and polishes it by Newton steps
+    on :func:`_isotropic_small_moment_one` (slope ``-Var((mean·q)²) / 3``).
+    """
+    kappa = _fit_isotropic_one(1.0 - 3.0 * t, False, K)
+    if kappa >= K or kappa <= 0.0:
+        return kappa
+    for _ in range(6):
+        r = _isotropic_small_moment_one(kappa) - t
+        if abs(r) <= rtol * t + 1e-300:
+            return kappa
+        var = _isotropic_moment_one(kappa)[1]
+        if not var > 0.0:
+            return None
+        kappa = min(max(kappa + 3.0 * r / var, 0.0), K)
+    return None
 
 
 @lru_cache(maxsize=64)

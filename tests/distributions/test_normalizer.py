@@ -148,17 +148,20 @@ def test_batch_shapes_and_no_overflow():
     assert np.all(np.isfinite(m)) and np.all(np.isfinite(H))
     extreme = np.array([[1e6, -1e6, 0, 5e5], [-1e6, -1e6, -1e6, -1e6], [0, 0, 0, -1e7]])
     assert np.all(np.isfinite(bingham_log_normalizer(extreme)))
-    # batched equals one-by-one (the single-Z path sums in another order: a few ulps),
-    # also across the internal chunk size
+    # batched equals one-by-one (the single-Z path uses cached rules of its own: agreement
+    # to the quadrature's accuracy), also across the internal chunk size
     big = rng.normal(scale=50, size=(5000, 4))
     np.testing.assert_allclose(bingham_log_normalizer(big)[[0, 4999, 2048, 2049]],
                                [bingham_log_normalizer(big[i]) for i in (0, 4999, 2048, 2049)],
-                               rtol=4e-16, atol=0)
+                               rtol=1e-14, atol=0)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_single_z_path_matches_batch(seed):
-    # one Z of shape (4,) takes a dedicated small-array path; it must agree with the batch
+    # one Z of shape (4,) takes a dedicated small-array path with cached quadrature rules
+    # (truncation and map scale rounded to buckets, fewer nodes for a small spread); it must
+    # agree with the batch to the accuracy of either (both ~1e-13 in log F against a
+    # 160-node rule, 2e-12 relative in the smallest moments)
     rng = np.random.default_rng(seed)
     Z = -(10.0 ** rng.uniform(-3, 5, size=(200, 4)))
     Z[::5, 1] = Z[::5, 2]  # exact ties
@@ -168,11 +171,11 @@ def test_single_z_path_matches_batch(seed):
     for i in range(Z.shape[0]):
         Li, mi, Hi = bingham_moment_hessian(Z[i])
         assert Li.shape == () and mi.shape == (4,) and Hi.shape == (4, 4)
-        np.testing.assert_allclose(Li, L[i], rtol=1e-15, atol=1e-15)
-        np.testing.assert_allclose(bingham_log_normalizer(Z[i]), L[i], rtol=1e-15, atol=1e-15)
-        np.testing.assert_allclose(mi, m[i], rtol=1e-12, atol=1e-300)
-        np.testing.assert_allclose(bingham_moments(Z[i])[1], mm[i], rtol=1e-12, atol=1e-300)
-        np.testing.assert_allclose(Hi, H[i], rtol=1e-10, atol=1e-14 * np.abs(H[i]).max())
+        np.testing.assert_allclose(Li, L[i], rtol=1e-14, atol=2e-13)
+        np.testing.assert_allclose(bingham_log_normalizer(Z[i]), L[i], rtol=1e-14, atol=2e-13)
+        np.testing.assert_allclose(mi, m[i], rtol=5e-12, atol=1e-300)
+        np.testing.assert_allclose(bingham_moments(Z[i])[1], mm[i], rtol=5e-12, atol=1e-300)
+        np.testing.assert_allclose(Hi, H[i], rtol=1e-10, atol=5e-14 * np.abs(H[i]).max())
         np.testing.assert_array_equal(Hi, Hi.T)
 
 
@@ -348,6 +351,36 @@ def test_fit_very_concentrated():
     Z = np.array([0.0, -1e5, -3e5, -9e5])
     _, s = bingham_moments(Z)
     np.testing.assert_allclose(fit_bingham_concentrations(s), Z, rtol=1e-8)
+
+
+def _mp_isotropic_small_moment(kappa):
+    """E[(e·q)²] for e ⟂ mean under exp(kappa (mean·q)²), by mpmath: (1 - m) / 3 with
+    m = I1(x) / (2 x (I0(x) - I1(x))), x = kappa / 2, at 50 digits."""
+    with mp.workdps(50):
+        x = mp.mpf(kappa) / 2
+        m = mp.besseli(1, x) / (2 * x * (mp.besseli(0, x) - mp.besseli(1, x)))
+        return (1 - m) / 3
+
+
+@pytest.mark.parametrize("kappa", [1e-3, 0.7, 5.0, 19.9, 39.9, 40.1, 59.8, 80.0, 399.0, 401.0,
+                                   3e3, 4.7e4, 9e5])
+def test_fit_isotropic_moments_exact_in_the_small_ones(kappa):
+    # three equal small moments take a closed-form path with no 4-D quadrature; the fitted
+    # Z must still reproduce each small moment to the fit's relative tolerance (1e-12)
+    t = _mp_isotropic_small_moment(kappa)
+    s = np.array([float(1 - 3 * t), float(t), float(t), float(t)])
+    Z = fit_bingham_concentrations(s)
+    assert Z[0] == 0.0 and Z[1] == Z[2] == Z[3]
+    assert -Z[1] == pytest.approx(kappa, rel=1e-10)
+    _, m = bingham_moments(Z)
+    np.testing.assert_allclose(m[1:], s[1:], rtol=1e-12)
+    # the same targets as eigenvalues of a rotated scatter (equal only to rounding)
+    rng = np.random.default_rng(0)
+    M = np.linalg.qr(rng.standard_normal((4, 4)))[0]
+    ev = np.linalg.eigvalsh((M * s) @ M.T)
+    Zr = fit_bingham_concentrations(ev / ev.sum())
+    _, mr = bingham_moments(Zr)
+    np.testing.assert_allclose(mr, ev / ev.sum(), rtol=1e-11, atol=1e-16)
 
 
 @pytest.mark.parametrize(
