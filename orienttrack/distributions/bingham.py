@@ -71,11 +71,22 @@ def scatter_matrix(q, weights=None) -> np.ndarray:
     return np.einsum("n,ni,nj->ij", w, q, q)
 
 
+_EYE4 = np.eye(4)
+_EYE4.flags.writeable = False
+
+
 def _check_orthogonal(M) -> np.ndarray:
-    M = as_finite_array(M, "M")
+    try:
+        M = np.asarray(M, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"M must be a numeric array, got {type(M).__name__}") from exc
     if M.shape != (4, 4):
         raise ValueError(f"M must have shape (4, 4), got {M.shape}")
-    if np.max(np.abs(M.T @ M - np.eye(4))) > _ORTHO_TOL:
+    if not math.isfinite(float(M.sum())):  # any NaN or inf makes the sum non-finite
+        raise ValueError("M must be finite (found NaN or inf)")
+    E = M.T @ M
+    E -= _EYE4
+    if float(np.abs(E, out=E).max()) > _ORTHO_TOL:
         raise ValueError("M must be orthogonal (M.T @ M = I within 1e-8)")
     return M
 
@@ -109,8 +120,20 @@ class Bingham(Distribution):
         Z = as_finite_array(Z, "Z")
         if Z.shape != (4,):
             raise ValueError(f"Z must have shape (4,), got {Z.shape}")
-        order = np.argsort(Z, kind="stable")
-        self._set(M[:, order], Z[order] - Z[order][-1])
+        z0, z1, z2, z3 = Z.tolist()
+        if z0 <= z1 <= z2 <= z3:  # already sorted: no reordering (stable either way)
+            self._set(M, Z - z3)
+        else:
+            order = np.argsort(Z, kind="stable")
+            self._set(M[:, order], Z[order] - Z[order][-1])
+
+    @classmethod
+    def _from_sorted(cls, M, Z) -> "Bingham":
+        """A Bingham from trusted parameters: ``M`` orthogonal (e.g. from ``eigh``), ``Z``
+        ascending with ``Z[-1] == 0``. No checks; for internal constructions only."""
+        obj = cls.__new__(cls)
+        obj._set(M, Z)
+        return obj
 
     def _set(self, M, Z, log_norm=None, A=None):
         """Store validated, sorted parameters (``Z`` ascending with ``Z[-1] == 0``)."""
@@ -118,7 +141,8 @@ class Bingham(Distribution):
         self._Z = np.array(Z, dtype=float)
         self._M.flags.writeable = False
         self._Z.flags.writeable = False
-        self._Z_and_ones = np.stack([self._Z, np.ones(4)], axis=1)  # (4, 2), for log_prob
+        self._Z_and_ones = np.ones((4, 2))  # (4, 2) = [Z, 1], for log_prob
+        self._Z_and_ones[:, 0] = self._Z
         self._log_norm = None if log_norm is None else float(log_norm)  # computed on first use
         self._moments = None  # likewise
         self._A = (self._M * self._Z) @ self._M.T if A is None else A
@@ -251,7 +275,11 @@ class Bingham(Distribution):
         if evals[0] < -1e-8:
             raise ValueError("scatter must be positive semi-definite")
         np.maximum(evals, 0.0, out=evals)
-        Z = fit_bingham_concentrations(evals / evals.sum())
+        evals /= evals.sum()
+        Z = fit_bingham_concentrations(evals)
+        z0, z1, z2, z3 = Z.tolist()
+        if z0 <= z1 <= z2 <= z3 == 0.0:  # ascending moments give ascending Z (the MLE is monotone)
+            return Bingham._from_sorted(evecs, Z)
         return Bingham(evecs, Z)
 
     @classmethod
@@ -276,13 +304,17 @@ def _check_scatter(scatter, psd: bool = True) -> np.ndarray:
     S = as_finite_array(scatter, "scatter")
     if S.shape != (4, 4):
         raise ValueError(f"scatter must have shape (4, 4), got {S.shape}")
-    if np.max(np.abs(S - S.T)) > 1e-8:
+    sym = S + S.T
+    D = S - S.T
+    if float(np.abs(D, out=D).max()) > 1e-8:
         raise ValueError("scatter must be symmetric")
-    if abs(np.trace(S) - 1.0) > 1e-6:
-        raise ValueError(f"scatter must have trace 1 (E[q qᵀ] of unit quaternions), got {np.trace(S):.6g}")
+    trace = S[0, 0] + S[1, 1] + S[2, 2] + S[3, 3]
+    if abs(trace - 1.0) > 1e-6:
+        raise ValueError(f"scatter must have trace 1 (E[q qᵀ] of unit quaternions), got {trace:.6g}")
     if psd and np.linalg.eigvalsh(S)[0] < -1e-8:
         raise ValueError("scatter must be positive semi-definite")
-    return 0.5 * (S + S.T)
+    sym *= 0.5
+    return sym
 
 
 @register

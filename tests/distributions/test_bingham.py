@@ -223,9 +223,18 @@ def test_serialisation_roundtrip(tmp_path):
         ((np.eye(3), [0, 0, 0, 0]), ValueError, r"\(4, 4\)"),
         ((np.eye(4), [0, 0, 0]), ValueError, r"Z must have shape"),
         ((np.eye(4), [np.nan, 0, 0, 0]), ValueError, "finite"),
+        ((np.where(np.eye(4) > 0, np.nan, 0.0), [0, 0, 0, 0]), ValueError, "M must be finite"),
+        ((np.where(np.eye(4) > 0, np.inf, 0.0), [0, 0, 0, 0]), ValueError, "M must be finite"),
+        (("abcd", [0, 0, 0, 0]), TypeError, "M must be a numeric array"),
+        ((np.eye(4), [-3.0, -1.0, -2.0, 0.0]), None, None),  # unsorted Z is fine
     ],
 )
 def test_bingham_bad_input(args, err, match):
+    if err is None:
+        b = Bingham(*args)
+        np.testing.assert_array_equal(b.Z, [-3.0, -2.0, -1.0, 0.0])
+        np.testing.assert_array_equal(b.M, np.eye(4)[:, [0, 2, 1, 3]])
+        return
     with pytest.raises(err, match=match):
         Bingham(*args)
 
