@@ -24,7 +24,9 @@ _ORTHO_TOL = 1e-8
 
 # L(a) = sum_i a_i _BASIS[i]: the left-multiplication matrix is linear in a.
 _BASIS = Q.left_matrix(np.eye(4))
-_BASIS_ROWS = _BASIS.reshape(16, 4)  # rows (j, d) of E_j
+# _COMPOSE_TENSOR[(i, j), (b, c) * 16 + (a, d)] = (E_i)[a, b] (E_j)[d, c]
+_COMPOSE_TENSOR = np.einsum("iab,jdc->ijbcad", _BASIS, _BASIS).reshape(16, 256)
+_COMPOSE_TENSOR.flags.writeable = False
 _COMPOSE_PATH = np.einsum_path("...ij,iab,...bc,jdc->...ad", np.eye(4)[None], _BASIS, np.eye(4)[None], _BASIS,
                                optimize="optimal")[0]
 
@@ -47,10 +49,8 @@ def compose_scatter(scatter_a, scatter_b) -> np.ndarray:
     Sa = np.asarray(scatter_a, dtype=float)
     Sb = np.asarray(scatter_b, dtype=float)
     if Sa.shape == Sb.shape == (4, 4):
-        # W[a, d, i, j] = (E_i Sb E_jᵀ)[a, d]: two small matrix products, then one 16 x 16 matvec
-        T = (_BASIS @ Sb).reshape(16, 4)  # rows (i, a)
-        W = (T @ _BASIS_ROWS.T).reshape(4, 4, 4, 4).transpose(1, 3, 0, 2).reshape(16, 16)
-        return (W @ Sa.reshape(16)).reshape(4, 4)
+        # the bilinear map as one (16, 16 * 16) tensor: two matrix-vector products
+        return (Sb.reshape(16) @ (Sa.reshape(16) @ _COMPOSE_TENSOR).reshape(16, 16)).reshape(4, 4)
     return np.einsum("...ij,iab,...bc,jdc->...ad", Sa, _BASIS, Sb, _BASIS, optimize=_COMPOSE_PATH)
 
 
@@ -132,13 +132,14 @@ class Bingham(Distribution):
         """A Bingham from trusted parameters: ``M`` orthogonal (e.g. from ``eigh``), ``Z``
         ascending with ``Z[-1] == 0``. No checks; for internal constructions only."""
         obj = cls.__new__(cls)
-        obj._set(M, Z)
+        obj._set(M, Z, copy=False)
         return obj
 
-    def _set(self, M, Z, log_norm=None, A=None):
-        """Store validated, sorted parameters (``Z`` ascending with ``Z[-1] == 0``)."""
-        self._M = np.array(M, dtype=float)
-        self._Z = np.array(Z, dtype=float)
+    def _set(self, M, Z, log_norm=None, A=None, copy=True):
+        """Store validated, sorted parameters (``Z`` ascending with ``Z[-1] == 0``); with
+        ``copy=False`` the given float arrays are kept (and made read-only)."""
+        self._M = np.array(M, dtype=float, copy=copy or None)
+        self._Z = np.array(Z, dtype=float, copy=copy or None)
         self._M.flags.writeable = False
         self._Z.flags.writeable = False
         self._Z_and_ones = np.ones((4, 2))  # (4, 2) = [Z, 1], for log_prob
@@ -301,18 +302,23 @@ class Bingham(Distribution):
 
 def _check_scatter(scatter, psd: bool = True) -> np.ndarray:
     """Validated symmetric scatter (4, 4); ``psd=False`` leaves the eigenvalue check to the caller."""
-    S = as_finite_array(scatter, "scatter")
+    try:
+        S = np.asarray(scatter, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"scatter must be a numeric array, got {type(scatter).__name__}") from exc
     if S.shape != (4, 4):
         raise ValueError(f"scatter must have shape (4, 4), got {S.shape}")
-    sym = S + S.T
-    D = S - S.T
-    if float(np.abs(D, out=D).max()) > 1e-8:
+    rows = S.tolist()
+    if not math.isfinite(sum(map(sum, rows))):  # any NaN or inf makes the sum non-finite
+        raise ValueError("scatter must be finite (found NaN or inf)")
+    if max(abs(rows[i][j] - rows[j][i]) for i in range(4) for j in range(i)) > 1e-8:
         raise ValueError("scatter must be symmetric")
-    trace = S[0, 0] + S[1, 1] + S[2, 2] + S[3, 3]
+    trace = rows[0][0] + rows[1][1] + rows[2][2] + rows[3][3]
     if abs(trace - 1.0) > 1e-6:
         raise ValueError(f"scatter must have trace 1 (E[q qᵀ] of unit quaternions), got {trace:.6g}")
     if psd and np.linalg.eigvalsh(S)[0] < -1e-8:
         raise ValueError("scatter must be positive semi-definite")
+    sym = S + S.T
     sym *= 0.5
     return sym
 

@@ -34,6 +34,9 @@ from functools import lru_cache
 import numpy as np
 from scipy.special import i0e, i1e, ive
 
+from .moment_inverse_table import initial_concentrations as initial_concentrations_from_table
+from .moment_inverse_table import initial_concentrations_one as initial_concentrations_one_from_table
+
 __all__ = [
     "MAX_CONCENTRATION",
     "bingham_log_normalizer",
@@ -54,7 +57,7 @@ _N_NODES = 48
 _SCALE = 2.5  # sinh-map scale, in units of the peak width 1/sqrt(c)
 _TRUNC = 36.0  # integrate only where e^{-v d} >= e^{-36}
 _MU_MIN = 0.05
-_FINAL_STEP = 1e-7  # one-row fit: a Newton step this small (relative) ends the iteration
+_CONTRACTION_SAFETY = 10.0  # one-row fit: margin on the observed Newton contraction constant
 _CHUNK = 2048
 _ASYMPTOTIC_FROM = 200.0  # above it Bessel differences use their asymptotic series
 
@@ -242,11 +245,14 @@ _NODES_BY_SPREAD = ((10.0, 24), (300.0, 32))  # spread <= bound -> nodes; otherw
 
 @lru_cache(maxsize=1024)
 def _one_rule(k_tau: int, j_mu: int, n: int):
-    """Nodes of the cached rule ``(k_tau, j_mu, n)``: ``(r, base0)``, read-only.
+    """The cached rule ``(k_tau, j_mu, n)``: ``(r, base0, half, quarter, r_min, scales)``.
 
     ``sin²Θ = 2^(-k_tau/8)``, ``μ = j_mu * _MU_STEP``, ``n`` Gauss–Legendre nodes in ``s``;
-    ``r`` (2, n) holds ``u = cos²θ`` and ``v = sin²θ``, and ``base0`` (n,) the weights with
-    the Jacobian, ``2 w sinθ cosθ dθ/ds``, so that ``J = Σ base0 e^{-v d} i0e(u a) i0e(v c)``.
+    ``r`` (2, n) holds ``u = cos²θ`` and ``v = sin²θ``, ``base0`` (n,) the weights with
+    the Jacobian, ``2 w sinθ cosθ dθ/ds``, so that ``J = Σ base0 e^{-v d} i0e(u a) i0e(v c)``;
+    ``half = r / 2``, ``quarter = r² / 4``, ``r_min`` the two rows' smallest values and
+    ``scales`` the per-node scales of :func:`_one_circle_rows`' rows, (3, 2, n) without and
+    (6, 2, n) with the fourth moments. All arrays are read-only.
     """
     s, w = _gauss_legendre_01(n)
     theta_max = math.asin(math.sqrt(2.0 ** (-k_tau / _TAU_PER_OCTAVE)))
@@ -257,16 +263,20 @@ def _one_rule(k_tau: int, j_mu: int, n: int):
     ct = np.cos(theta)
     r = np.stack([ct * ct, st * st])
     base0 = (2.0 * theta_max * mu / sinh_mu) * w * np.cosh(mu * s) * st * ct
-    r.flags.writeable = False
-    base0.flags.writeable = False
-    return r, base0
+    half = 0.5 * r
+    quarter = half * half
+    moment_scales = np.stack([np.ones_like(r), half, half])
+    scales = (moment_scales, np.concatenate([moment_scales, np.stack([quarter] * 3)]))
+    for arr in (r, base0, half, quarter, *scales):
+        arr.flags.writeable = False
+    return r, base0, half, quarter, (float(r[0].min()), float(r[1].min())), scales
 
 
 def _one_nodes(z1: float, z2: float, z3: float, z4: float):
-    """Nodes of one sorted row: ``(a, c, r, base)``.
+    """Nodes of one sorted row: ``(a, c, rule, base)``.
 
-    ``r`` (2, n) holds ``u = cos²θ`` and ``v = sin²θ`` at the nodes (read-only, shared by
-    the rule's bucket) and ``J = Σ base i0e(u a) i0e(v c)``.
+    ``rule`` is the bucket's cached rule (:func:`_one_rule`, whose ``r`` (2, n) holds
+    ``u = cos²θ`` and ``v = sin²θ`` at the nodes) and ``J = Σ base i0e(u a) i0e(v c)``.
     """
     a = 0.5 * (z1 - z2)
     c = 0.5 * (z3 - z4)
@@ -281,11 +291,11 @@ def _one_nodes(z1: float, z2: float, z3: float, z4: float):
         if spread <= bound:
             n = count
             break
-    r, base0 = _one_rule(k_tau, j_mu, n)
-    base = r[1] * -d
+    rule = _one_rule(k_tau, j_mu, n)
+    base = rule[0][1] * -d
     np.exp(base, out=base)
-    base *= base0
-    return a, c, r, base
+    base *= rule[1]
+    return a, c, rule, base
 
 
 def _theta_max(k_tau: int) -> float:
@@ -298,45 +308,55 @@ _THETA_MAX = tuple(_theta_max(k) for k in range(256))
 
 def _one_log_normalizer(z1: float, z2: float, z3: float, z4: float) -> float:
     """``log F`` of one sorted row (``z1 >= z2 >= z3 >= z4``)."""
-    a, c, r, base = _one_nodes(z1, z2, z3, z4)
-    x = r * np.array(((a,), (c,)))
+    a, c, rule, base = _one_nodes(z1, z2, z3, z4)
+    x = rule[0] * np.array(((a,), (c,)))
     i0e(x, out=x)
     base *= x[0]
     return _LOG_2PI2 + z1 + math.log(float(base @ x[1]))
 
 
-def _one_circle_rows(r: np.ndarray, a: float, c: float, hessian: bool) -> np.ndarray:
+# Factor rows of a circle as combinations of the basis (e^{-x} I0, e^{-x} I1, e^{-x} I1 / x),
+# scaled per node by (1, r/2, r/2, r²/4, r²/4, r²/4) (see _one_circle_rows).
+_ROW_COMBINATIONS = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, -1.0, 0.0],
+                              [2.0, 2.0, -1.0], [2.0, -2.0, -1.0], [0.0, 0.0, 1.0]])
+_ROW_COMBINATIONS_MOMENTS = np.ascontiguousarray(_ROW_COMBINATIONS[:3, :2])
+
+
+def _one_circle_rows(rule: tuple, a: float, c: float, hessian: bool) -> np.ndarray:
     """Integrand factors of the two Hopf circles of one row, shape (rows, 2, n).
 
-    ``r`` (2, n) holds the radii² (``u = cos²θ``, ``v = sin²θ``) and ``a, c >= 0`` the
-    circles' concentrations. With ``x = r (a, c)``, rows: ``e^{-x} I0``,
-    ``r/2 e^{-x}(I0 + I1)``, ``r/2 e^{-x}(I0 - I1)`` (each circle's two second moments) and,
-    with ``hessian``, ``r²/4`` times the fourth-moment factors ``2(I0 + I1) - I1/x``,
-    ``2(I0 - I1) - I1/x``, ``I1/x`` (all scaled by ``e^{-x}``). ``r <= 1``, so ``x <= max(a, c)``
-    decides once whether the asymptotic forms of the helpers above are needed.
+    ``rule`` is the cached rule of :func:`_one_rule`, whose ``r`` (2, n) holds the radii²
+    (``u = cos²θ``, ``v = sin²θ``), and ``a, c >= 0`` are the circles' concentrations. With
+    ``x = r (a, c)``, rows: ``e^{-x} I0``, ``r/2 e^{-x}(I0 + I1)``, ``r/2 e^{-x}(I0 - I1)``
+    (each circle's two second moments) and, with ``hessian``, ``r²/4`` times the
+    fourth-moment factors ``2(I0 + I1) - I1/x``, ``2(I0 - I1) - I1/x``, ``I1/x`` (all scaled
+    by ``e^{-x}``): one small matrix product of the Bessel basis, then the rule's cached
+    per-node scales. ``r <= 1``, so ``x <= max(a, c)`` decides once whether the asymptotic
+    forms of the differences (helpers above) replace the direct ones.
     """
+    r, _, half, quarter, (u_min, v_min), scales = rule
     x = r * np.array(((a,), (c,)))
     kmax = max(a, c)
-    out = np.empty((6 if hessian else 3,) + x.shape)
-    A0 = i0e(x, out=out[0])
-    A1 = i1e(x)
-    np.add(A0, A1, out=out[1])
-    if kmax > _ASYMPTOTIC_FROM:
-        out[2] = _i0e_minus_i1e(x, A0, A1)
-    else:
-        np.subtract(A0, A1, out=out[2])
+    basis = np.empty((3 if hessian else 2,) + x.shape)
+    A0 = i0e(x, out=basis[0])
+    A1 = i1e(x, out=basis[1])
     if hessian:
-        if min(a, c) > 0.0 and float(x.min()) >= 1e-6:
-            ax = np.divide(A1, x, out=out[5])
+        if a * u_min >= 1e-6 and c * v_min >= 1e-6:
+            ax = np.divide(A1, x, out=basis[2])
         else:
-            out[5] = ax = _i1e_over_x(x, A1)
-        np.multiply(out[1:3], 2.0, out=out[3:5])
-        out[3:5] -= ax
-        if kmax > 30.0:
-            out[4] = _fourth_minor(x, out[2], ax)
-    out[1:3] *= 0.5 * r
-    if hessian:
-        out[3:] *= 0.25 * (r * r)
+            basis[2] = ax = _i1e_over_x(x, A1)
+        combos = _ROW_COMBINATIONS
+    else:
+        combos = _ROW_COMBINATIONS_MOMENTS
+    k = basis.shape[0]
+    out = (combos @ basis.reshape(k, -1)).reshape((combos.shape[0],) + x.shape)
+    out *= scales[hessian]
+    if kmax > 30.0 and (hessian or kmax > _ASYMPTOTIC_FROM):
+        Am = _i0e_minus_i1e(x, A0, A1) if kmax > _ASYMPTOTIC_FROM else A0 - A1
+        if kmax > _ASYMPTOTIC_FROM:
+            np.multiply(Am, half, out=out[2])
+        if hessian:
+            np.multiply(_fourth_minor(x, Am, ax), quarter, out=out[4])
     return out
 
 
@@ -349,8 +369,8 @@ def _one_gram(z1: float, z2: float, z3: float, z4: float, hessian: bool):
     ``E[q_1² q_2²] = G[5, 0]``, ``E[q_3⁴] = G[0, 3]``, ``E[q_4⁴] = G[0, 4]``,
     ``E[q_3² q_4²] = G[0, 5]`` and ``E[q_i² q_j²] = G[i, j - 2]`` across the circles.
     """
-    a, c, r, base = _one_nodes(z1, z2, z3, z4)
-    rows = _one_circle_rows(r, a, c, hessian)
+    a, c, rule, base = _one_nodes(z1, z2, z3, z4)
+    rows = _one_circle_rows(rule, a, c, hessian)
     P = rows[:, 0]
     P *= base
     G = P @ rows[:, 1].T
@@ -584,10 +604,16 @@ def fit_bingham_concentrations(moments, *, max_concentration: float = MAX_CONCEN
     flat = s_all.reshape(-1, 4)
     order = np.argsort(-flat, axis=-1, kind="stable")
     s = np.take_along_axis(flat, order, axis=-1)  # descending
-    n = s.shape[0]
     lo = -float(max_concentration)
+    Z_sorted = _fit_rows(s, lo, tol, max_iter, _initial_concentrations(s, lo))
+    return _unsort(Z_sorted, order).reshape(shape)
 
-    y = _initial_concentrations(s, lo)
+
+def _fit_rows(s: np.ndarray, lo: float, tol: float, max_iter: int, y: np.ndarray) -> np.ndarray:
+    """Batch damped Newton of :func:`fit_bingham_concentrations` for descending rows ``s``
+    (B, 4) from the first iterate ``y`` (B, 3); returns the descending ``Z`` (B, 4), ``Z[:, 0] = 0``."""
+    n = s.shape[0]
+    y = np.array(y, dtype=float)
     target = s[:, 1:]
 
     def objective(yv, tv):
@@ -667,12 +693,22 @@ def fit_bingham_concentrations(moments, *, max_concentration: float = MAX_CONCEN
                 Z_sorted[tie, i] = mean
                 Z_sorted[tie, j] = mean
     Z_sorted -= Z_sorted.max(axis=1, keepdims=True)
-    Z_sorted = np.maximum(Z_sorted, lo)
-    return _unsort(Z_sorted, order).reshape(shape)
+    return np.maximum(Z_sorted, lo)
 
 
 def _initial_concentrations(s: np.ndarray, lo: float) -> np.ndarray:
     """Starting point of the fit for descending moments ``s`` (B, 4): ``z_2..z_4`` (B, 3).
+
+    The tabulated inverse of the moment map
+    (:mod:`~orienttrack.distributions.moment_inverse_table`, about 1e-3 relative), or the
+    analytic limits of :func:`_analytic_start` where the table is not available.
+    """
+    z = initial_concentrations_from_table(s, lo)
+    return _analytic_start(s, lo) if z is None else z
+
+
+def _analytic_start(s: np.ndarray, lo: float) -> np.ndarray:
+    """Analytic starting point for descending moments ``s`` (B, 4): ``z_2..z_4`` (B, 3).
 
     Near the mode of a concentrated Bingham ``q ≈ (sqrt(1 - |x|²), x)`` and the sphere's
     measure is ``dx / sqrt(1 - |x|²) ≈ e^{|x|²/2} dx``, so each axis is Gaussian with
@@ -713,9 +749,10 @@ def _fit_one(s_in: list, lo: float, tol: float, max_iter: int) -> np.ndarray:
             if s[i] == s[j]:
                 Z[i] = Z[j] = 0.5 * (Z[i] + Z[j])
     top = max(Z)
-    out = np.empty(4)
-    out[order] = [max(z - top, lo) for z in Z]
-    return out
+    out = [0.0] * 4
+    for i, z in zip(order, Z):
+        out[i] = max(z - top, lo)
+    return np.array(out)
 
 
 def _moments_one(moments):
@@ -737,19 +774,24 @@ def _moments_one(moments):
 def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> list:
     """Damped Newton for one descending row ``s`` (four floats): ``z_2..z_4`` with ``z_1 = 0``.
 
-    ``start`` (three floats) replaces :func:`_initial_concentrations` as the first iterate.
-    After a full Newton step, a next step below ``_FINAL_STEP`` relative is taken without
-    evaluating its end point: Newton's quadratic convergence leaves a residual of the order
-    of its square there, many orders below ``tol``.
+    ``start`` (three floats) replaces the tabulated start (:func:`_initial_concentrations`) as
+    the first iterate.
+
+    After two consecutive full Newton steps ``δ_{k-1}``, ``δ_k`` with ``|δ_k| <= |δ_{k-1}|/10``
+    (max-norms), the step after ``δ_k`` is predicted from the observed contraction
+    ``K = |δ_k| / |δ_{k-1}|²`` as at most ``10 K |δ_k|²``; when that residual, mapped to the
+    moments through the current Hessian, is within ``tol``, ``δ_k`` is taken without
+    evaluating its end point (quadratic convergence; the tests check the moments reached).
 
     The iterates stay in descending order for descending targets in practice; each is then
     evaluated by the one-row quadrature directly (the general path otherwise).
     """
     tl = list(s[1:])
-    t = np.array(tl)
     thresh = [tol * ti + 1e-15 for ti in tl]
     if start is None:
-        start = _initial_concentrations(np.array(s)[None], lo)[0].tolist()
+        start = initial_concentrations_one_from_table(s, lo)
+    if start is None:
+        start = _analytic_start(np.array(s)[None], lo)[0].tolist()
     y = [min(max(v, lo), 0.0) for v in start]
 
     def evaluate(yv):
@@ -764,7 +806,7 @@ def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> li
             g = [m1 - tl[0], m2 - tl[1], m3 - tl[2]]
         else:
             log_F, m, Hs = bingham_moment_hessian(np.array([0.0, *yv]))
-            g = (m[1:] - t).tolist()
+            g = (m[1:] - np.array(tl)).tolist()
             H = Hs[1:, 1:].tolist()
         return float(log_F) - (tl[0] * yv[0] + tl[1] * yv[1] + tl[2] * yv[2]), g, H
 
@@ -772,23 +814,34 @@ def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> li
         return float(bingham_log_normalizer(np.array([0.0, *yv]))) - (tl[0] * yv[0] + tl[1] * yv[1] + tl[2] * yv[2])
 
     f, g, H = evaluate(y)
-    quadratic = False  # the last step was a full Newton step
+    last = None  # max-norm of the last step, if it was a full Newton step
     for _ in range(max_iter):
-        free = [not (y[i] <= lo and g[i] > 0) for i in range(3)]
-        if all(abs(g[i]) <= thresh[i] or not free[i] for i in range(3)):
-            break
+        if y[0] > lo and y[1] > lo and y[2] > lo:  # no bound active
+            free = _ALL_FREE
+            if abs(g[0]) <= thresh[0] and abs(g[1]) <= thresh[1] and abs(g[2]) <= thresh[2]:
+                break
+        else:
+            free = [not (y[i] <= lo and g[i] > 0) for i in range(3)]
+            if all(abs(g[i]) <= thresh[i] or not free[i] for i in range(3)):
+                break
         step = _newton_step(H, g, free)
         trial = [max(y[i] + step[i], lo) for i in range(3)]
-        if quadratic and all(abs(step[i]) <= _FINAL_STEP * (1.0 + abs(y[i])) for i in range(3)):
-            y = trial  # in the quadratic regime the residual after this step is ~ step², far below tol
-            break
+        size = max(abs(step[0]), abs(step[1]), abs(step[2]))
+        if last is not None and size <= 0.1 * last:
+            # predicted next step (quadratic convergence, observed constant with a margin)
+            nxt = _CONTRACTION_SAFETY * size * size * size / (last * last)
+            if all(nxt * (abs(H[i][0]) + abs(H[i][1]) + abs(H[i][2])) <= thresh[i]
+                   for i in range(3) if free[i]):
+                y = trial
+                break
         slope = sum(g[i] * step[i] for i in range(3) if free[i])
         accept = f + 1e-13 * abs(f)
         f1, g1, H1 = evaluate(trial)
-        quadratic = f1 <= accept + 1e-4 * slope
-        if quadratic:
+        if f1 <= accept + 1e-4 * slope:
             y, f, g, H = trial, f1, g1, H1
+            last = size
             continue
+        last = None
         step_len = 0.5
         for _ls in range(30):  # backtracking on the objective alone
             trial = [max(y[i] + step_len * step[i], lo) for i in range(3)]
@@ -800,13 +853,26 @@ def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> li
     return [max(v, lo) for v in y]
 
 
-def _newton_step(H: list, g: list, free: list) -> list:
+_ALL_FREE = (True, True, True)
+
+
+def _newton_step(H: list, g: list, free) -> list:
     """Newton direction ``-H⁻¹ g`` on the free variables (3 at most), others held at 0.
 
     ``H`` (3 x 3 nested lists of floats). Diagonally scaled Cholesky of the free block in
     Python floats (``H`` is positive definite there); a least-squares solve if it is not
     numerically.
     """
+    if free[0] and free[1] and free[2]:  # the usual case, unrolled
+        (h00, h01, h02), (_, h11, h12), (_, _, h22) = H
+        s0 = 1.0 / math.sqrt(max(h00, 1e-300))
+        s1 = 1.0 / math.sqrt(max(h11, 1e-300))
+        s2 = 1.0 / math.sqrt(max(h22, 1e-300))
+        A = ((h00 * s0 * s0, h01 * s0 * s1, h02 * s0 * s2), (None, h11 * s1 * s1, h12 * s1 * s2),
+             (None, None, h22 * s2 * s2))
+        x = _cholesky_solve(A, (-g[0] * s0, -g[1] * s1, -g[2] * s2))
+        if x is not None:
+            return [x[0] * s0, x[1] * s1, x[2] * s2]
     idx = [i for i in range(3) if free[i]]
     Hl = H
     k = len(idx)
