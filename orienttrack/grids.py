@@ -164,14 +164,14 @@ class Grid:
         ``k`` nearest; those rows are answered by brute force instead.
 
         Grids of up to 32,768 vertices that answer a second batch of at least 32,768
-        queries (``k <= 8``) build a cell table once (:class:`_CellIndex`; 2 to 4 seconds
-        at levels 2 and 3, and ``4 m^3 x width`` int16 entries, 10 MiB at level 2 and
-        31 MiB at level 3 of :func:`so3_grid`) and answer large batches through it on two
-        threads, about 2.2 (level 2) and 2.0 (level 3) times faster than the threaded
-        KD-tree for 10^5 uniformly random queries with ``k = 4`` (34 / 59 ms against 77 /
-        116 ms on two idle cores). It returns the same indices and
-        bit-identical distances, except that exactly tied neighbours may come in another
-        order.
+        queries (``k <= 8``) build a cell table once (:class:`_CellIndex`; 2 to 5 seconds
+        at levels 2 and 3). It holds ``4 m^3`` cells with a list of ``width`` candidate
+        vertices each (uint16), the cells' centres and radii and, per cell, how much of its
+        list a query needs at each of 16 distances from the centre: 30 MiB at level 2 and
+        62 MiB at level 3 of :func:`so3_grid`. Large batches go through it on two
+        threads. It returns the same indices and bit-identical distances as the KD-tree,
+        except that exactly tied neighbours may come in another order (and, where they tie
+        for the ``k``-th place, another of them may be returned).
         """
         n = len(self)
         if isinstance(k, bool) or not isinstance(k, (numbers.Integral, np.integer)):
@@ -192,11 +192,30 @@ class Grid:
                 idx[rest], chord[rest] = self._tree_query(flat[rest], k)
         else:
             idx, chord = self._tree_query(flat, k)
-        chord *= 0.5
-        np.minimum(chord, 1.0, out=chord)
-        angles = np.arcsin(chord, out=chord)
-        angles *= 4.0
-        return idx, np.minimum(angles, np.pi, out=angles)
+        return idx, _chord_angles(chord)
+
+    def _nearest_reduce(self, rows: np.ndarray, k: int, reduce) -> np.ndarray:
+        """``reduce`` of the ``k`` nearest vertices of each query column of ``rows`` (4, n).
+
+        ``rows`` holds validated unit quaternions, C-contiguous. ``reduce(indices, angles)``
+        maps vertex indices (int64) and rotation angles (radians), both (k, b) and nearest
+        first as :meth:`nearest` returns them (transposed), to one float64 per query, (b,).
+        Through the cell table it runs block by block on the table's threads (it must be
+        thread-safe); the KD-tree's rows go through it at once, turned to canonical sign
+        first so that ties among neighbours break the same way for ``q`` and ``-q`` (the
+        cell table is sign-symmetric bit for bit). Returns (n,) float64 in query order.
+        """
+        cells = self._cell_index(k, rows.shape[1])
+        if cells is None:
+            return self._tree_reduce(rows.T, k, reduce)
+        out, rest = cells.query_reduce(rows, reduce)
+        if rest.size:
+            out[rest] = self._tree_reduce(rows[:, rest].T, k, reduce)
+        return out
+
+    def _tree_reduce(self, flat: np.ndarray, k: int, reduce) -> np.ndarray:
+        idx, chord = self._tree_query(quat._canonical_sign(flat), k)  # no rescaling: the rows are unit
+        return reduce(np.ascontiguousarray(idx.T), _chord_angles(np.ascontiguousarray(chord.T)))
 
     def _cell_index(self, k: int, n_queries: int):
         """The cell table for ``k`` neighbours, once this grid has answered large batches.
@@ -235,6 +254,15 @@ class Grid:
         return idx, chord
 
 
+def _chord_angles(chord: np.ndarray) -> np.ndarray:
+    """Rotation angles ``4 arcsin(c / 2)`` (radians, at most ``pi``) of chords ``c = |q - v|``, in place."""
+    chord *= 0.5
+    np.minimum(chord, 1.0, out=chord)
+    angles = np.arcsin(chord, out=chord)
+    angles *= 4.0
+    return np.minimum(angles, np.pi, out=angles)
+
+
 # ------------------------------------------------------------------ cell index
 
 #: Batches of at least this many queries may use the cell table.
@@ -249,6 +277,8 @@ _CELL_MAX_CELLS = 1 << 19
 _CELL_CHUNK = 8192
 #: Threads answering blocks.
 _CELL_THREADS = 2
+#: Steps of a query's distance from its cell centre in the table of prefix lengths.
+_CELL_LEVELS = 16
 # The three coordinates other than the largest one, per hypercube face.
 _OTHER_AXES = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
 
@@ -272,18 +302,29 @@ class _CellIndex:
     ``|x_f|``; its other three coordinates divided by ``x_f`` lie in ``[-1, 1]^3``, cut
     into ``m^3`` cells. For every cell with centre ``c`` and angular radius ``rho`` (the
     largest quaternion arc ``arccos|<c, y>|`` to a point ``y`` of the cell, reached at a
-    corner) the table lists every vertex ``v`` with ``arc(c, v) <= arc_k(c) + 2 rho``,
-    ``arc_k(c)`` being the arc to the ``k``-th nearest vertex of ``c``. By the triangle
-    inequality of the arc metric this holds the ``k`` nearest vertices of every query in
-    the cell. A query takes ``|<x, v>|`` over its cell's candidates (padded with a zero
+    corner) the table lists, nearest to ``c`` first, every vertex ``v`` with
+    ``arc(c, v) <= arc_k(c) + 2 rho``, ``arc_k(c)`` being the arc to the ``k``-th nearest
+    vertex of ``c``. By the triangle inequality of the arc metric this holds the ``k``
+    nearest vertices of every query in the cell; more precisely, a query at arc ``r`` from
+    its centre needs only the prefix of the list with ``arc(c, v) <= arc_k(c) + 2 r``. The
+    prefix length is tabulated per cell for ``_CELL_LEVELS`` steps of ``r`` up to ``rho``
+    (:attr:`prefix`), at least ``k + 1`` long.
+
+    A batch is answered in two passes. The first finds every query's cell and prefix
+    length (from an upper bound on ``r``); the queries are then ordered by prefix length
+    (a stable sort) and answered in blocks of that order, each block over the longest
+    prefix it holds. A block takes ``|<x, v>|`` over its candidates (padded with a zero
     vertex), ranks them by one sort of int64 keys that pack each value with its position in
     the list (:func:`_pack`), keeps the ``k`` largest and returns their chord distances
     ``|x - s v|`` (``s`` the sign of the nearer copy) computed as the KD-tree computes them.
     The packing perturbs a value by less than 64 units in its last place; a query whose
     ``k + 1`` largest keys are not all well apart (a tie or a near tie) is ranked again on
     the exact values and by chord, so indices and distances agree with the KD-tree search
-    except for exact ties. Cells whose candidate list would be too long are answered by the
-    KD-tree. The table holds int16 vertex indices (int32 for grids of 32,767 or more).
+    except for exact ties. Vertices beyond a query's prefix are farther than its ``k``-th
+    nearest by at least the margin of 1e-9 rad added to every bound, so they can neither
+    enter the ``k`` nearest nor tie with the ``k``-th. Cells whose candidate list would be
+    too long are answered by the KD-tree. The table holds int16 vertex indices (int32 for
+    grids of 32,767 or more).
     """
 
     def __init__(self, vertices: np.ndarray, tree: cKDTree, k: int):
@@ -294,7 +335,7 @@ class _CellIndex:
         centres, rho = self._cells(m)
         width = 4 * k + 16
         chord, near = tree.query(centres, k=min(width, 2 * n), workers=-1)
-        arc = 2.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))  # arc on S^3 to the nearer sign
+        arc = 2.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))  # arc on S^3 to the nearer sign, ascending
         reach = arc[:, k - 1] + 2.0 * rho + 1e-9
         inside = arc <= reach[:, None]
         count = inside.sum(axis=1)
@@ -303,18 +344,44 @@ class _CellIndex:
         self.useful = fast_counts.size > 0 and float(np.mean(slow)) < 0.05
         # at least k + 1 columns, so that every row has a (k + 1)-th value to compare with
         w = max(int(fast_counts.max()) if fast_counts.size else k, k + 1)  # at most 4 k + 16 <= 2**_SLOT_BITS
-        table = np.where(inside[:, :w], near[:, :w] % n, n)
-        table[slow] = n
-        self.table = table.astype(np.int16 if n < np.iinfo(np.int16).max else np.int32)
+        # signed candidates: row j < n is vertex j, row n + j its negative, row 2 n the padding
+        table = np.where(inside[:, :w], near[:, :w], 2 * n)
+        table[slow] = 2 * n
+        self.table = table.astype(np.uint16 if 2 * n < np.iinfo(np.uint16).max else np.int32)
+        self.prefix = self._prefix_lengths(arc[:, :w], rho, k, slow)
         self.slow = slow
+        self.centres = np.ascontiguousarray(centres.T)  # (4, cells)
+        self.level_scale = _CELL_LEVELS / rho  # r * level_scale: the level of a distance r from the centre
         self.vertices = vertices
-        self.padded = np.concatenate([vertices, np.zeros((1, 4))])  # vertex n: the padding vertex
+        # (4, 2 n + 1): the vertices, their negatives and the padding zero vertex, by coordinate
+        self.signed = np.ascontiguousarray(np.concatenate([vertices, -vertices, np.zeros((1, 4))]).T)
+        self.unsigned = np.concatenate([np.arange(n), np.arange(n), [0]])  # vertex of each signed row
         # cell number of face f: f m^3 + ijk @ weights[:, f] (exact in float64)
         weights = np.zeros((4, 4))
         for f in range(4):
             a, b, c = _OTHER_AXES[f]
             weights[a, f], weights[b, f], weights[c, f] = m * m, m, 1
         self.weights = weights
+
+    @staticmethod
+    def _prefix_lengths(arc: np.ndarray, rho: np.ndarray, k: int, slow: np.ndarray) -> np.ndarray:
+        """Candidates each cell's queries need, per level of their distance from the centre.
+
+        ``prefix[c, j]`` (uint8, shape (cells, ``_CELL_LEVELS``)) counts the listed vertices
+        with ``arc(c, v) <= arc_k(c) + 2 r_j + 1e-9``, ``r_j = rho (j + 1) / _CELL_LEVELS``,
+        raised to ``k + 1`` and at most the table width; the last level is the whole list.
+        ``arc`` (cells, w) holds the ascending arcs from the centre to the listed vertices.
+        Cells answered by the KD-tree get ``k + 1``.
+        """
+        levels = np.arange(1, _CELL_LEVELS + 1) / _CELL_LEVELS
+        levels[-1] = 1.0
+        prefix = np.empty((arc.shape[0], _CELL_LEVELS), dtype=np.uint8)
+        for j, level in enumerate(levels):
+            bound = arc[:, k - 1] + 2.0 * rho * level + 1e-9
+            prefix[:, j] = np.count_nonzero(arc <= bound[:, None], axis=1)
+        np.clip(prefix, k + 1, arc.shape[1], out=prefix)
+        prefix[slow] = k + 1
+        return prefix
 
     @staticmethod
     def _cells(m: int):
@@ -343,10 +410,11 @@ class _CellIndex:
 
     def cell_of(self, x: np.ndarray) -> np.ndarray:
         """Cell number of each query row (n, 4)."""
-        return self._cell_of_rows(np.ascontiguousarray(x.T))
+        return self._cell_of_rows(np.ascontiguousarray(x.T))[0]
 
-    def _cell_of_rows(self, x: np.ndarray) -> np.ndarray:
-        """Cell number of each query column of ``x`` (4, n): the face of the first largest ``|x_f|``."""
+    def _cell_of_rows(self, x: np.ndarray):
+        """Cell number of each query column of ``x`` (4, n) (the face of the first largest
+        ``|x_f|``) and that coordinate ``x_f`` (n,), whose sign turns ``x`` towards the cell centre."""
         m = self.m
         size = np.abs(x)
         face = np.zeros(x.shape[1], dtype=np.intp)
@@ -365,98 +433,198 @@ class _CellIndex:
         local = ratio[0] * self.weights[0][face]
         for j in (1, 2, 3):
             local += ratio[j] * self.weights[j][face]
-        return face * m**3 + local.astype(np.intp)
+        return face * m**3 + local.astype(np.intp), lead
+
+    def _prefix_of_rows(self, x: np.ndarray, cell: np.ndarray) -> np.ndarray:
+        """Prefix length (uint8, (n,)) each query column of ``x`` (4, n) in cell ``cell`` needs.
+
+        The level comes from an upper bound on the query's arc ``r`` to the centre: the
+        computed ``|<x, c>|`` less 1e-15 (more than its rounding error) through ``arccos``.
+        """
+        cos = np.take(self.centres[0], cell, mode="clip")
+        cos *= x[0]
+        term = np.empty_like(cos)
+        for j in (1, 2, 3):
+            np.take(self.centres[j], cell, out=term, mode="clip")
+            term *= x[j]
+            cos += term
+        np.abs(cos, out=cos)
+        cos -= 1e-15
+        np.minimum(cos, 1.0, out=cos)
+        r = np.arccos(cos, out=cos)
+        r *= np.take(self.level_scale, cell, out=term, mode="clip")
+        level = np.minimum(r, _CELL_LEVELS - 1.0, out=r).astype(np.intp)  # truncation: floor of r >= 0
+        level += cell * _CELL_LEVELS
+        return np.take(self.prefix.reshape(-1), level, mode="clip")
 
     def query(self, x: np.ndarray):
-        """Indices (n, k) and chords (n, k), nearest first, and the rows left to the KD-tree.
+        """Indices (n, k) and chords (n, k), nearest first, for query rows ``x`` (n, 4), and
+        the rows left to the KD-tree. See :meth:`query_rows`."""
+        idx, chord, rest = self.query_rows(np.ascontiguousarray(x.T))
+        return np.ascontiguousarray(idx.T), np.ascontiguousarray(chord.T), rest
 
-        Blocks of ``_CELL_CHUNK`` queries run on two threads (numpy releases the GIL in
-        every step).
+    def query_rows(self, x: np.ndarray):
+        """Indices (k, n) and chords (k, n), nearest first, for query columns ``x`` (4, n).
+
+        Also returns the query numbers (int64, ascending) left to the KD-tree, whose columns
+        hold no answer. See :meth:`_locate` and :meth:`_block`.
         """
-        n, k = x.shape[0], self.k
-        idx = np.empty((n, k), dtype=np.int64)
-        chord = np.empty((n, k))
-        starts = list(range(0, n, _CELL_CHUNK))
+        n, k = x.shape[1], self.k
+        turned, cell, need, order = self._locate(x)
+        idx = np.empty((k, n), dtype=np.int64)
+        chord = np.empty((k, n))
+
+        def answer(s):
+            rows = order[s : s + _CELL_CHUNK]
+            near, dist, slow = self._block(turned, rows, cell, need)
+            idx[:, rows] = near
+            chord[:, rows] = dist
+            return slow
+
+        return idx, chord, self._slow_rows(self._map(answer, range(0, n, _CELL_CHUNK)))
+
+    def query_reduce(self, x: np.ndarray, reduce):
+        """``reduce(indices, angles)`` of every block of query columns ``x`` (4, n), in query order.
+
+        ``reduce`` maps the ``k`` nearest vertex indices (int64) and their rotation angles
+        ``4 arcsin(chord / 2)`` (radians, at most ``pi``), both (k, b) and nearest first, to
+        one float64 per query (b,); it runs on the block threads. Returns the (n,) results,
+        which are meaningless for the returned query numbers (int64, ascending) left to the
+        KD-tree. The blocks' results are written in the order of prefix length and put back
+        in query order once, which costs one scatter of ``n`` values instead of ``2 k n``.
+        """
+        n = x.shape[1]
+        turned, cell, need, order = self._locate(x)
+        ranked = np.empty(n)
+
+        def answer(s):
+            rows = order[s : s + _CELL_CHUNK]
+            near, dist, slow = self._block(turned, rows, cell, need)
+            ranked[s : s + rows.size] = reduce(near, _chord_angles(dist))
+            return slow
+
+        slow = self._slow_rows(self._map(answer, range(0, n, _CELL_CHUNK)))
+        out = np.empty(n)
+        out[order] = ranked
+        return out, slow
+
+    def _locate(self, x: np.ndarray):
+        """First pass over query columns ``x`` (4, n), in blocks on the threads.
+
+        Returns the queries turned towards their cell centres (``x * sign(x_f)``, (4, n)),
+        their cells (intp, (n,)), prefix lengths (uint8, (n,)) and the query numbers in
+        ascending order of prefix length (a stable sort, so ascending within each length).
+        """
+        n = x.shape[1]
+        cell = np.empty(n, dtype=np.intp)
+        need = np.empty(n, dtype=np.uint8)
+        turned = np.empty((4, n))
+
+        def locate(s):
+            block = slice(s, s + _CELL_CHUNK)
+            c, lead = self._cell_of_rows(x[:, block])
+            cell[block] = c
+            np.multiply(x[:, block], np.copysign(1.0, lead), out=turned[:, block])
+            need[block] = self._prefix_of_rows(turned[:, block], c)
+
+        self._map(locate, range(0, n, _CELL_CHUNK))
+        return turned, cell, need, np.argsort(need, kind="stable")
+
+    @staticmethod
+    def _slow_rows(parts) -> np.ndarray:
+        return np.sort(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64)
+
+    @staticmethod
+    def _map(func, starts):
+        """``[func(s) for s in starts]``, on the thread pool when there are several blocks."""
+        starts = list(starts)
         if len(starts) > 1:
-            rest = list(_pool().map(lambda s: self._block(x, s, idx, chord), starts))
-        else:
-            rest = [self._block(x, s, idx, chord) for s in starts]
-        return idx, chord, np.concatenate(rest)
+            return list(_pool().map(func, starts))
+        return [func(s) for s in starts]
 
-    def _block(self, x, s, idx, chord):
-        """Answer rows ``s : s + _CELL_CHUNK`` into ``idx`` and ``chord``; return the slow rows.
+    def _block(self, x, rows, cell, need):
+        """The ``k`` nearest vertices (int64) and chords, both (k, b), of the queries ``rows`` (b,).
 
-        The block works on rows (coordinate or candidate, query), so that every elementwise
-        step runs over contiguous memory. Each candidate's ``|<x, v>|`` is packed with its
-        position in the candidate list into one int64 (see :func:`_pack`) and a row sort
-        ranks them. Where the ``k + 1`` largest packed values are pairwise at least
-        ``_PACK_GAP`` apart their order is that of the exact ``|<x, v>|`` (the packing moves
-        a value by less than half the gap); the other rows (near ties) are ranked by their
-        chords instead.
+        Also returns the queries of ``rows`` (int64) left to the KD-tree. ``x`` (4, n) holds
+        the queries turned towards their cell centres (``x_f > 0``), so the listed copy of
+        each of their ``k`` nearest vertices is the nearer one and has a positive
+        ``<x, v>``. ``rows`` comes in ascending order of prefix length, so the last one needs
+        the longest prefix ``p``; every query of the block ranks the first ``p`` candidates
+        of its cell. The block works on rows (coordinate or candidate, query), so that every
+        elementwise step runs over contiguous memory. Each candidate's ``max(<x, v>, 0)`` is
+        packed with its position in the candidate list into one int64 (see :func:`_pack`)
+        and a row sort ranks them. Where the ``k + 1`` largest packed values are pairwise at
+        least ``_PACK_GAP`` apart their order is that of the exact values (the packing moves
+        a value by less than half the gap); the other queries (near ties) are ranked by
+        their chords instead.
         """
         k = self.k
-        xb = np.ascontiguousarray(x[s : s + _CELL_CHUNK].T)  # (4, b)
-        cell = self._cell_of_rows(xb)
-        cand = np.take(self.table, cell, axis=0).T.copy()  # (w, b): one table row per query, then rows
+        b = rows.size
+        width = int(need[rows[-1]])
+        xb = np.take(x, rows, axis=1)  # (4, b)
+        cells = np.take(cell, rows)
+        # (p, b): the prefix, then rows; intp, which np.take uses without converting
+        cand = np.take(self.table, cells, axis=0)[:, :width].T.astype(np.intp, order="C")
         dot = self._dots(xb, cand)
-        packed = _pack(dot).T.copy()  # (b, w)
+        packed = _pack(dot).T.copy()  # (b, p)
         packed.sort(axis=1)
         top = np.ascontiguousarray(packed[:, : -k - 2 : -1].T)  # the k + 1 largest, descending
-        slot = np.bitwise_and(top[:k], _SLOT_MASK)  # (k, b) positions in the candidate lists
-        near = np.take_along_axis(cand, slot, axis=0).astype(np.int64)
-        dist = self._chords(xb, near, np.take_along_axis(dot, slot, axis=0))
+        at = np.bitwise_and(top[:k], _SLOT_MASK)  # (k, b) positions in the candidate lists
+        at *= b
+        at += np.arange(b)
+        near = np.take(cand.reshape(-1), at, mode="clip")  # signed vertex rows (k, b)
+        dist = self._chords(xb, near)
         gap = np.subtract(top[0], top[1])
         for j in range(1, k):
             np.minimum(gap, top[j] - top[j + 1], out=gap)
         unclear = np.nonzero(gap < _PACK_GAP)[0]
-        idx[s : s + _CELL_CHUNK] = near.T
-        chord[s : s + _CELL_CHUNK] = dist.T
         if unclear.size:
-            rows = s + unclear
-            idx[rows], chord[rows] = self._exact_rows(xb[:, unclear], dot[:, unclear], cand[:, unclear])
-        return s + np.nonzero(self.slow[cell])[0]
+            near[:, unclear], dist[:, unclear] = self._exact_rows(xb[:, unclear], dot[:, unclear], cand[:, unclear])
+        return np.take(self.unsigned, near, mode="clip"), dist, rows[self.slow[cells]].astype(np.int64)
 
     def _dots(self, x: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-        """``<x, v>`` (r, b) for queries ``x`` (4, b) and vertex indices ``vertices`` (r, b).
+        """``<x, v>`` (r, b) for queries ``x`` (4, b) and signed vertex rows ``vertices`` (r, b).
 
-        One gather of whole vertex rows (r, b, 4), then the products coordinate by
-        coordinate along the queries.
+        Coordinate by coordinate: one gather from a coordinate row of the signed vertices,
+        then the products along the queries.
         """
-        v = np.take(self.padded, vertices, axis=0)
-        dot = np.multiply(v[..., 0], x[0])
+        dot = np.take(self.signed[0], vertices, mode="clip")  # (mode "clip" or "wrap": no bounds pass)
+        dot *= x[0]
         term = np.empty_like(dot)
         for j in (1, 2, 3):
-            np.multiply(v[..., j], x[j], out=term)
+            np.take(self.signed[j], vertices, out=term, mode="clip")
+            term *= x[j]
             dot += term
         return dot
 
-    def _chords(self, x: np.ndarray, near: np.ndarray, dot: np.ndarray) -> np.ndarray:
-        """Chords ``|x - s v|`` (k, b) to the vertices ``near`` (k, b), ``s`` the sign of ``dot = <x, v>``.
+    def _chords(self, x: np.ndarray, near: np.ndarray) -> np.ndarray:
+        """Chords ``|x - v|`` (k, b) to the signed vertex rows ``near`` (k, b).
 
-        Summed over the coordinates in order, as the KD-tree does, so the distances are
-        the KD-tree's bit for bit.
+        Summed over the coordinates in order, as the KD-tree does. The KD-tree's distance
+        of the original query ``s x`` (``s = +-1``) to the copy ``s v`` is the same bit for
+        bit: negation is exact, so each difference only changes sign.
         """
-        v = np.take(self.padded, near, axis=0)  # (k, b, 4)
-        sign = np.where(dot < 0.0, -1.0, 1.0)
-        sq = np.zeros(near.shape)
+        sq = np.take(self.signed[0], near, mode="clip")
+        np.subtract(x[0], sq, out=sq)
+        sq *= sq
         d = np.empty(near.shape)
-        for j in range(4):
-            np.multiply(v[..., j], sign, out=d)
+        for j in (1, 2, 3):
+            np.take(self.signed[j], near, out=d, mode="clip")
             np.subtract(x[j], d, out=d)
             d *= d
             sq += d
         return np.sqrt(sq, out=sq)
 
     def _exact_rows(self, x, dot, cand):
-        """Indices and chords (r, k) of the ``k`` largest ``|<x, v>|`` (``argpartition`` on the
-        exact values), ordered by chord, for queries ``x`` (4, r) with candidates ``cand`` (w, r)
-        and their dot products ``dot`` (w, r)."""
+        """Signed vertex rows and chords (k, r) of the ``k`` largest ``<x, v>`` (``argpartition``
+        on the exact values), ordered by chord, for queries ``x`` (4, r) with candidates
+        ``cand`` (w, r) and their dot products ``dot`` (w, r)."""
         k = self.k
-        slot = np.argpartition(np.abs(dot), -k, axis=0)[-k:]  # (k, r)
+        slot = np.argpartition(dot, -k, axis=0)[-k:]  # (k, r)
         near = np.take_along_axis(cand, slot, axis=0).astype(np.int64)
-        dist = self._chords(x, near, np.take_along_axis(dot, slot, axis=0)).T
-        order = np.argsort(dist, axis=1, kind="stable")
-        return np.take_along_axis(near.T, order, axis=1), np.take_along_axis(dist, order, axis=1)
+        dist = self._chords(x, near)
+        order = np.argsort(dist, axis=0, kind="stable")
+        return np.take_along_axis(near, order, axis=0), np.take_along_axis(dist, order, axis=0)
 
 
 #: Low bits of a packed ``|<x, v>|`` that hold the candidate's position in its list.
@@ -467,14 +635,14 @@ _PACK_GAP = 1 << (_SLOT_BITS + 1)
 
 
 def _pack(dot: np.ndarray) -> np.ndarray:
-    """``|dot|`` (w, b) viewed as int64 with its low ``_SLOT_BITS`` bits replaced by the row number.
+    """``max(dot, 0)`` (w, b) viewed as int64 with its low ``_SLOT_BITS`` bits replaced by the row number.
 
     The int64 view of a non-negative float64 is increasing in its value, and the packed
     value lies within ``2**_SLOT_BITS`` of it; so two packed values ``_PACK_GAP`` or more
     apart compare as the values they came from (equal values pack in row order). Rows
     number at most ``2**_SLOT_BITS``.
     """
-    packed = np.abs(dot).view(np.int64)
+    packed = np.maximum(dot, 0.0).view(np.int64)
     packed &= ~_SLOT_MASK
     packed |= np.arange(dot.shape[0], dtype=np.int64)[:, None]
     return packed

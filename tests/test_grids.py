@@ -562,17 +562,19 @@ def test_packed_keys_rank_like_their_values():
     a = rng.random((64, 500))
     a[1] = np.nextafter(a[0], 2.0)  # neighbours one unit in the last place apart
     a[2] = a[0]  # exact ties
-    a[3] = -a[4]  # the sign is dropped
+    a[3] = -a[4]  # negative values pack as zero
     a[5] = 0.0
     key = grids._pack(a)
     assert np.array_equal(key & grids._SLOT_MASK, np.broadcast_to(np.arange(64)[:, None], a.shape))
-    value = np.abs(a).view(np.int64)
+    clamped = np.maximum(a, 0.0)
+    value = clamped.view(np.int64)
     assert np.all(np.abs(key - value) < 2**grids._SLOT_BITS)
     # keys far enough apart rank as the values; equal values rank by row
     i, j = np.triu_indices(64, 1)
     apart = np.abs(key[i] - key[j]) >= grids._PACK_GAP
-    assert np.array_equal((key[i] > key[j])[apart], (np.abs(a[i]) > np.abs(a[j]))[apart])
+    assert np.array_equal((key[i] > key[j])[apart], (clamped[i] > clamped[j])[apart])
     assert np.all(key[2] > key[0])
+    assert np.all(key[3] < grids._PACK_GAP)
 
 
 def test_nearest_through_the_cell_table_keeps_batch_shapes_and_signs():
@@ -591,3 +593,86 @@ def test_nearest_through_the_cell_table_keeps_batch_shapes_and_signs():
     kd_idx, kd_ang = grids.Grid(base.vertices, name="so3-kd-copy", level=2).nearest(q, k=4)
     assert np.array_equal(ang, kd_ang)
     assert np.array_equal(idx, kd_idx)
+
+
+@pytest.mark.parametrize("make, level, k", [(grids.so3_grid, 2, 4), (grids.so3_grid, 1, 1), (grids.healpix_so3_grid, 1, 8)])
+def test_cell_prefix_holds_the_k_nearest_of_every_query(make, level, k):
+    # brute force: where each of a query's k nearest vertices (and any vertex tying with
+    # the k-th to 1e-12) sits in its cell's list, against the prefix the query is given
+    grid = make(level)
+    rng = np.random.default_rng(20 + level + k)
+    index = grids._CellIndex(grid.vertices, grid._kdtree(), k)
+    x = np.concatenate([_hard_queries(4000, rng), _near_vertex_and_tie_queries(grid, rng)[::6]])
+    rows = np.ascontiguousarray(x.T)
+    cell, lead = index._cell_of_rows(rows)
+    turned = rows * np.copysign(1.0, lead)
+    need = index._prefix_of_rows(turned, cell).astype(np.int64)
+    assert np.all(need >= k + 1) and np.all(need <= index.table.shape[1])
+    assert np.all(np.take(index.prefix, cell, axis=0).max(axis=1) == index.prefix[cell, -1])
+    fast = ~index.slow[cell]
+    dot = turned.T @ grid.vertices.T  # (n, N), signed: the listed copy has the sign of the centre side
+    absdot = np.abs(dot)
+    kth = np.sort(absdot, axis=1)[:, -k]
+    near = absdot >= kth[:, None] - 1e-12
+    listed = index.table[cell].astype(np.int64)  # signed rows: j < N is +v_j, N + j is -v_j
+    n_vert = len(grid)
+    for r in np.nonzero(fast)[0]:
+        want = np.nonzero(near[r])[0]
+        sign = np.where(dot[r, want] > 0, 0, n_vert)
+        pos = [np.nonzero(listed[r] == v + s)[0] for v, s in zip(want, sign)]
+        assert all(p.size == 1 for p in pos), r
+        assert max(int(p[0]) for p in pos) < need[r], r
+    # queries nearer their centre need shorter prefixes: the mean is well below the width
+    assert need[fast].mean() < 0.8 * index.table.shape[1]
+
+
+def test_query_reduce_is_the_reduction_of_query_rows():
+    grid = grids.so3_grid(2)
+    index = grids._CellIndex(grid.vertices, grid._kdtree(), 4)
+    rng = np.random.default_rng(31)
+    x = np.ascontiguousarray(_hard_queries(3 * grids._CELL_CHUNK + 17, rng).T)  # several blocks, one partial
+    idx, chord, rest = index.query_rows(x)
+    seen = []
+
+    def reduce(i, a):
+        assert i.dtype == np.int64 and i.shape == a.shape and i.shape[0] == 4
+        seen.append(i.shape[1])
+        return i[0] + 1e-3 * i[3] + a[0] + 10.0 * a[3]
+
+    out, rest2 = index.query_reduce(x, reduce)
+    assert np.array_equal(rest, rest2)
+    assert sum(seen) == x.shape[1] and len(seen) == 4
+    angles = grids._chord_angles(chord.copy())
+    assert np.array_equal(out, idx[0] + 1e-3 * idx[3] + angles[0] + 10.0 * angles[3])
+    assert np.array_equal(index.query_rows(-x)[1], chord)  # sign-symmetric bit for bit
+    assert np.array_equal(index.query_reduce(-x, reduce)[0], out)
+
+
+def test_nearest_reduce_matches_nearest_on_both_paths():
+    base = grids.so3_grid(1)
+    grid = grids.Grid(base.vertices, name="so3-reduce-copy", level=1)  # fresh caches
+    x = quat.as_quaternion(_hard_queries(grids._CELL_MIN_BATCH, np.random.default_rng(8)))  # as nearest rescales
+    rows = np.ascontiguousarray(x.T)
+    generic = np.arange(len(x)) >= len(x) // 4  # rows without constructed ties
+
+    def reduce(i, a):
+        return i[0] * 10.0 + i[3] * 1e4 + a[0] + a[3] * 1e6
+
+    def expected(q):
+        idx, ang = grid.nearest(q, k=4)
+        return idx[:, 0] * 10.0 + idx[:, 3] * 1e4 + ang[:, 0] + ang[:, 3] * 1e6
+
+    # small batches: the KD-tree, on canonical signs, so -q gives the same bits (the same
+    # vertices as nearest; angles to rounding: numpy's arcsin may differ by a unit in the
+    # last place between the vectorised body and the tail of an array)
+    few = slice(0, 5000)
+    tree = grid._nearest_reduce(np.ascontiguousarray(rows[:, few]), 4, reduce)
+    assert np.array_equal(grid._nearest_reduce(np.ascontiguousarray(-rows[:, few]), 4, reduce), tree)
+    np.testing.assert_allclose(tree, expected(quat._canonical_sign(x[few])), rtol=1e-15, atol=0)
+    # large batches: the second builds the cell table
+    grid._nearest_reduce(rows, 4, reduce)
+    got = grid._nearest_reduce(rows, 4, reduce)
+    assert isinstance(grid._buckets[4], grids._CellIndex)
+    assert np.array_equal(grid._nearest_reduce(np.ascontiguousarray(-rows), 4, reduce), got)
+    np.testing.assert_allclose(got[generic], expected(x)[generic], rtol=1e-15, atol=0)
+    np.testing.assert_allclose(got[few][generic[few]], tree[generic[few]], rtol=1e-15, atol=0)
