@@ -86,14 +86,24 @@ def _signed_tree(grid: Grid) -> cKDTree:
     return _cached_tree(_fingerprint(grid), grid)
 
 
-def _canonical(q: np.ndarray) -> np.ndarray:
-    """``Q.canonical`` of validated unit quaternions (..., 4), deciding by ``w`` except where ``w == 0``."""
-    w = q[..., 0]
-    out = np.where((w < 0.0)[..., None], -q, q)
-    tie = w == 0.0
-    if np.any(tie):
-        out[tie] = Q._canonical_sign(q[tie])
-    return out
+def _unit_rows(flat: np.ndarray) -> np.ndarray:
+    """Quaternions ``flat`` (n, 4) validated as :func:`orienttrack.quaternion.as_quaternion`
+    does and rescaled to unit norm, as C-contiguous rows ``(4, n)``.
+
+    The squared norms are summed coordinate by coordinate over the rows, so the result is
+    the same bit for bit whether ``flat`` is C-contiguous or the transpose of rows (which
+    is read without a copy).
+    """
+    rows = np.ascontiguousarray(flat.T)
+    norm2 = rows[0] * rows[0]
+    for j in (1, 2, 3):
+        norm2 += rows[j] * rows[j]
+    Q.check_unit_norm2(flat, norm2, "q")
+    norm = np.sqrt(norm2, out=norm2)
+    if np.shares_memory(rows, flat):
+        return rows / norm
+    rows /= norm
+    return rows
 
 
 def _is_identity(q: np.ndarray) -> bool:
@@ -456,21 +466,48 @@ class GridHistogram(Distribution):
 
     # ------------------------------------------------------------------ density
     def prob(self, q) -> np.ndarray:
-        """Interpolated density at ``q`` (..., 4), either sign; shape (...)."""
-        q = Q.as_quaternion(q)
+        """Interpolated density at ``q`` (..., 4), either sign; shape (...).
+
+        The ``k`` nearest vertices come from :attr:`grid` (its cell table for large batches,
+        where the interpolation runs block by block on the table's threads, see
+        :meth:`_interpolate`). An array whose transpose is C-contiguous (quaternions stored as
+        rows ``(4, n)``) is read without a copy.
+        """
+        arr = Q.as_float_quaternion_array(q, "q")
+        rows = _unit_rows(arr.reshape(-1, 4))
         if self._transformed:
-            q = Q.as_quaternion(self._pull(q))
-        # canonical sign first, so that ties among the k nearest break the same way for q and -q
-        x = _canonical(q)
-        idx, d = self._grid._nearest_flat(x.reshape(-1, 4), self._k)
-        idx, d = idx.reshape(x.shape[:-1] + (self._k,)), d.reshape(x.shape[:-1] + (self._k,))
-        vals = self._values[idx]
+            rows = np.ascontiguousarray(Q.as_quaternion(self._pull(rows.T)).T)
+        dens = self._grid._nearest_reduce(rows, self._k, self._interpolate)
+        return dens.reshape(arr.shape[:-1])
+
+    def _interpolate(self, idx: np.ndarray, angles: np.ndarray) -> np.ndarray:
+        """Inverse-distance interpolation at queries with vertices ``idx`` and ``angles`` (k, b).
+
+        ``idx`` (int64) and ``angles`` (radians) list each query's ``k`` nearest vertices,
+        nearest first, as rows; returns the densities (b,). Weights ``1 / d`` and their sums
+        run row by row, sequentially: for ``k < 8`` that is the order of ``np.sum`` over the
+        last axis of the ``(b, k)`` layout, so the result is the same bit for bit (equal to
+        rounding for larger ``k``). ``angles`` is overwritten.
+        """
+        vals = np.take(self._values, idx, mode="clip")  # (k, b); "clip": no bounds pass
         if self._k == 1:
-            return vals[..., 0]
-        hit = d[..., 0] <= _HIT_TOL
-        w = 1.0 / np.where(hit[..., None], 1.0, d)
-        interp = np.sum(w * vals, axis=-1) / np.sum(w, axis=-1)
-        return np.where(hit, vals[..., 0], interp)
+            return vals[0]
+        hit = angles[0] <= _HIT_TOL
+        any_hit = bool(np.any(hit))
+        if any_hit:
+            angles[:, hit] = 1.0
+        w = np.divide(1.0, angles, out=angles)
+        num = w[0] * vals[0]
+        den = w[0].copy()
+        term = np.empty_like(num)
+        for j in range(1, self._k):
+            np.multiply(w[j], vals[j], out=term)
+            num += term
+            den += w[j]
+        num /= den
+        if any_hit:
+            num[hit] = vals[0][hit]
+        return num
 
     def log_prob(self, q) -> np.ndarray:
         """Log of :meth:`prob`; ``-inf`` where the interpolated density is zero."""

@@ -155,6 +155,50 @@ def test_density_through_the_cell_table_matches_the_kd_tree_and_brute_force():
     np.testing.assert_allclose(cells.reshape(-1)[n // 4 - 500 : n // 4 + 500], expected, rtol=1e-8)
 
 
+@pytest.mark.parametrize("k", [1, 4, 8])
+def test_density_from_rows_layout_batches_and_signs_through_the_cell_table(k):
+    # a fresh copy of the level-2 grid; queries stored as rows (4, n) and read through their
+    # transpose, random and next to vertices (1e-13 to 1e-3 rad, exact hits included)
+    from orienttrack import grids
+
+    base = so3_grid(2)
+    grid = Grid(base.vertices, name=f"so3-rows-copy-{k}", level=2)
+    f = np.random.default_rng(40 + k).random(len(grid)) ** 2
+    h = GridHistogram(grid, f, k=k)
+    n = grids._CELL_MIN_BATCH + 1000
+    rng = np.random.default_rng(41 + k)
+    q = Q.random(n, rng=rng)
+    near = grid.vertices[rng.integers(0, len(grid), n // 4)]
+    near = near + rng.normal(size=near.shape) * 10.0 ** rng.uniform(-13, -3, size=(n // 4, 1))
+    q[: n // 4] = near / np.linalg.norm(near, axis=1, keepdims=True)
+    q[:50] = grid.vertices[:50]  # exact hits
+    q[n // 4 : n // 2] *= -1.0
+    rows = np.ascontiguousarray(q.T)
+    first = h.prob(rows.T)  # the KD-tree
+    dens = h.prob(rows.T)  # the cell table
+    assert isinstance(grid._buckets[k], grids._CellIndex)
+    assert np.array_equal(h.prob(q), dens)  # C layout: the same bits
+    assert np.array_equal(h.prob(-q), dens)
+    assert np.array_equal(h.prob(q.reshape(2, -1, 4)), dens.reshape(2, -1))
+    np.testing.assert_allclose(dens, first, rtol=1e-15, atol=0)
+    np.testing.assert_array_equal(dens[:50], h.values[:50])
+    # brute force with chord-based angles on a subset
+    sub = np.r_[0:60, n // 4 - 300 : n // 4 + 300, n - 300 : n]
+    x = Q.as_quaternion(q[sub])
+    dot = x @ grid.vertices.T
+    chord = np.linalg.norm(x[:, None, :] - np.sign(dot)[..., None] * grid.vertices[None], axis=-1)
+    ang = 4.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))
+    order = np.argsort(ang, axis=1, kind="stable")[:, :k]
+    d = np.take_along_axis(ang, order, axis=1)
+    hit = d[:, 0] <= 1e-12
+    w = 1.0 / np.where(hit[:, None], 1.0, d)
+    expected = np.sum(w * h.values[order], axis=1) / np.sum(w, axis=1)
+    expected[hit] = h.values[order[hit, 0]]
+    if k == 1:
+        expected = h.values[order[:, 0]]
+    np.testing.assert_allclose(dens[sub], expected, rtol=1e-8 if k > 1 else 0)
+
+
 def test_exact_vertex_hit_returns_vertex_value(g1):
     f = np.random.default_rng(3).random(len(g1))
     h = GridHistogram(g1, f, k=4)
@@ -538,17 +582,3 @@ def test_healpix_histogram_round_trip(tmp_path):
     d = h.to_dict()
     assert "vertices" not in d["state"]["grid"]
     _same(load(h.save(tmp_path / "h")), h)
-
-
-def test_fast_canonical_sign_matches_the_quaternion_module():
-    from orienttrack.distributions.histogram import _canonical
-
-    rng = np.random.default_rng(11)
-    q = rng.normal(size=(3000, 4))
-    q[:300, 0] = 0.0
-    q[:100, 1] = 0.0
-    q[:30, 2] = 0.0
-    q[7, 0] = -0.0
-    q = Q.normalize(q).reshape(30, 100, 4)
-    got, want = _canonical(Q.as_quaternion(q)), Q.canonical(q)  # as GridHistogram.prob calls it
-    assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
