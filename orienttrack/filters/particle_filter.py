@@ -39,6 +39,7 @@ import math
 import numpy as np
 
 from .. import quaternion as Q
+from ..grids import _pool as _threads
 from .._validation import as_finite_array, as_positive_int, as_rng
 from ..distributions.base import Distribution
 from ..distributions.bingham import IsotropicBingham
@@ -183,18 +184,28 @@ def _interp_table(x: np.ndarray, cdf, theta, slopes, lookup) -> np.ndarray:
     return out
 
 
-def _isotropic_noise_rows(kappa: float, n: int, gen: np.random.Generator) -> np.ndarray:
+#: Batches of at least this many particles split their elementwise work over two threads.
+_THREADED_MIN = 1 << 15
+
+
+def _isotropic_noise_rows(kappa: float, n: int, gen: np.random.Generator, threaded: bool = False) -> np.ndarray:
     """The draws of :func:`sample_isotropic_noise` as rows ``(4, n)`` (w, x, y, z), C-contiguous.
 
     The angle from one uniform per draw, then the axis from three standard normals per draw
-    (drawn as rows ``(3, n)``), normalised together with the sine of the half angle.
+    (drawn as rows ``(3, n)``), normalised together with the sine of the half angle. With
+    ``threaded``, the normals are drawn on a worker thread (numpy's generators release the
+    GIL while they fill an array) while this thread turns the uniforms into angles; the
+    generator is used by one thread at a time and in the same order, so the draws are
+    those of the unthreaded path.
     """
-    angle = _interp_table(gen.random(n), *_angle_table(float(kappa)))
-    axis = gen.standard_normal((3, n))
+    uniforms = gen.random(n)
+    normals = _threads().submit(gen.standard_normal, (3, n)) if threaded else None
+    angle = _interp_table(uniforms, *_angle_table(float(kappa)))
     half = np.multiply(angle, 0.5, out=angle)
     out = np.empty((4, n))
     np.cos(half, out=out[0])
     scale = np.sin(half)
+    axis = normals.result() if threaded else gen.standard_normal((3, n))
     norm = axis[0] * axis[0]
     norm += axis[1] * axis[1]
     norm += axis[2] * axis[2]
@@ -250,6 +261,17 @@ _PRODUCT_TERMS = (
 )
 
 
+def _matrix_rows(m: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``m @ rows`` for a (4, 4) matrix and rows ``(4, n)``, without BLAS.
+
+    numpy's einsum loop, single-threaded: a threaded BLAS product for this shape is fast
+    itself, but its worker threads then spin for a while and take a core away from the
+    threads of the likelihood (the nearest-vertex search of a histogram) on a two-core
+    machine.
+    """
+    return np.einsum("ij,jn->in", m, rows)
+
+
 def _normalized_rows(q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Rows ``(4, n)`` divided by their norm, as ``q / np.linalg.norm(q.T, axis=-1)``.
 
@@ -263,11 +285,53 @@ def _normalized_rows(q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray
     return np.divide(q, norm, out=out)
 
 
-def _rows_to_particles(rows: np.ndarray) -> np.ndarray:
-    """Normalised rows ``(4, n)`` as a C-contiguous ``(n, 4)`` array (one pass, no extra copy)."""
-    out = np.empty((rows.shape[1], 4))
-    _normalized_rows(rows, out=out.T)
+def _moved_rows(q: np.ndarray, w: np.ndarray, m, body: bool, threaded: bool) -> np.ndarray:
+    """Normalised ``q ⊗ (m w)`` (``body``) or ``(m w) ⊗ q`` as new rows ``(4, n)``.
+
+    ``q`` and ``w`` are rows ``(4, n)``, ``m`` a (4, 4) matrix or ``None`` (identity). With
+    ``threaded`` the two halves of the columns run on two threads (elementwise work only,
+    so the result does not depend on the split).
+    """
+    out = np.empty((4, q.shape[1]))
+
+    def move(cols):
+        noise = w[:, cols] if m is None else _matrix_rows(m, w[:, cols])
+        rows = _multiply_rows(q[:, cols], noise) if body else _multiply_rows(noise, q[:, cols])
+        _normalized_rows(rows, out=out[:, cols])
+
+    half = q.shape[1] // 2
+    if threaded:
+        list(_threads().map(move, (slice(0, half), slice(half, None))))
+    else:
+        move(slice(None))
     return out
+
+
+def _roughened_rows(q: np.ndarray, step: np.ndarray, threaded: bool) -> np.ndarray:
+    """Normalised ``q ⊗ exp(step)`` as new rows ``(4, n)`` for rows ``q`` and rotation vectors
+    ``step`` ``(3, n)``; with ``threaded`` the two halves of the columns run on two threads."""
+    out = np.empty((4, q.shape[1]))
+
+    def roughen(cols):
+        _normalized_rows(_multiply_rows(q[:, cols], _rotvec_rows(step[:, cols])), out=out[:, cols])
+
+    half = q.shape[1] // 2
+    if threaded:
+        list(_threads().map(roughen, (slice(0, half), slice(half, None))))
+    else:
+        roughen(slice(None))
+    return out
+
+
+def _as_rows(q: np.ndarray) -> np.ndarray:
+    """Particles ``q`` (n, 4) as C-contiguous rows ``(4, n)`` (no copy if ``q.T`` already is).
+
+    The filter keeps its particles as the transpose ``rows.T`` of such rows, an (n, 4) view
+    whose every coordinate is contiguous: the row helpers here and the likelihoods that
+    read rows (e.g. :meth:`GridHistogram.prob <orienttrack.distributions.GridHistogram.prob>`)
+    run over it without copies.
+    """
+    return np.ascontiguousarray(np.asarray(q, dtype=float).T)
 
 
 def _rotvec_rows(v: np.ndarray) -> np.ndarray:
@@ -341,10 +405,10 @@ class ParticleFilter(Filter):
         if not isinstance(prior, Distribution):
             raise TypeError(f"prior must be a Distribution, got {type(prior).__name__}")
         if isinstance(prior, Particles) and len(prior) == self.n_particles:
-            self._q = np.array(prior.quats)
+            self._q = _as_rows(prior.quats).T
             self._w = np.array(prior.weights)
         else:
-            self._q = Q.as_quaternion(prior.sample(self.n_particles, rng=self.rng), "prior samples")
+            self._q = _as_rows(Q.as_quaternion(prior.sample(self.n_particles, rng=self.rng), "prior samples")).T
             self._w = np.full(self.n_particles, 1.0 / self.n_particles)
 
     # ----------------------------------------------------------------- state
@@ -390,24 +454,23 @@ class ParticleFilter(Filter):
         d = as_delta(delta, "delta")
         q = self._q
         if noise is not None and isinstance(noise, Uniform):
-            self._q = Q.random(self.n_particles, rng=self.rng)
+            self._q = _as_rows(Q.random(self.n_particles, rng=self.rng)).T
             self._w = np.full(self.n_particles, 1.0 / self.n_particles)
             return
         if noise is not None:
             # noise as rows (4, n): every elementwise step runs over contiguous memory
+            threaded = self.n_particles >= _THREADED_MIN
             if isinstance(noise, IsotropicBingham) and abs(abs(noise.mean[0]) - 1.0) < 1e-15:
-                w = _isotropic_noise_rows(noise.kappa, self.n_particles, self.rng)
+                w = _isotropic_noise_rows(noise.kappa, self.n_particles, self.rng, threaded)
             else:
                 w = np.asarray(noise.sample(self.n_particles, rng=self.rng), dtype=float).T
-            if d is not None:  # d ⊗ w = L(d) w, w ⊗ d = R(d) w: one (4, 4) x (4, n) product
-                w = (Q.left_matrix(d) if frame == "body" else Q.right_matrix(d)) @ w
-            # q ⊗ (d ⊗ w) or (w ⊗ d) ⊗ q, reading the particles through their transpose
-            rows = _multiply_rows(q.T, w) if frame == "body" else _multiply_rows(w, q.T)
-            self._q = _rows_to_particles(rows)
+            # d ⊗ w = L(d) w or w ⊗ d = R(d) w, then q ⊗ (d ⊗ w) or (w ⊗ d) ⊗ q
+            m = None if d is None else (Q.left_matrix(d) if frame == "body" else Q.right_matrix(d))
+            self._q = _moved_rows(q.T, w, m, frame == "body", threaded).T
             return
         if d is not None:  # q ⊗ d = R(d) q, d ⊗ q = L(d) q: one (n, 4) x (4, 4) product
             q = q @ (Q.right_matrix(d) if frame == "body" else Q.left_matrix(d)).T
-        self._q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+        self._q = _as_rows(q / np.linalg.norm(q, axis=-1, keepdims=True)).T
 
     # ---------------------------------------------------------------- update
     def update(self, measurement, outlier_weight=None) -> None:
@@ -418,31 +481,39 @@ class ParticleFilter(Filter):
         if not isinstance(measurement, Distribution):
             raise TypeError(f"measurement must be a Distribution or None, got {type(measurement).__name__}")
         ll = np.asarray(measurement.log_prob(self._q), dtype=float)
-        if np.any(np.isnan(ll)) or np.any(ll == np.inf):
+        # a NaN or +inf makes the sum NaN or +inf (one pass; -inf alone leaves it below +inf)
+        if not ll.sum() < np.inf and (np.any(np.isnan(ll)) or np.any(ll == np.inf)):
             raise ValueError("measurement log density must not be NaN or +inf at the particles")
         if eps > 0.0:
             ll = np.logaddexp(ll + math.log1p(-eps), math.log(eps) - _LOG_PI2)
         with np.errstate(divide="ignore"):
-            lw = np.log(self._w) + ll
+            lw = np.log(self._w)
+        lw += ll
         top = lw.max()
         if top == -np.inf:
             raise ValueError("the measurement gives every particle zero likelihood")
-        w = np.exp(lw - top)
-        self._w = w / w.sum()
+        lw -= top
+        w = np.exp(lw, out=lw)
+        w /= w.sum()
+        self._w = w
         if self.effective_sample_size < self.ess_threshold * self.n_particles:
             self.resample()
 
     def resample(self) -> None:
         """Resample with the configured resampler, then roughen (weights become equal)."""
         sigma = self._spread() if self.roughening > 0 else 0.0
+        n = self.n_particles
         idx = RESAMPLERS[self.resampler](self._w, rng=self.rng)
-        q = self._q[idx]
+        threaded = n >= _THREADED_MIN
+        # the roughening normals come next from the generator: drawn on a worker thread
+        # while this one gathers the particles
+        normals = _threads().submit(self.rng.standard_normal, (3, n)) if sigma > 0 and threaded else None
+        rows = np.take(self._q.T, idx, axis=1)  # (4, n): the particle rows, gathered row by row
         if sigma > 0:
-            s = self.roughening * sigma * self.n_particles ** (-1.0 / 3.0)
-            step = self.rng.standard_normal((3, self.n_particles))
-            step *= s
-            q = _rows_to_particles(_multiply_rows(q.T, _rotvec_rows(step)))
-        self._q = q
+            step = normals.result() if threaded else self.rng.standard_normal((3, n))
+            step *= self.roughening * sigma * n ** (-1.0 / 3.0)
+            rows = _roughened_rows(rows, step, threaded)
+        self._q = rows.T
         self._w = np.full(self.n_particles, 1.0 / self.n_particles)
         self.n_resamples += 1
 
@@ -451,11 +522,16 @@ class ParticleFilter(Filter):
 
         From the weighted scatter matrix: with ``l`` its largest eigenvalue (the mean squared
         cosine of the half angle to the mean rotation), ``E[sin²(theta/2)] = 1 - l`` and
-        ``E|v|² ≈ 4 (1 - l)`` for small angles, so ``sigma² = 4 (1 - l) / 3``. One BLAS
-        product over the particles; it only scales the roughening.
+        ``E|v|² ≈ 4 (1 - l)`` for small angles, so ``sigma² = 4 (1 - l) / 3``. Ten dot
+        products over the particle rows; it only scales the roughening.
         """
-        S = (self._q * self._w[:, None]).T @ self._q
-        top = float(np.linalg.eigvalsh(0.5 * (S + S.T))[-1])
+        rows = self._q.T
+        weighted = rows * self._w
+        S = np.empty((4, 4))
+        for i in range(4):  # einsum dots: no threaded BLAS call (see _matrix_rows)
+            for j in range(i, 4):
+                S[i, j] = S[j, i] = np.einsum("n,n->", weighted[i], rows[j])
+        top = float(np.linalg.eigvalsh(S)[-1])
         return math.sqrt(max(4.0 * (1.0 - min(top, 1.0)) / 3.0, 0.0))
 
     def __repr__(self) -> str:

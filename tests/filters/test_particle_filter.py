@@ -207,9 +207,11 @@ def test_row_helpers_accept_strided_views_and_write_into_out():
     got = pfm._multiply_rows(p.T, q.T, out=out)  # transposed views, no copies
     assert got is out and np.array_equal(out.T, Q._raw_multiply(p, q))
     x = 1.5 * q
-    rows = pfm._rows_to_particles(x.T)
-    assert rows.flags.c_contiguous and rows.shape == (700, 4)
-    assert np.array_equal(rows, x / np.linalg.norm(x, axis=-1, keepdims=True))
+    rows = pfm._as_rows(x)
+    assert rows.flags.c_contiguous and rows.shape == (4, 700)
+    assert np.shares_memory(pfm._as_rows(rows.T), rows)  # the filter's layout: no copy
+    got = pfm._normalized_rows(rows, out=rows)  # in place
+    assert got is rows and np.array_equal(rows.T, x / np.linalg.norm(x, axis=-1, keepdims=True))
 
 
 @pytest.mark.parametrize("frame", ["body", "world"])
