@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg.lapack import dsyevd
 
 from .. import quaternion as Q
 from .._validation import as_finite_array
@@ -13,7 +14,7 @@ from .bingham_sampling import sample_bingham
 from .normalizer import (
     bingham_log_normalizer,
     bingham_moments,
-    fit_bingham_concentrations,
+    fit_descending_one,
     fit_isotropic_concentration,
 )
 
@@ -142,12 +143,13 @@ class Bingham(Distribution):
         self._Z = np.array(Z, dtype=float, copy=copy or None)
         self._M.flags.writeable = False
         self._Z.flags.writeable = False
-        self._Z_and_ones = np.ones((4, 2))  # (4, 2) = [Z, 1], for log_prob
-        self._Z_and_ones[:, 0] = self._Z
+        self._Z_and_ones = None  # (4, 2) = [Z, 1] for log_prob, built on first use
         self._log_norm = None if log_norm is None else float(log_norm)  # computed on first use
         self._moments = None  # likewise
-        self._A = (self._M * self._Z) @ self._M.T if A is None else A
-        self._A.flags.writeable = False
+        self._scatter = None  # likewise
+        self._A = A  # exponent matrix, computed on first use when not given
+        if A is not None:
+            A.flags.writeable = False
 
     # -------------------------------------------------------------- parameters
     @property
@@ -170,6 +172,10 @@ class Bingham(Distribution):
     @property
     def exponent_matrix(self) -> np.ndarray:
         """``A = M diag(Z) Mᵀ`` (4, 4): the density is ``∝ exp(qᵀ A q)``."""
+        if self._A is None:
+            A = (self._M * self._Z) @ self._M.T
+            A.flags.writeable = False
+            self._A = A
         return self._A
 
     def moments(self) -> np.ndarray:
@@ -182,8 +188,13 @@ class Bingham(Distribution):
         return self._moments
 
     def scatter(self) -> np.ndarray:
-        """Second-moment matrix ``E[q qᵀ] = M diag(moments) Mᵀ``, shape (4, 4)."""
-        return (self._M * self.moments()) @ self._M.T
+        """Second-moment matrix ``E[q qᵀ] = M diag(moments) Mᵀ``, shape (4, 4) (read-only,
+        computed on first use)."""
+        if self._scatter is None:
+            S = (self._M * self.moments()) @ self._M.T
+            S.flags.writeable = False
+            self._scatter = S
+        return self._scatter
 
     def entropy(self) -> float:
         """Differential entropy w.r.t. the volume-``pi**2`` measure (nats); ``log(pi^2)`` for uniform."""
@@ -198,6 +209,10 @@ class Bingham(Distribution):
         # One BLAS product against [Z, 1] gives both Σ z_i p_i² and |q|² = Σ p_i².
         proj = q @ self._M
         np.multiply(proj, proj, out=proj)
+        if self._Z_and_ones is None:
+            zo = np.ones((4, 2))
+            zo[:, 0] = self._Z
+            self._Z_and_ones = zo
         r = proj @ self._Z_and_ones
         n2 = r[..., 1]
         Q.check_unit_norm2(q, n2)
@@ -272,13 +287,14 @@ class Bingham(Distribution):
             Symmetric positive semi-definite with trace 1 (within 1e-6).
         """
         S = _check_scatter(scatter, psd=False)
-        evals, evecs = np.linalg.eigh(S)
-        if evals[0] < -1e-8:
+        evals, evecs = _eigh(S)
+        e0, e1, e2, e3 = evals.tolist()  # ascending
+        if e0 < -1e-8:
             raise ValueError("scatter must be positive semi-definite")
-        np.maximum(evals, 0.0, out=evals)
-        evals /= evals.sum()
-        Z = fit_bingham_concentrations(evals)
-        z0, z1, z2, z3 = Z.tolist()
+        e0, e1, e2 = (e if e > 0.0 else 0.0 for e in (e0, e1, e2))  # rounding below 0
+        total = e0 + e1 + e2 + e3
+        z3, z2, z1, z0 = fit_descending_one([e3 / total, e2 / total, e1 / total, e0 / total])
+        Z = np.array([z0, z1, z2, z3])
         if z0 <= z1 <= z2 <= z3 == 0.0:  # ascending moments give ascending Z (the MLE is monotone)
             return Bingham._from_sorted(evecs, Z)
         return Bingham(evecs, Z)
@@ -300,6 +316,16 @@ class Bingham(Distribution):
         return f"Bingham(mode={np.round(self.mode(), 4).tolist()}, Z={np.round(self._Z, 4).tolist()})"
 
 
+def _eigh(S: np.ndarray):
+    """Eigenvalues (ascending) and eigenvectors (columns) of a symmetric 4 x 4 matrix: LAPACK's
+    ``dsyevd`` called directly (``numpy.linalg.eigh`` spends most of its time on argument
+    handling at this size)."""
+    w, v, info = dsyevd(S, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"eigenvalue decomposition did not converge (dsyevd info {info})")
+    return w, v
+
+
 def _check_scatter(scatter, psd: bool = True) -> np.ndarray:
     """Validated symmetric scatter (4, 4); ``psd=False`` leaves the eigenvalue check to the caller."""
     try:
@@ -311,7 +337,9 @@ def _check_scatter(scatter, psd: bool = True) -> np.ndarray:
     rows = S.tolist()
     if not math.isfinite(sum(map(sum, rows))):  # any NaN or inf makes the sum non-finite
         raise ValueError("scatter must be finite (found NaN or inf)")
-    if max(abs(rows[i][j] - rows[j][i]) for i in range(4) for j in range(i)) > 1e-8:
+    (_, s01, s02, s03), (s10, _, s12, s13), (s20, s21, _, s23), (s30, s31, s32, _) = rows
+    if not (abs(s01 - s10) <= 1e-8 and abs(s02 - s20) <= 1e-8 and abs(s03 - s30) <= 1e-8
+            and abs(s12 - s21) <= 1e-8 and abs(s13 - s31) <= 1e-8 and abs(s23 - s32) <= 1e-8):
         raise ValueError("scatter must be symmetric")
     trace = rows[0][0] + rows[1][1] + rows[2][2] + rows[3][3]
     if abs(trace - 1.0) > 1e-6:

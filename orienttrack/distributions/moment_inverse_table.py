@@ -43,8 +43,7 @@ P_FLOOR = 1e-5
 _FILE = "moment_inverse_table.npz"
 
 # the 8 corners of a cell as offsets (8, 3)
-_CORNER_LIST = tuple(((b >> 2) & 1, (b >> 1) & 1, b & 1) for b in range(8))
-_CORNERS = np.array(_CORNER_LIST)
+_CORNERS = np.array([((b >> 2) & 1, (b >> 1) & 1, b & 1) for b in range(8)])
 
 
 def wedge_nodes(n: int = N_NODES) -> np.ndarray:
@@ -134,33 +133,39 @@ def _cube_list():
 
 def initial_concentrations_one(s: list, lo: float):
     """:func:`initial_concentrations` for one descending row ``s`` (four floats, ``s[0] > 0``):
-    three floats, or ``None`` without the table. The same trilinear interpolation in floats
-    (a call costs a few microseconds instead of tens)."""
+    three floats, or ``None`` without the table. The same trilinear interpolation, unrolled
+    in floats (a few microseconds instead of tens)."""
     table = _cube_list()
     if table is None:
         return None
     n = N_NODES
+    top = n - 1.0
     s1 = s[0]
-    base = 0
+    idx = []
     frac = []
     for si in s[1:]:
-        u = min(max((si / s1) ** (1.0 / 3.0), 0.0), 1.0) * (n - 1)
-        i = min(int(u), n - 2)
-        base = base * n + i
+        u = (si / s1) ** (1.0 / 3.0) * top if si > 0.0 else 0.0
+        u = u if u < top else top
+        i = int(u)
+        i = i if i < n - 2 else n - 2
+        idx.append(i)
         frac.append(u - i)
     f0, f1, f2 = frac
-    w = [0.0, 0.0, 0.0]
-    for d0, d1, d2 in _CORNER_LIST:
-        weight = (f0 if d0 else 1.0 - f0) * (f1 if d1 else 1.0 - f1) * (f2 if d2 else 1.0 - f2)
-        k = 3 * (base + (d0 * n + d1) * n + d2)
-        w[0] += weight * table[k]
-        w[1] += weight * table[k + 1]
-        w[2] += weight * table[k + 2]
+    k = 3 * ((idx[0] * n + idx[1]) * n + idx[2])
+    d2, d1, d0 = 3, 3 * n, 3 * n * n  # flat strides of the three axes
     out = []
     prev = 0.0
-    for wi, si in zip(w, s[1:]):
-        z = min(max(wi / si, lo), 0.0) if si > 0.0 else lo
-        prev = min(prev, z)
+    for j, si in enumerate(s[1:]):
+        a = k + j
+        c00 = table[a] + f2 * (table[a + d2] - table[a])
+        c01 = table[a + d1] + f2 * (table[a + d1 + d2] - table[a + d1])
+        c10 = table[a + d0] + f2 * (table[a + d0 + d2] - table[a + d0])
+        c11 = table[a + d0 + d1] + f2 * (table[a + d0 + d1 + d2] - table[a + d0 + d1])
+        c0 = c00 + f1 * (c01 - c00)
+        w = c0 + f0 * (c10 + f1 * (c11 - c10) - c0)
+        z = w / si if si > 0.0 else lo
+        z = lo if z < lo else (0.0 if z > 0.0 else z)
+        prev = z if z < prev else prev
         out.append(prev)
     return out
 

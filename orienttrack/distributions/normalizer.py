@@ -723,16 +723,28 @@ def _analytic_start(s: np.ndarray, lo: float) -> np.ndarray:
 
 
 def _fit_one(s_in: list, lo: float, tol: float, max_iter: int) -> np.ndarray:
-    """:func:`fit_bingham_concentrations` for one row of moments (four floats, validated): the
-    same damped Newton iteration with scalar control flow and the one-row quadrature.
+    """:func:`fit_bingham_concentrations` for one row of moments (four floats, validated):
+    :func:`fit_descending_one` on the sorted row, returned in the row's order."""
+    order = sorted(range(4), key=s_in.__getitem__, reverse=True)  # stable, descending
+    Z = fit_descending_one([s_in[i] for i in order], lo, tol, max_iter)
+    out = [0.0] * 4
+    for i, z in zip(order, Z):
+        out[i] = z
+    return np.array(out)
+
+
+def fit_descending_one(s: list, lo: float = -MAX_CONCENTRATION, tol: float = 1e-12,
+                       max_iter: int = 100) -> list:
+    """Concentrations (four floats, descending, ``Z[0] == 0``) for one descending row of
+    moments ``s`` (four non-negative floats summing to 1; not checked): the damped Newton
+    iteration of :func:`fit_bingham_concentrations` with scalar control flow and the one-row
+    quadrature.
 
     Three equal smallest moments are an isotropic Bingham ``Z = (0, -k, -k, -k)``. Equal to
     1e-13 relative, ``k`` is solved in closed form (:func:`_fit_isotropic_small_one`, accurate
     relative to the small moments, so no 4-D quadrature is needed); equal only to 1e-14
     absolute, the Newton iteration starts from the 1-D solution of the largest moment.
     """
-    order = sorted(range(4), key=s_in.__getitem__, reverse=True)  # stable, descending
-    s = [s_in[i] for i in order]
     start = None
     Z = None
     if s[1] - s[3] <= 1e-14 and s[0] > s[1]:
@@ -749,10 +761,7 @@ def _fit_one(s_in: list, lo: float, tol: float, max_iter: int) -> np.ndarray:
             if s[i] == s[j]:
                 Z[i] = Z[j] = 0.5 * (Z[i] + Z[j])
     top = max(Z)
-    out = [0.0] * 4
-    for i, z in zip(order, Z):
-        out[i] = max(z - top, lo)
-    return np.array(out)
+    return [z - top if z - top > lo else lo for z in Z]
 
 
 def _moments_one(moments):
@@ -766,9 +775,9 @@ def _moments_one(moments):
         raise ValueError("moments must be non-negative (eigenvalues of a scatter matrix)")
     if abs(m[0] + m[1] + m[2] + m[3] - 1.0) > 1e-8:
         raise ValueError("moments must sum to 1 along the last axis (within 1e-8)")
-    m = [max(v, 0.0) for v in m]
-    total = m[0] + m[1] + m[2] + m[3]
-    return [v / total for v in m]
+    m0, m1, m2, m3 = (v if v > 0.0 else 0.0 for v in m)
+    total = m0 + m1 + m2 + m3
+    return [m0 / total, m1 / total, m2 / total, m3 / total]
 
 
 def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> list:
@@ -792,7 +801,7 @@ def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> li
         start = initial_concentrations_one_from_table(s, lo)
     if start is None:
         start = _analytic_start(np.array(s)[None], lo)[0].tolist()
-    y = [min(max(v, lo), 0.0) for v in start]
+    y = [lo if v < lo else (0.0 if v > 0.0 else v) for v in start]
 
     def evaluate(yv):
         """Objective, gradient (3 floats) and Hessian (3 x 3 nested lists) at ``yv``."""
@@ -825,16 +834,20 @@ def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> li
             if all(abs(g[i]) <= thresh[i] or not free[i] for i in range(3)):
                 break
         step = _newton_step(H, g, free)
-        trial = [max(y[i] + step[i], lo) for i in range(3)]
-        size = max(abs(step[0]), abs(step[1]), abs(step[2]))
+        trial = [v if v > lo else lo for v in (y[0] + step[0], y[1] + step[1], y[2] + step[2])]
+        size = abs(step[0])
+        for v in (abs(step[1]), abs(step[2])):
+            size = v if v > size else size
         if last is not None and size <= 0.1 * last:
             # predicted next step (quadratic convergence, observed constant with a margin)
             nxt = _CONTRACTION_SAFETY * size * size * size / (last * last)
-            if all(nxt * (abs(H[i][0]) + abs(H[i][1]) + abs(H[i][2])) <= thresh[i]
-                   for i in range(3) if free[i]):
+            (h00, h01, h02), (h10, h11, h12), (h20, h21, h22) = H
+            rows = (abs(h00) + abs(h01) + abs(h02), abs(h10) + abs(h11) + abs(h12),
+                    abs(h20) + abs(h21) + abs(h22))
+            if all(nxt * rows[i] <= thresh[i] for i in range(3) if free[i]):
                 y = trial
                 break
-        slope = sum(g[i] * step[i] for i in range(3) if free[i])
+        slope = g[0] * step[0] + g[1] * step[1] + g[2] * step[2]  # held variables have step 0
         accept = f + 1e-13 * abs(f)
         f1, g1, H1 = evaluate(trial)
         if f1 <= accept + 1e-4 * slope:
@@ -850,7 +863,7 @@ def _newton_one(s: list, lo: float, tol: float, max_iter: int, start=None) -> li
             step_len *= 0.5
         y = trial
         f, g, H = evaluate(y)
-    return [max(v, lo) for v in y]
+    return [v if v > lo else lo for v in y]
 
 
 _ALL_FREE = (True, True, True)
@@ -865,9 +878,9 @@ def _newton_step(H: list, g: list, free) -> list:
     """
     if free[0] and free[1] and free[2]:  # the usual case, unrolled
         (h00, h01, h02), (_, h11, h12), (_, _, h22) = H
-        s0 = 1.0 / math.sqrt(max(h00, 1e-300))
-        s1 = 1.0 / math.sqrt(max(h11, 1e-300))
-        s2 = 1.0 / math.sqrt(max(h22, 1e-300))
+        s0 = 1.0 / math.sqrt(h00 if h00 > 1e-300 else 1e-300)
+        s1 = 1.0 / math.sqrt(h11 if h11 > 1e-300 else 1e-300)
+        s2 = 1.0 / math.sqrt(h22 if h22 > 1e-300 else 1e-300)
         A = ((h00 * s0 * s0, h01 * s0 * s1, h02 * s0 * s2), (None, h11 * s1 * s1, h12 * s1 * s2),
              (None, None, h22 * s2 * s2))
         x = _cholesky_solve(A, (-g[0] * s0, -g[1] * s1, -g[2] * s2))
