@@ -69,7 +69,7 @@ class Grid:
     the same neighbours several times faster.
     """
 
-    __slots__ = ("_vertices", "_name", "_level", "_tree", "_buckets", "_large_queries")
+    __slots__ = ("_vertices", "_name", "_level", "_tree", "_buckets", "_large_queries", "_tree_queries")
 
     def __init__(self, vertices, name: str, level: int):
         if not isinstance(name, str) or not name:
@@ -87,6 +87,7 @@ class Grid:
         object.__setattr__(self, "_tree", None)
         object.__setattr__(self, "_buckets", {})
         object.__setattr__(self, "_large_queries", 0)
+        object.__setattr__(self, "_tree_queries", 0)
 
     def __setattr__(self, key, value):
         raise AttributeError("Grid is immutable")
@@ -164,12 +165,13 @@ class Grid:
         ``k`` nearest; those rows are answered by brute force instead.
 
         Grids of up to 32,768 vertices that answer a second batch of at least 32,768
-        queries (``k <= 8``) build a cell table once (:class:`_CellIndex`; 2 to 5 seconds
-        at levels 2 and 3). It holds ``4 m^3`` cells with a list of ``width`` candidate
-        vertices each (uint16), the cells' centres and radii and, per cell, how much of its
-        list a query needs at each of 16 distances from the centre: 30 MiB at level 2 and
-        62 MiB at level 3 of :func:`so3_grid`. Large batches go through it on two
-        threads. It returns the same indices and bit-identical distances as the KD-tree,
+        queries (``k <= 8``), or more than 2^21 queries in batches of at least 2,048, build
+        a cell table once (:class:`_CellIndex`; 2 to 5 seconds at levels 2 and 3) and then
+        answer every batch of at least 2,048 queries through it, on two threads. It holds
+        ``4 m^3`` cells with a list of ``width`` candidate vertices each (uint16), the
+        cells' centres and radii and, per cell, how much of its list a query needs at each
+        of 16 distances from the centre: 30 MiB at level 2 and 62 MiB at level 3 of
+        :func:`so3_grid`. It returns the same indices and bit-identical distances as the KD-tree,
         except that exactly tied neighbours may come in another order (and, where they tie
         for the ``k``-th place, another of them may be returned).
         """
@@ -220,16 +222,20 @@ class Grid:
     def _cell_index(self, k: int, n_queries: int):
         """The cell table for ``k`` neighbours, once this grid has answered large batches.
 
-        It is built (in 2 to 4 seconds for the level-2 and level-3 grids) on the second batch of at least
-        ``_CELL_MIN_BATCH`` queries, so one-off queries never pay for it; ``None`` otherwise.
+        Batches of at least ``_CELL_USE_MIN`` queries use the table once it exists. It is
+        built (in 2 to 5 seconds for the level-2 and level-3 grids) on the second batch of
+        at least ``_CELL_MIN_BATCH`` queries, or once batches of at least ``_CELL_USE_MIN``
+        have sent ``_CELL_BUILD_QUERIES`` queries to the KD-tree (about as long as the
+        build takes), so one-off queries never pay for it; ``None`` otherwise.
         """
-        if n_queries < _CELL_MIN_BATCH or len(self) > _CELL_MAX_VERTICES or k > _CELL_MAX_K:
+        if n_queries < _CELL_USE_MIN or len(self) > _CELL_MAX_VERTICES or k > _CELL_MAX_K:
             return None
         hit = self._buckets.get(k)
         if hit is not None:
             return hit or None
-        object.__setattr__(self, "_large_queries", self._large_queries + 1)
-        if self._large_queries < 2:
+        object.__setattr__(self, "_large_queries", self._large_queries + (n_queries >= _CELL_MIN_BATCH))
+        object.__setattr__(self, "_tree_queries", self._tree_queries + n_queries)
+        if self._large_queries < 2 and self._tree_queries <= _CELL_BUILD_QUERIES:
             return None
         index = _CellIndex(self._vertices, self._kdtree(), k)
         self._buckets[k] = index if index.useful else False
@@ -265,8 +271,12 @@ def _chord_angles(chord: np.ndarray) -> np.ndarray:
 
 # ------------------------------------------------------------------ cell index
 
-#: Batches of at least this many queries may use the cell table.
+#: The second batch of at least this many queries builds the cell table.
 _CELL_MIN_BATCH = 32768
+#: Batches of at least this many queries use the cell table once it exists.
+_CELL_USE_MIN = 2048
+#: ... which is also built once such batches have sent more queries than this to the KD-tree.
+_CELL_BUILD_QUERIES = 1 << 21
 #: Grids larger than this keep the KD-tree only (the table would grow too large).
 _CELL_MAX_VERTICES = 1 << 15
 #: Largest number of neighbours served by the cell table.

@@ -676,3 +676,21 @@ def test_nearest_reduce_matches_nearest_on_both_paths():
     assert np.array_equal(grid._nearest_reduce(np.ascontiguousarray(-rows), 4, reduce), got)
     np.testing.assert_allclose(got[generic], expected(x)[generic], rtol=1e-15, atol=0)
     np.testing.assert_allclose(got[few][generic[few]], tree[generic[few]], rtol=1e-15, atol=0)
+
+
+def test_cell_table_serves_medium_batches_and_is_built_after_enough_of_them(monkeypatch):
+    base = grids.so3_grid(1)
+    grid = grids.Grid(base.vertices, name="so3-medium-copy", level=1)  # fresh caches
+    monkeypatch.setattr(grids, "_CELL_BUILD_QUERIES", 5 * 4000)
+    x = quat.as_quaternion(_hard_queries(4000, np.random.default_rng(9)))
+    kd_idx, kd_ang = grid.nearest(x, k=4)
+    for _ in range(4):  # 20,000 queries in batches of 4,000 with the first: the KD-tree
+        assert np.array_equal(grid.nearest(x, k=4)[0], kd_idx)
+    assert 4 not in grid._buckets
+    idx, ang = grid.nearest(x, k=4)  # past the budget: the table is built and used
+    assert isinstance(grid._buckets[4], grids._CellIndex)
+    generic = np.arange(len(x)) >= len(x) // 4
+    assert np.array_equal(idx[generic], kd_idx[generic])
+    assert np.array_equal(ang, kd_ang)
+    few = grid.nearest(x[: grids._CELL_USE_MIN - 1], k=4)  # below the threshold: the KD-tree
+    assert np.array_equal(few[1], kd_ang[: grids._CELL_USE_MIN - 1])
