@@ -276,6 +276,13 @@ def _particle_rows(rows):
     hist_like = GridHistogram.from_distribution(like_b, so3_grid(2))
     cell_like = GridHistogram(hist_like.grid, hist_like.probabilities, k=1)
     delta = Q.from_rotvec([0.01, 0.02, 0.0])
+    # steady state of a long run: the grid's cell tables for k = 4 and k = 1 are built (a
+    # 10^5-particle filter builds them in its second step, a 10^4-particle one after about
+    # 200 steps; before that its likelihood takes the KD-tree, 10 ms per step for k = 4)
+    warm = Q.random(1 << 15, rng=0)
+    for _ in range(2):
+        hist_like.prob(warm)
+        cell_like.prob(warm)
     for n in (10_000, 100_000):
         prior = IsotropicBingham(Q.from_rotvec([0.1, 0.2, 0.3]), 50.0)
         pf = ParticleFilter(prior, n_particles=n, noise=noise, rng=0)
