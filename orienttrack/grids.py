@@ -563,7 +563,7 @@ class _CellIndex:
         of its cell. The block works on rows (coordinate or candidate, query), so that every
         elementwise step runs over contiguous memory. Each candidate's ``max(<x, v>, 0)`` is
         packed with its position in the candidate list into one int64 (see :func:`_pack`)
-        and a row sort ranks them. Where the ``k + 1`` largest packed values are pairwise at
+        and a selection network picks the ``k + 1`` largest (:func:`_top_rows`). Where the ``k + 1`` largest packed values are pairwise at
         least ``_PACK_GAP`` apart their order is that of the exact values (the packing moves
         a value by less than half the gap); the other queries (near ties) are ranked by
         their chords instead.
@@ -576,9 +576,7 @@ class _CellIndex:
         # (p, b): the prefix, then rows; intp, which np.take uses without converting
         cand = np.take(self.table, cells, axis=0)[:, :width].T.astype(np.intp, order="C")
         dot = self._dots(xb, cand)
-        packed = _pack(dot).T.copy()  # (b, p)
-        packed.sort(axis=1)
-        top = np.ascontiguousarray(packed[:, : -k - 2 : -1].T)  # the k + 1 largest, descending
+        top = _top_rows(_pack(dot), k + 1)  # (k + 1, b): the k + 1 largest packed values, descending
         at = np.bitwise_and(top[:k], _SLOT_MASK)  # (k, b) positions in the candidate lists
         at *= b
         at += np.arange(b)
@@ -656,6 +654,63 @@ def _pack(dot: np.ndarray) -> np.ndarray:
     packed &= ~_SLOT_MASK
     packed |= np.arange(dot.shape[0], dtype=np.int64)[:, None]
     return packed
+
+
+def _top_rows(rows: np.ndarray, count: int) -> np.ndarray:
+    """The ``count`` largest values of each column of ``rows`` (p, b), descending, as (count, b).
+
+    A comparator network (:func:`_selection_network`) of elementwise minima and maxima
+    over whole rows: for the short columns here (p of 5 to 16) it is about twice as fast
+    as sorting the transposed rows, and needs no transposes. ``rows`` is overwritten.
+    """
+    p = rows.shape[0]
+    wires = list(rows)
+    spare = np.empty_like(wires[0])
+    for i, j in _selection_network(p, count):
+        np.minimum(wires[i], wires[j], out=spare)
+        np.maximum(wires[i], wires[j], out=wires[j])
+        wires[i], spare = spare, wires[i]
+    return np.stack(wires[: p - count - 1 : -1] if p > count else wires[::-1])
+
+
+@functools.lru_cache(maxsize=None)
+def _selection_network(p: int, count: int) -> tuple:
+    """Comparators ``(i, j)``, ``i < j``, that leave the ``count`` largest of ``p`` wires sorted on
+    the last ``count`` wires (ascending).
+
+    Batcher's odd-even merge sort for the next power of two, without the comparators that
+    touch a wire ``>= p`` (think of those wires as holding +inf: such comparators do
+    nothing) and without those that cannot reach the last ``count`` wires.
+    """
+    size = 1
+    while size < p:
+        size *= 2
+    network = []
+
+    def merge(lo, hi, r):
+        step = 2 * r
+        if step < hi - lo:
+            merge(lo, hi, step)
+            merge(lo + r, hi, step)
+            network.extend((i, i + r) for i in range(lo + r, hi - r, step))
+        else:
+            network.append((lo, lo + r))
+
+    def sort(lo, hi):
+        if hi > lo:
+            mid = lo + (hi - lo) // 2
+            sort(lo, mid)
+            sort(mid + 1, hi)
+            merge(lo, hi, 1)
+
+    sort(0, size - 1)
+    needed = set(range(max(p - count, 0), p))
+    kept = []
+    for i, j in reversed([c for c in network if c[1] < p]):
+        if i in needed or j in needed:
+            kept.append((i, j))
+            needed.update((i, j))
+    return tuple(reversed(kept))
 
 
 # ------------------------------------------------------------- 600-cell construction

@@ -694,3 +694,15 @@ def test_cell_table_serves_medium_batches_and_is_built_after_enough_of_them(monk
     assert np.array_equal(ang, kd_ang)
     few = grid.nearest(x[: grids._CELL_USE_MIN - 1], k=4)  # below the threshold: the KD-tree
     assert np.array_equal(few[1], kd_ang[: grids._CELL_USE_MIN - 1])
+
+
+@pytest.mark.parametrize("count", [1, 2, 5, 9])
+def test_selection_network_picks_the_largest_in_order(count):
+    # exhaustively by the 0-1 principle up to 16 wires, then random values with ties
+    for p in range(count, 17):
+        zero_one = (np.arange(2**p)[None, :] >> np.arange(p)[:, None]) & 1
+        assert np.array_equal(grids._top_rows(zero_one.copy(), count), np.sort(zero_one, axis=0)[::-1][:count]), p
+    rng = np.random.default_rng(count)
+    for p in range(max(count, 17), 65):
+        a = rng.integers(0, 40, (p, 500))
+        assert np.array_equal(grids._top_rows(a.copy(), count), np.sort(a, axis=0)[::-1][:count]), p
