@@ -138,9 +138,10 @@ def _angle_table(kappa: float):
     nodes), integrated with the trapezoid rule in log-shifted form and inverted by linear
     interpolation.
 
-    Returns ``(cdf, theta, slopes, lookup)``: ``slopes[j]`` is the slope of the piece
-    ``[cdf[j], cdf[j+1]]`` (as :func:`numpy.interp` computes it) and ``lookup[b]`` the last
-    node ``j`` with ``cdf[j] <= b / 2**16`` (see :func:`_interp_table`).
+    Returns ``(cdf, theta, slopes, lookup, crowded)``: ``slopes[j]`` is the slope of the
+    piece ``[cdf[j], cdf[j+1]]`` (as :func:`numpy.interp` computes it), ``lookup[b]`` the
+    last node ``j`` with ``cdf[j] <= b / 2**16`` and ``crowded[b]`` whether more than one
+    node lies in ``(b / 2**16, (b + 1) / 2**16]`` (see :func:`_interp_table`).
     """
     hit = _ANGLE_TABLES.get(kappa)
     if hit is not None:
@@ -154,31 +155,37 @@ def _angle_table(kappa: float):
     with np.errstate(divide="ignore", invalid="ignore"):
         slopes = np.diff(theta) / np.diff(cdf)
     lookup = np.searchsorted(cdf, np.arange(_LOOKUP_SIZE + 1) / _LOOKUP_SIZE, side="right") - 1
+    crowded = np.diff(lookup) > 1
     if len(_ANGLE_TABLES) > 64:
         _ANGLE_TABLES.clear()
-    _ANGLE_TABLES[kappa] = (cdf, theta, slopes, lookup)
+    _ANGLE_TABLES[kappa] = (cdf, theta, slopes, lookup, crowded)
     return _ANGLE_TABLES[kappa]
 
 
-def _interp_table(x: np.ndarray, cdf, theta, slopes, lookup) -> np.ndarray:
+def _interp_table(x: np.ndarray, cdf, theta, slopes, lookup, crowded) -> np.ndarray:
     """``numpy.interp(x, cdf, theta)`` for ``x`` in ``[0, 1)``, bit for bit, without a binary search.
 
-    The bracketing node ``j`` (the last with ``cdf[j] <= x``) starts from the uniform-spacing
-    index ``lookup`` and advances at most twice; the few draws whose bucket spans more
-    nodes are bracketed by ``searchsorted``. The value is numpy's own formula,
-    ``slopes[j] * (x - cdf[j]) + theta[j]`` (``theta[j]`` where ``x == cdf[j]``).
+    The bracketing node ``j`` (the last with ``cdf[j] <= x``) is ``lookup[b]`` or the node
+    after it when the bucket ``b = floor(2**16 x)`` holds at most one node (one comparison);
+    the few draws in crowded buckets are bracketed by ``searchsorted``. The value is numpy's
+    own formula, ``slopes[j] * (x - cdf[j]) + theta[j]`` (``theta[j]`` where
+    ``x == cdf[j]``). Gathers use ``mode="clip"`` (no bounds pass; ``j + 1`` past the last
+    node reads the last node, whose ``cdf`` is 1 > ``x``).
     """
-    b = np.minimum((x * _LOOKUP_SIZE).astype(np.intp), _LOOKUP_SIZE - 1)
-    j = lookup[b]
+    b = (x * _LOOKUP_SIZE).astype(np.intp)  # exact: the scale is a power of two
+    np.minimum(b, _LOOKUP_SIZE - 1, out=b)
+    j = np.take(lookup, b, mode="clip")
+    j += np.take(cdf, j + 1, mode="clip") <= x
     last = cdf.size - 2
-    for _ in range(2):
-        j += cdf[np.minimum(j + 1, last + 1)] <= x
     np.minimum(j, last, out=j)
-    far = np.nonzero(lookup[b + 1] - lookup[b] > 1)[0]
+    far = np.nonzero(np.take(crowded, b, mode="clip"))[0]
     if far.size:
         j[far] = np.minimum(np.searchsorted(cdf, x[far], side="right") - 1, last)
-    out = slopes[j] * (x - cdf[j]) + theta[j]
-    exact = cdf[j] == x
+    at = np.take(cdf, j, mode="clip")
+    out = np.take(slopes, j, mode="clip")
+    out *= x - at
+    out += np.take(theta, j, mode="clip")
+    exact = at == x
     if np.any(exact):
         out[exact] = theta[j[exact]]
     return out
