@@ -328,9 +328,9 @@ class _CellIndex:
     the list (:func:`_pack`), keeps the ``k`` largest and returns their chord distances
     ``|x - s v|`` (``s`` the sign of the nearer copy) computed as the KD-tree computes them.
     The packing perturbs a value by less than 64 units in its last place; a query whose
-    ``k + 1`` largest keys are not all well apart (a tie or a near tie) is ranked again on
-    the exact values and by chord, so indices and distances agree with the KD-tree search
-    except for exact ties. Vertices beyond a query's prefix are farther than its ``k``-th
+    ``k + 1`` largest keys are not all well apart (a tie or a near tie) is ranked again by
+    chord over its prefix, as the KD-tree ranks, so indices and distances agree with the
+    KD-tree search except for exact ties. Vertices beyond a query's prefix are farther than its ``k``-th
     nearest by at least the margin of 1e-9 rad added to every bound, so they can neither
     enter the ``k`` nearest nor tie with the ``k``-th. Cells whose candidate list would be
     too long are answered by the KD-tree. The table holds int16 vertex indices (int32 for
@@ -566,7 +566,7 @@ class _CellIndex:
         and a selection network picks the ``k + 1`` largest (:func:`_top_rows`). Where the ``k + 1`` largest packed values are pairwise at
         least ``_PACK_GAP`` apart their order is that of the exact values (the packing moves
         a value by less than half the gap); the other queries (near ties) are ranked by
-        their chords instead.
+        their chords over the whole prefix instead (:meth:`_exact_rows`).
         """
         k = self.k
         b = rows.size
@@ -587,7 +587,7 @@ class _CellIndex:
             np.minimum(gap, top[j] - top[j + 1], out=gap)
         unclear = np.nonzero(gap < _PACK_GAP)[0]
         if unclear.size:
-            near[:, unclear], dist[:, unclear] = self._exact_rows(xb[:, unclear], dot[:, unclear], cand[:, unclear])
+            near[:, unclear], dist[:, unclear] = self._exact_rows(xb[:, unclear], cand[:, unclear])
         return np.take(self.unsigned, near, mode="clip"), dist, rows[self.slow[cells]].astype(np.int64)
 
     def _dots(self, x: np.ndarray, vertices: np.ndarray) -> np.ndarray:
@@ -623,16 +623,14 @@ class _CellIndex:
             sq += d
         return np.sqrt(sq, out=sq)
 
-    def _exact_rows(self, x, dot, cand):
-        """Signed vertex rows and chords (k, r) of the ``k`` largest ``<x, v>`` (``argpartition``
-        on the exact values), ordered by chord, for queries ``x`` (4, r) with candidates
-        ``cand`` (w, r) and their dot products ``dot`` (w, r)."""
-        k = self.k
-        slot = np.argpartition(dot, -k, axis=0)[-k:]  # (k, r)
-        near = np.take_along_axis(cand, slot, axis=0).astype(np.int64)
-        dist = self._chords(x, near)
-        order = np.argsort(dist, axis=0, kind="stable")
-        return np.take_along_axis(near, order, axis=0), np.take_along_axis(dist, order, axis=0)
+    def _exact_rows(self, x, cand):
+        """Signed vertex rows and chords (k, r) of the ``k`` nearest of queries ``x`` (4, r)
+        among their candidates ``cand`` (p, r), ranked by chord as the KD-tree ranks them
+        (exact chord ties by position in the list; the padding vertex never)."""
+        chord = self._chords(x, cand)
+        chord[cand == self.signed.shape[1] - 1] = np.inf
+        order = np.argsort(chord, axis=0, kind="stable")[: self.k]
+        return np.take_along_axis(cand, order, axis=0), np.take_along_axis(chord, order, axis=0)
 
 
 #: Low bits of a packed ``|<x, v>|`` that hold the candidate's position in its list.
