@@ -90,14 +90,18 @@ def _unit_rows(flat: np.ndarray) -> np.ndarray:
     """Quaternions ``flat`` (n, 4) validated as :func:`orienttrack.quaternion.as_quaternion`
     does and rescaled to unit norm, as C-contiguous rows ``(4, n)``.
 
-    The squared norms are summed coordinate by coordinate over the rows, so the result is
-    the same bit for bit whether ``flat`` is C-contiguous or the transpose of rows (which
-    is read without a copy).
+    The squared norms are summed over the rows as ``(w² + y²) + (x² + z²)``, so the result
+    is the same bit for bit whether ``flat`` is C-contiguous or the transpose of rows (which
+    is read without a copy); that is the order of the einsum of ``as_quaternion`` on x86-64
+    numpy builds, which makes the rescaled queries, and so the densities next to vertices
+    (where the distance is sensitive to the last bit of the query), match it there.
     """
     rows = np.ascontiguousarray(flat.T)
     norm2 = rows[0] * rows[0]
-    for j in (1, 2, 3):
-        norm2 += rows[j] * rows[j]
+    norm2 += rows[2] * rows[2]
+    odd = rows[1] * rows[1]
+    odd += rows[3] * rows[3]
+    norm2 += odd
     Q.check_unit_norm2(flat, norm2, "q")
     norm = np.sqrt(norm2, out=norm2)
     if np.shares_memory(rows, flat):
