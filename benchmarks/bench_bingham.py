@@ -3,7 +3,8 @@
 Run ``python benchmarks/bench_bingham.py [--repeats N]``. Prints a markdown table of
 median times (and the ratio pyrecest / orienttrack) for
 
-* ``compose`` of two Binghams (second-moment matching and refit),
+* ``compose`` of two Binghams (second-moment matching and refit), after a warm-up on other
+  ``Z`` (see the comment there),
 * the moment fit (``from_scatter`` / ``fit_to_moment``) of an anisotropic and of an
   isotropic scatter matrix, with the moment error of each result (a correct fit reproduces
   the scatter's eigenvalues),
@@ -80,13 +81,21 @@ def main():
     Zs = [np.array([-40.0, -12.0, -3.0, 0.0]) * (1 + 0.01 * i) for i in range(2 * R + 2)]
     ours = [Bingham(M, Z) for M, Z in zip(Ms, Zs)]
 
-    # compose
+    # compose. Both libraries first compose a warm-up set whose Z differ from the timed ones
+    # (so pyrecest's per-Z normaliser cache cannot help, while orienttrack's quadrature rules,
+    # cached per bucket of Z, are in place as in any running program); the cold first-call
+    # time of orienttrack is reported alongside.
+    warm = [Bingham(M, Z * 1.005) for M, Z in zip(Ms, Zs)]
+    t_cold = median_time(lambda i: warm[i].compose(warm[i + 1]), R)
     t_ours = median_time(lambda i: ours[i].compose(ours[i + 1]), R)
     t_pr = None
     if HAVE_PYRECEST:
+        prs_warm = [PRBingham(Z * 1.005, M) for M, Z in zip(Ms, Zs)]
+        median_time(lambda i: prs_warm[i].compose(prs_warm[i + 1]), max(3, R // 3))
         prs = [PRBingham(Z, M) for M, Z in zip(Ms, Zs)]
         t_pr = median_time(lambda i: prs[i].compose(prs[i + 1]), max(3, R // 3))
-    rows.append(("compose (Z = -(40,12,3,0))", t_ours, t_pr, ""))
+    rows.append(("compose (Z = -(40,12,3,0))", t_ours, t_pr,
+                 f"orienttrack with its quadrature rules not yet cached (first calls of a process): {fmt(t_cold)}"))
 
     # moment fit: anisotropic and isotropic scatter
     for label, Z in [("fit, anisotropic scatter", [-40.0, -12.0, -3.0, 0.0]), ("fit, isotropic scatter", [-20.0, -20.0, -20.0, 0.0])]:

@@ -245,14 +245,15 @@ _NODES_BY_SPREAD = ((10.0, 24), (300.0, 32))  # spread <= bound -> nodes; otherw
 
 @lru_cache(maxsize=1024)
 def _one_rule(k_tau: int, j_mu: int, n: int):
-    """The cached rule ``(k_tau, j_mu, n)``: ``(r, base0, half, quarter, r_min, scales)``.
+    """The cached rule ``(k_tau, j_mu, n)``: ``(r, base0, half, quarter, r_min, scales, r3)``.
 
     ``sin²Θ = 2^(-k_tau/8)``, ``μ = j_mu * _MU_STEP``, ``n`` Gauss–Legendre nodes in ``s``;
     ``r`` (2, n) holds ``u = cos²θ`` and ``v = sin²θ``, ``base0`` (n,) the weights with
     the Jacobian, ``2 w sinθ cosθ dθ/ds``, so that ``J = Σ base0 e^{-v d} i0e(u a) i0e(v c)``;
     ``half = r / 2``, ``quarter = r² / 4``, ``r_min`` the two rows' smallest values and
     ``scales`` the per-node scales of :func:`_one_circle_rows`' rows, (3, 2, n) without and
-    (6, 2, n) with the fourth moments. All arrays are read-only.
+    (6, 2, n) with the fourth moments, and ``r3`` the rows ``(u, v, v)`` (3, n) for
+    :func:`_one_log_normalizer`. All arrays are read-only.
     """
     s, w = _gauss_legendre_01(n)
     theta_max = math.asin(math.sqrt(2.0 ** (-k_tau / _TAU_PER_OCTAVE)))
@@ -267,9 +268,28 @@ def _one_rule(k_tau: int, j_mu: int, n: int):
     quarter = half * half
     moment_scales = np.stack([np.ones_like(r), half, half])
     scales = (moment_scales, np.concatenate([moment_scales, np.stack([quarter] * 3)]))
-    for arr in (r, base0, half, quarter, *scales):
+    r3 = np.stack([r[0], r[1], r[1]])
+    for arr in (r, base0, half, quarter, r3, *scales):
         arr.flags.writeable = False
-    return r, base0, half, quarter, (float(r[0].min()), float(r[1].min())), scales
+    return r, base0, half, quarter, (float(r[0].min()), float(r[1].min())), scales, r3
+
+
+def _one_bucket(z1: float, z2: float, z3: float, z4: float):
+    """``(a, c, d, rule)`` of one sorted row: the circles' concentrations, ``d = z1 - z3`` and
+    the bucket's cached rule (:func:`_one_rule`)."""
+    a = 0.5 * (z1 - z2)
+    c = 0.5 * (z3 - z4)
+    d = z1 - z3
+    k_tau = int(_TAU_PER_OCTAVE * math.log2(d / _TRUNC)) if d > _TRUNC else 0
+    theta_max = _THETA_MAX[k_tau] if k_tau < _N_THETA_MAX else _theta_max(k_tau)
+    j_mu = round(math.asinh(theta_max * math.sqrt(c) / _SCALE) / _MU_STEP)
+    spread = z1 - z4
+    n = _N_NODES
+    for bound, count in _NODES_BY_SPREAD:
+        if spread <= bound:
+            n = count
+            break
+    return a, c, d, _one_rule(k_tau, j_mu if j_mu > 1 else 1, n)
 
 
 def _one_nodes(z1: float, z2: float, z3: float, z4: float):
@@ -278,20 +298,7 @@ def _one_nodes(z1: float, z2: float, z3: float, z4: float):
     ``rule`` is the bucket's cached rule (:func:`_one_rule`, whose ``r`` (2, n) holds
     ``u = cos²θ`` and ``v = sin²θ`` at the nodes) and ``J = Σ base i0e(u a) i0e(v c)``.
     """
-    a = 0.5 * (z1 - z2)
-    c = 0.5 * (z3 - z4)
-    d = z1 - z3
-    k_tau = int(_TAU_PER_OCTAVE * math.log2(d / _TRUNC)) if d > _TRUNC else 0
-    theta_max = _THETA_MAX[k_tau] if k_tau < len(_THETA_MAX) else _theta_max(k_tau)
-    mu = math.asinh(theta_max * math.sqrt(c) / _SCALE)
-    j_mu = max(round(mu / _MU_STEP), 1)
-    spread = z1 - z4
-    n = _N_NODES
-    for bound, count in _NODES_BY_SPREAD:
-        if spread <= bound:
-            n = count
-            break
-    rule = _one_rule(k_tau, j_mu, n)
+    a, c, d, rule = _one_bucket(z1, z2, z3, z4)
     base = rule[0][1] * -d
     np.exp(base, out=base)
     base *= rule[1]
@@ -303,16 +310,24 @@ def _theta_max(k_tau: int) -> float:
     return math.asin(math.sqrt(2.0 ** (-k_tau / _TAU_PER_OCTAVE)))
 
 
-_THETA_MAX = tuple(_theta_max(k) for k in range(256))
+_N_THETA_MAX = 256
+_THETA_MAX = tuple(_theta_max(k) for k in range(_N_THETA_MAX))
 
 
 def _one_log_normalizer(z1: float, z2: float, z3: float, z4: float) -> float:
-    """``log F`` of one sorted row (``z1 >= z2 >= z3 >= z4``)."""
-    a, c, rule, base = _one_nodes(z1, z2, z3, z4)
-    x = rule[0] * np.array(((a,), (c,)))
-    i0e(x, out=x)
-    base *= x[0]
-    return _LOG_2PI2 + z1 + math.log(float(base @ x[1]))
+    """``log F`` of one sorted row (``z1 >= z2 >= z3 >= z4``).
+
+    The Bessel arguments ``u a``, ``v c`` and the exponent ``-v d`` come from one product
+    with the rule's rows ``(u, v, v)``."""
+    a, c, d, rule = _one_bucket(z1, z2, z3, z4)
+    x = rule[6] * np.array(((a,), (c,), (-d,)))
+    bessel = x[:2]
+    i0e(bessel, out=bessel)
+    e = x[2]
+    np.exp(e, out=e)
+    e *= rule[1]
+    e *= x[0]
+    return _LOG_2PI2 + z1 + math.log(float(e @ x[1]))
 
 
 # Factor rows of a circle as combinations of the basis (e^{-x} I0, e^{-x} I1, e^{-x} I1 / x),
@@ -334,7 +349,7 @@ def _one_circle_rows(rule: tuple, a: float, c: float, hessian: bool) -> np.ndarr
     per-node scales. ``r <= 1``, so ``x <= max(a, c)`` decides once whether the asymptotic
     forms of the differences (helpers above) replace the direct ones.
     """
-    r, _, half, quarter, (u_min, v_min), scales = rule
+    r, _, half, quarter, (u_min, v_min), scales, _ = rule
     x = r * np.array(((a,), (c,)))
     kmax = max(a, c)
     basis = np.empty((3 if hessian else 2,) + x.shape)
