@@ -169,8 +169,8 @@ class Grid:
         a cell table once (:class:`_CellIndex`; 2 to 5 seconds at levels 2 and 3) and then
         answer every batch of at least 2,048 queries through it, on two threads. It holds
         ``4 m^3`` cells with a list of ``width`` candidate vertices each (uint16), the
-        cells' centres and radii and, per cell, how much of its list a query needs at each
-        of 16 distances from the centre: 30 MiB at level 2 and 62 MiB at level 3 of
+        cells' radii and, per cell, how much of its list a query needs at each of 16
+        distances from the centre: 19 MiB at level 2 and 46 MiB at level 3 of
         :func:`so3_grid`. It returns the same indices and bit-identical distances as the KD-tree,
         except that exactly tied neighbours may come in another order (and, where they tie
         for the ``k``-th place, another of them may be returned).
@@ -360,7 +360,6 @@ class _CellIndex:
         self.table = table.astype(np.uint16 if 2 * n < np.iinfo(np.uint16).max else np.int32)
         self.prefix = self._prefix_lengths(arc[:, :w], rho, k, slow)
         self.slow = slow
-        self.centres = np.ascontiguousarray(centres.T)  # (4, cells)
         self.level_scale = _CELL_LEVELS / rho  # r * level_scale: the level of a distance r from the centre
         self.vertices = vertices
         # (4, 2 n + 1): the vertices, their negatives and the padding zero vertex, by coordinate
@@ -423,8 +422,14 @@ class _CellIndex:
         return self._cell_of_rows(np.ascontiguousarray(x.T))[0]
 
     def _cell_of_rows(self, x: np.ndarray):
-        """Cell number of each query column of ``x`` (4, n) (the face of the first largest
-        ``|x_f|``) and that coordinate ``x_f`` (n,), whose sign turns ``x`` towards the cell centre."""
+        """Cells of the query columns of ``x`` (4, n) and where the queries lie in them.
+
+        Returns the cell numbers (the face of the first largest ``|x_f|``), that coordinate
+        ``x_f`` (n,), whose sign turns ``x`` towards the cell centre, and ``|<x, c>|`` (n,)
+        for the cell centres ``c``, computed from the cell coordinates (the centre of cell
+        ``i`` along an axis is at ``(i + 1/2) 2/m - 1``) to within a few units in the last
+        place.
+        """
         m = self.m
         size = np.abs(x)
         face = np.zeros(x.shape[1], dtype=np.intp)
@@ -443,26 +448,32 @@ class _CellIndex:
         local = ratio[0] * self.weights[0][face]
         for j in (1, 2, 3):
             local += ratio[j] * self.weights[j][face]
-        return face * m**3 + local.astype(np.intp), lead
-
-    def _prefix_of_rows(self, x: np.ndarray, cell: np.ndarray) -> np.ndarray:
-        """Prefix length (uint8, (n,)) each query column of ``x`` (4, n) in cell ``cell`` needs.
-
-        The level comes from an upper bound on the query's arc ``r`` to the centre: the
-        computed ``|<x, c>|`` less 1e-15 (more than its rounding error) through ``arccos``.
-        """
-        cos = np.take(self.centres[0], cell, mode="clip")
-        cos *= x[0]
-        term = np.empty_like(cos)
+        centre = np.multiply(ratio, 2.0 / m, out=ratio)  # the centre, unnormalised, (4, n)
+        centre += 1.0 / m - 1.0
+        np.put(centre.reshape(-1), face * x.shape[1] + np.arange(x.shape[1]), 1.0)
+        dot = centre[0] * x[0]
+        norm2 = centre[0] * centre[0]
+        term = np.empty_like(dot)
         for j in (1, 2, 3):
-            np.take(self.centres[j], cell, out=term, mode="clip")
-            term *= x[j]
-            cos += term
-        np.abs(cos, out=cos)
-        cos -= 1e-15
+            np.multiply(centre[j], x[j], out=term)
+            dot += term
+            np.multiply(centre[j], centre[j], out=term)
+            norm2 += term
+        np.abs(dot, out=dot)
+        dot /= np.sqrt(norm2, out=norm2)
+        return face * m**3 + local.astype(np.intp), lead, dot
+
+    def _prefix_of_rows(self, cell: np.ndarray, cos: np.ndarray) -> np.ndarray:
+        """Prefix length (uint8, (n,)) queries in cells ``cell`` at ``cos = |<x, c>|`` need.
+
+        The level comes from an upper bound on the query's arc ``r`` to the centre:
+        ``arccos`` of the computed cosine less 4e-15, more than its rounding error (``cos``
+        is overwritten).
+        """
+        cos -= 4e-15
         np.minimum(cos, 1.0, out=cos)
         r = np.arccos(cos, out=cos)
-        r *= np.take(self.level_scale, cell, out=term, mode="clip")
+        r *= np.take(self.level_scale, cell, mode="clip")
         level = np.minimum(r, _CELL_LEVELS - 1.0, out=r).astype(np.intp)  # truncation: floor of r >= 0
         level += cell * _CELL_LEVELS
         return np.take(self.prefix.reshape(-1), level, mode="clip")
@@ -532,10 +543,10 @@ class _CellIndex:
 
         def locate(s):
             block = slice(s, s + _CELL_CHUNK)
-            c, lead = self._cell_of_rows(x[:, block])
+            c, lead, cos = self._cell_of_rows(x[:, block])
             cell[block] = c
             np.multiply(x[:, block], np.copysign(1.0, lead), out=turned[:, block])
-            need[block] = self._prefix_of_rows(turned[:, block], c)
+            need[block] = self._prefix_of_rows(c, cos)
 
         self._map(locate, range(0, n, _CELL_CHUNK))
         return turned, cell, need, np.argsort(need, kind="stable")

@@ -604,9 +604,11 @@ def test_cell_prefix_holds_the_k_nearest_of_every_query(make, level, k):
     index = grids._CellIndex(grid.vertices, grid._kdtree(), k)
     x = np.concatenate([_hard_queries(4000, rng), _near_vertex_and_tie_queries(grid, rng)[::6]])
     rows = np.ascontiguousarray(x.T)
-    cell, lead = index._cell_of_rows(rows)
+    cell, lead, cos = index._cell_of_rows(rows)
     turned = rows * np.copysign(1.0, lead)
-    need = index._prefix_of_rows(turned, cell).astype(np.int64)
+    centres, _ = index._cells(index.m)
+    np.testing.assert_allclose(cos, np.abs(np.einsum("ij,ij->i", x, centres[cell])), rtol=0, atol=2e-15)
+    need = index._prefix_of_rows(cell, cos).astype(np.int64)
     assert np.all(need >= k + 1) and np.all(need <= index.table.shape[1])
     assert np.all(np.take(index.prefix, cell, axis=0).max(axis=1) == index.prefix[cell, -1])
     fast = ~index.slow[cell]
