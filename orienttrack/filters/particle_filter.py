@@ -28,6 +28,19 @@ the per-axis standard deviation (radians) of the particles' rotation vectors abo
 mean before resampling (from the weighted scatter matrix, see ``ParticleFilter._spread``).
 ``roughening=0`` switches it off.
 
+Layout and threads
+------------------
+The particles are kept as C-contiguous rows ``(4, n)`` (coordinate, particle) and exposed
+as their transpose, an ``(n, 4)`` view: every elementwise step of predict, resample and
+roughening runs over contiguous memory, and a likelihood that reads rows (a
+:class:`~orienttrack.distributions.GridHistogram`) takes them without a copy. No step calls
+a threaded BLAS routine (small ``(4, 4)`` products and the scatter matrix use einsum): its
+worker threads keep spinning after the call and take a core from the threads below. From
+``2**15`` particles the noise's normals are drawn on a worker thread while the main thread
+turns the uniforms into angles, and the particle products run on two halves; the generator
+is used by one thread at a time in the same order, so a seeded filter draws the same
+numbers either way.
+
 Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions acting actively;
 densities are w.r.t. the rotation measure of total volume ``pi**2``.
 """

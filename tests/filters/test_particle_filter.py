@@ -228,3 +228,33 @@ def test_predict_with_noise_composes_particle_increment_and_noise(frame):
     expect = Q.multiply(Q.multiply(q0, d), w) if frame == "body" else Q.multiply(Q.multiply(w, d), q0)
     np.testing.assert_allclose(np.abs(np.sum(pf.particles * expect, axis=1)), 1.0, rtol=0, atol=1e-14)
     np.testing.assert_allclose(np.linalg.norm(pf.particles, axis=1), 1.0, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("frame", ["body", "world"])
+def test_threaded_steps_draw_and_compute_as_the_unthreaded_ones(monkeypatch, frame):
+    # 2^15 particles take the threaded path; forcing the threshold up gives the serial one
+    from orienttrack.distributions.histogram import GridHistogram
+    from orienttrack.grids import so3_grid
+
+    n = pfm._THREADED_MIN
+    noise = IsotropicBingham(Q.identity(), 300.0)
+    like = GridHistogram.from_distribution(IsotropicBingham(Q.from_rotvec([0.2, 0.0, 0.1]), 80.0), so3_grid(1))
+    delta = Q.from_rotvec([0.02, -0.01, 0.03])
+
+    def run():
+        pf = ParticleFilter(IsotropicBingham(Q.from_rotvec([0.2, 0.0, 0.1]), 40.0), n_particles=n,
+                            noise=noise, frame=frame, ess_threshold=0.9, rng=5)
+        for _ in range(4):
+            pf.predict(delta)
+            pf.update(like)
+        pf.resample()
+        return pf
+
+    threaded = run()
+    monkeypatch.setattr(pfm, "_THREADED_MIN", 1 << 40)
+    serial = run()
+    assert threaded.n_resamples == serial.n_resamples >= 2
+    assert np.array_equal(threaded.particles, serial.particles)
+    assert np.array_equal(threaded.weights, serial.weights)
+    assert threaded.particles.flags.c_contiguous and threaded._q.T.flags.c_contiguous
+    np.testing.assert_allclose(np.linalg.norm(threaded.particles, axis=1), 1.0, atol=1e-15)
