@@ -125,6 +125,10 @@ def test_left_right_matrices():
     pq = Q.multiply(p, q)
     np.testing.assert_allclose(np.einsum("...ij,...j", Q.left_matrix(p), q), pq, atol=1e-12)
     np.testing.assert_allclose(np.einsum("...ij,...j", Q.right_matrix(q), p), pq, atol=1e-12)
+    # one quaternion takes a float path: the same matrices as the batch
+    for i in range(6):
+        np.testing.assert_array_equal(Q.left_matrix(p[i]), Q.left_matrix(p[i:i + 1])[0])
+        np.testing.assert_array_equal(Q.right_matrix(q[i]), Q.right_matrix(q[i:i + 1])[0])
 
 
 def test_random_is_uniform_and_seeded():

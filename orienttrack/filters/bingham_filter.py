@@ -164,13 +164,15 @@ def _log_normalizer(Z):
         out[fast] = _asymptotic_log_normalizer(lam[fast])
     slow = ~fast
     if np.any(slow):
-        out[slow] = _normalizer().bingham_log_normalizer(Z[slow])
+        out[slow] = _rows(_normalizer().bingham_log_normalizer, Z[slow])
     return out + top
 
 
 def _moments(Z):
     """``E[(M_iᵀ q)^2]`` (..., 4) for concentrations ``Z`` (..., 4) sorted ascending."""
     Z = np.asarray(Z, dtype=float)
+    if Z.shape == (1, 4):  # one track: the same arithmetic on floats
+        return np.array([_moments_one(Z[0].tolist())])
     Z = Z - Z[..., -1:]
     lam = -Z[..., :3]
     fast = np.all(lam >= _ASYMPTOTIC_FROM, axis=-1)
@@ -181,8 +183,33 @@ def _moments(Z):
         out[fast, 3] = 1.0 - m.sum(-1)
     slow = ~fast
     if np.any(slow):
-        out[slow] = _normalizer().bingham_moments(Z[slow])[1]
+        out[slow] = _rows(lambda z: _normalizer().bingham_moments(z)[1], Z[slow])
     return out
+
+
+def _moments_one(z: list) -> list:
+    """:func:`_moments` of one ascending row ``z`` (four floats)."""
+    top = z[3]
+    l1, l2, l3 = top - z[0], top - z[1], top - z[2]
+    if l1 >= _ASYMPTOTIC_FROM and l2 >= _ASYMPTOTIC_FROM and l3 >= _ASYMPTOTIC_FROM:
+        m = _series_terms(0.5 / l1, 0.5 / l2, 0.5 / l3, True, math.log)[1]
+        return [m[0], m[1], m[2], 1.0 - (m[0] + m[1] + m[2])]
+    return _normalizer().bingham_moments(np.array([z[0] - top, z[1] - top, z[2] - top, 0.0]))[1].tolist()
+
+
+def _fit_concentrations_one(s: list) -> list:
+    """:func:`_fit_concentrations` of one ascending row ``s`` (four floats)."""
+    t = s[:3]
+    lam = [0.5 / (v if v > 1e-300 else 1e-300) for v in t]
+    if min(lam) >= 0.8 * _ASYMPTOTIC_FROM:
+        for _ in range(4):
+            m = _series_terms(0.5 / lam[0], 0.5 / lam[1], 0.5 / lam[2], True, math.log)[1]
+            lam = [lam[0] * m[0] / t[0], lam[1] * m[1] / t[1], lam[2] * m[2] / t[2]]
+        if min(lam) >= _ASYMPTOTIC_FROM:
+            m = _series_terms(0.5 / lam[0], 0.5 / lam[1], 0.5 / lam[2], True, math.log)[1]
+            if max(abs(m[0] / t[0] - 1.0), abs(m[1] / t[1] - 1.0), abs(m[2] / t[2] - 1.0)) < 1e-9:
+                return [-lam[0], -lam[1], -lam[2], 0.0]
+    return _normalizer().fit_bingham_concentrations(np.array(s)).tolist()
 
 
 def _fit_concentrations(s):
@@ -193,6 +220,8 @@ def _fit_concentrations(s):
     rest, and any case that does not converge to 1e-9, use the exact Newton fit.
     """
     s = np.asarray(s, dtype=float)
+    if s.shape == (1, 4):  # one track: the same iteration on floats
+        return np.array([_fit_concentrations_one(s[0].tolist())])
     Z = np.empty(s.shape)
     lam0 = 0.5 / np.maximum(s[..., :3], 1e-300)
     fast = np.all(lam0 >= 0.8 * _ASYMPTOTIC_FROM, axis=-1)
@@ -210,8 +239,16 @@ def _fit_concentrations(s):
         fast[idx[~ok]] = False
     slow = ~fast
     if np.any(slow):
-        Z[slow] = _normalizer().fit_bingham_concentrations(s[slow])
+        Z[slow] = _rows(_normalizer().fit_bingham_concentrations, s[slow])
     return Z
+
+
+def _rows(fn, X: np.ndarray) -> np.ndarray:
+    """``fn`` over the rows ``X`` (k, 4): a single row through the normaliser's one-row path
+    (scalar control flow, tens of microseconds instead of a batch pass)."""
+    if X.shape[0] == 1:
+        return np.asarray(fn(np.ascontiguousarray(X[0])))[None]
+    return fn(X)
 
 
 def _fit(S):

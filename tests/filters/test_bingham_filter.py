@@ -52,6 +52,18 @@ def test_fit_concentrations_round_trip_any_regime(lams):
     assert np.allclose(Zf, Z, rtol=1e-5, atol=1e-4)
 
 
+@pytest.mark.parametrize("lams", [(60.0, 80.0, 300.0), (45.0, 52.0, 70.0), (3.0, 12.0, 40.0), (0.5, 1.0, 2.0),
+                                  (40.0, 40.0, 40.0), (1e4, 2e4, 5e4)])
+def test_one_track_float_paths_equal_the_batch(lams):
+    # one track takes float paths for the moments and the fit; a batch of two runs the arrays
+    Z = np.sort(np.r_[-np.array(lams), 0.0])
+    two = np.stack([Z, Z - 3.0])
+    np.testing.assert_allclose(bf._moments(Z[None])[0], bf._moments(two)[0], rtol=1e-9, atol=1e-15)
+    s = N.bingham_moments(Z)[1]
+    np.testing.assert_allclose(bf._fit_concentrations(s[None])[0], bf._fit_concentrations(np.stack([s, s]))[0],
+                               rtol=1e-8, atol=1e-8)
+
+
 def test_log_normalizer_hybrid_matches_exact():
     rng = np.random.default_rng(0)
     Z = np.sort(-np.exp(rng.uniform(0, 10, size=(50, 4))), axis=1)
@@ -224,16 +236,20 @@ def test_batched_filter_equals_independent_filters():
     rng = np.random.default_rng(11)
     priors = [_random_bingham(rng, 100.0) for _ in range(4)]
     zs = [_random_bingham(rng, 100.0) for _ in range(4)]
-    noise = IsotropicBingham(Q.identity(), 500.0)
     deltas = Q.from_rotvec(rng.normal(size=(4, 3)) * 0.1)
+    for noise in (IsotropicBingham(Q.identity(), 500.0), _random_bingham(rng, 300.0)):
+        batch = BinghamFilter(priors, noise=noise)
+        batch.predict(deltas)
+        batch.update(zs)
+        for b in range(4):
+            one = BinghamFilter(priors[b], noise=noise)
+            one.predict(deltas[b])
+            one.update(zs[b])
+            _same_bingham(batch.beliefs[b], one.belief, z_rtol=1e-8)
+    noise = IsotropicBingham(Q.identity(), 500.0)
     batch = BinghamFilter(priors, noise=noise)
     batch.predict(deltas)
     batch.update(zs)
-    for b in range(4):
-        one = BinghamFilter(priors[b], noise=noise)
-        one.predict(deltas[b])
-        one.update(zs[b])
-        _same_bingham(batch.beliefs[b], one.belief, z_rtol=1e-9)
     # exponent-matrix form of the measurement gives the same
     batch2 = BinghamFilter(priors, noise=noise)
     batch2.predict(deltas)
