@@ -21,9 +21,12 @@ mapped by ``θ = Θ sinh(μ s) / sinh(μ)`` whose scale ``μ`` follows the width
 in ``s`` then gives ``log F`` to about 1e-14 relative accuracy for any concentrations up to at
 least 1e6 in magnitude. Derivatives come from differentiating under the integral
 (``I0' = I1``). Everything is vectorised over the batch; a call with a single ``Z`` of shape
-(4,) takes a small-array path (scalar set-up, both Hopf circles' factors in one array, every
-integral as one small matrix product) that gives the same values to a few ulps, and the fit
-of one row of moments runs its Newton iteration with scalar control flow on that path.
+(4,) takes a small-array path (scalar set-up, quadrature rules cached per bucket of ``Z``
+with 24 / 32 / 48 nodes by the spread ``z1 - z4``, both Hopf circles' factors in one array,
+every integral as one small matrix product) that is as accurate as the batch path (the two
+agree to about 1e-14), and the fit of one row of moments runs its Newton iteration with
+scalar control flow on that path, from the tabulated start of
+:mod:`~orienttrack.distributions.moment_inverse_table`.
 """
 
 from __future__ import annotations
@@ -320,7 +323,7 @@ def _one_log_normalizer(z1: float, z2: float, z3: float, z4: float) -> float:
     The Bessel arguments ``u a``, ``v c`` and the exponent ``-v d`` come from one product
     with the rule's rows ``(u, v, v)``."""
     a, c, d, rule = _one_bucket(z1, z2, z3, z4)
-    x = rule[6] * np.array(((a,), (c,), (-d,)))
+    x = rule[6] * np.array((a, c, -d)).reshape(3, 1)
     bessel = x[:2]
     i0e(bessel, out=bessel)
     e = x[2]
