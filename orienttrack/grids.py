@@ -260,6 +260,12 @@ class Grid:
         return idx, chord
 
 
+def _longest_first(n: int) -> range:
+    """Block starts over ``n`` queries ordered by prefix length, last (longest prefixes) first,
+    so that the two threads finish together."""
+    return range((n - 1) // _CELL_CHUNK * _CELL_CHUNK, -1, -_CELL_CHUNK) if n else range(0)
+
+
 def _chord_angles(chord: np.ndarray) -> np.ndarray:
     """Rotation angles ``4 arcsin(c / 2)`` (radians, at most ``pi``) of chords ``c = |q - v|``, in place."""
     chord *= 0.5
@@ -502,7 +508,7 @@ class _CellIndex:
             chord[:, rows] = dist
             return slow
 
-        return idx, chord, self._slow_rows(self._map(answer, range(0, n, _CELL_CHUNK)))
+        return idx, chord, self._slow_rows(self._map(answer, _longest_first(n)))
 
     def query_reduce(self, x: np.ndarray, reduce):
         """``reduce(indices, angles)`` of every block of query columns ``x`` (4, n), in query order.
@@ -524,7 +530,7 @@ class _CellIndex:
             ranked[s : s + rows.size] = reduce(near, _chord_angles(dist))
             return slow
 
-        slow = self._slow_rows(self._map(answer, range(0, n, _CELL_CHUNK)))
+        slow = self._slow_rows(self._map(answer, _longest_first(n)))
         out = np.empty(n)
         out[order] = ranked
         return out, slow
