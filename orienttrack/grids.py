@@ -260,10 +260,16 @@ class Grid:
         return idx, chord
 
 
-def _longest_first(n: int) -> range:
-    """Block starts over ``n`` queries ordered by prefix length, last (longest prefixes) first,
-    so that the two threads finish together."""
-    return range((n - 1) // _CELL_CHUNK * _CELL_CHUNK, -1, -_CELL_CHUNK) if n else range(0)
+def _block_size(n: int) -> int:
+    """Queries per block for a batch of ``n``: ``_CELL_CHUNK``, or half the batch (at least
+    ``_CELL_MIN_CHUNK``) so that a medium batch still gives both threads a block."""
+    return min(_CELL_CHUNK, max(_CELL_MIN_CHUNK, -(-n // 2)))
+
+
+def _longest_first(n: int, size: int) -> range:
+    """Starts of the blocks of ``size`` over ``n`` queries ordered by prefix length, last
+    (longest prefixes) first, so that the two threads finish together."""
+    return range((n - 1) // size * size, -1, -size) if n else range(0)
 
 
 def _chord_angles(chord: np.ndarray) -> np.ndarray:
@@ -289,8 +295,11 @@ _CELL_MAX_VERTICES = 1 << 15
 _CELL_MAX_K = 8
 #: At most this many cells (4 m^3).
 _CELL_MAX_CELLS = 1 << 19
-#: Queries per block (two threads share the blocks; smaller blocks lose to lock contention).
-_CELL_CHUNK = 8192
+#: Queries per block (two threads share the blocks; each numpy call in a block releases and
+#: takes back the GIL, so blocks much smaller than this lose to contention between the threads).
+_CELL_CHUNK = 16384
+#: Smallest block.
+_CELL_MIN_CHUNK = 2048
 #: Threads answering blocks.
 _CELL_THREADS = 2
 #: Steps of a query's distance from its cell centre in the table of prefix lengths.
@@ -497,18 +506,19 @@ class _CellIndex:
         hold no answer. See :meth:`_locate` and :meth:`_block`.
         """
         n, k = x.shape[1], self.k
+        size = _block_size(n)
         turned, cell, need, order = self._locate(x)
         idx = np.empty((k, n), dtype=np.int64)
         chord = np.empty((k, n))
 
         def answer(s):
-            rows = order[s : s + _CELL_CHUNK]
+            rows = order[s : s + size]
             near, dist, slow = self._block(turned, rows, cell, need)
             idx[:, rows] = near
             chord[:, rows] = dist
             return slow
 
-        return idx, chord, self._slow_rows(self._map(answer, _longest_first(n)))
+        return idx, chord, self._slow_rows(self._map(answer, _longest_first(n, size)))
 
     def query_reduce(self, x: np.ndarray, reduce):
         """``reduce(indices, angles)`` of every block of query columns ``x`` (4, n), in query order.
@@ -521,16 +531,17 @@ class _CellIndex:
         in query order once, which costs one scatter of ``n`` values instead of ``2 k n``.
         """
         n = x.shape[1]
+        size = _block_size(n)
         turned, cell, need, order = self._locate(x)
         ranked = np.empty(n)
 
         def answer(s):
-            rows = order[s : s + _CELL_CHUNK]
+            rows = order[s : s + size]
             near, dist, slow = self._block(turned, rows, cell, need)
             ranked[s : s + rows.size] = reduce(near, _chord_angles(dist))
             return slow
 
-        slow = self._slow_rows(self._map(answer, _longest_first(n)))
+        slow = self._slow_rows(self._map(answer, _longest_first(n, size)))
         out = np.empty(n)
         out[order] = ranked
         return out, slow
@@ -543,18 +554,19 @@ class _CellIndex:
         ascending order of prefix length (a stable sort, so ascending within each length).
         """
         n = x.shape[1]
+        size = _block_size(n)
         cell = np.empty(n, dtype=np.intp)
         need = np.empty(n, dtype=np.uint8)
         turned = np.empty((4, n))
 
         def locate(s):
-            block = slice(s, s + _CELL_CHUNK)
+            block = slice(s, s + size)
             c, lead, cos = self._cell_of_rows(x[:, block])
             cell[block] = c
             np.multiply(x[:, block], np.copysign(1.0, lead), out=turned[:, block])
             need[block] = self._prefix_of_rows(c, cos)
 
-        self._map(locate, range(0, n, _CELL_CHUNK))
+        self._map(locate, range(0, n, _block_size(n)))
         return turned, cell, need, np.argsort(need, kind="stable")
 
     @staticmethod
