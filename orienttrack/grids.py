@@ -455,20 +455,22 @@ class _CellIndex:
             face[larger] = j
             np.maximum(top, size[j], out=top)
             np.copyto(lead, x[j], where=larger)
-        ratio = np.divide(x, lead, out=size)
+        ratio = np.divide(x, lead, out=size)  # in [-1, 1] exactly: |x_j| <= |x_f|
         ratio += 1.0
         ratio *= 0.5 * m
         np.floor(ratio, out=ratio)
-        np.clip(ratio, 0.0, m - 1.0, out=ratio)
-        local = ratio[0] * self.weights[0][face]
+        np.minimum(ratio, m - 1.0, out=ratio)
+        local = ratio[0] * np.take(self.weights[0], face, mode="clip")
+        term = np.empty_like(local)
         for j in (1, 2, 3):
-            local += ratio[j] * self.weights[j][face]
+            np.take(self.weights[j], face, out=term, mode="clip")
+            term *= ratio[j]
+            local += term
         centre = np.multiply(ratio, 2.0 / m, out=ratio)  # the centre, unnormalised, (4, n)
         centre += 1.0 / m - 1.0
         np.put(centre.reshape(-1), face * x.shape[1] + np.arange(x.shape[1]), 1.0)
         dot = centre[0] * x[0]
         norm2 = centre[0] * centre[0]
-        term = np.empty_like(dot)
         for j in (1, 2, 3):
             np.multiply(centre[j], x[j], out=term)
             dot += term
