@@ -496,31 +496,32 @@ class _CellIndex:
         return np.take(self.prefix.reshape(-1), level, mode="clip")
 
     def query(self, x: np.ndarray):
-        """Indices (n, k) and chords (n, k), nearest first, for query rows ``x`` (n, 4), and
-        the rows left to the KD-tree. See :meth:`query_rows`."""
-        idx, chord, rest = self.query_rows(np.ascontiguousarray(x.T))
-        return np.ascontiguousarray(idx.T), np.ascontiguousarray(chord.T), rest
+        """Indices (n, k) and chords (n, k), nearest first, for query rows ``x`` (n, 4).
 
-    def query_rows(self, x: np.ndarray):
-        """Indices (k, n) and chords (k, n), nearest first, for query columns ``x`` (4, n).
-
-        Also returns the query numbers (int64, ascending) left to the KD-tree, whose columns
-        hold no answer. See :meth:`_locate` and :meth:`_block`.
+        Also returns the query numbers (int64, ascending) left to the KD-tree, whose rows
+        hold no answer. See :meth:`_locate` and :meth:`_block`; each block writes its
+        queries' rows of ``k`` values (one cache line each) into the results.
         """
-        n, k = x.shape[1], self.k
+        rows = np.ascontiguousarray(x.T)
+        n, k = rows.shape[1], self.k
         size = _block_size(n)
-        turned, cell, need, order = self._locate(x)
-        idx = np.empty((k, n), dtype=np.int64)
-        chord = np.empty((k, n))
+        turned, cell, need, order = self._locate(rows)
+        idx = np.empty((n, k), dtype=np.int64)
+        chord = np.empty((n, k))
 
         def answer(s):
-            rows = order[s : s + size]
-            near, dist, slow = self._block(turned, rows, cell, need)
-            idx[:, rows] = near
-            chord[:, rows] = dist
+            block = order[s : s + size]
+            near, dist, slow = self._block(turned, block, cell, need)
+            idx[block] = near.T
+            chord[block] = dist.T
             return slow
 
         return idx, chord, self._slow_rows(self._map(answer, _longest_first(n, size)))
+
+    def query_rows(self, x: np.ndarray):
+        """:meth:`query` for query columns ``x`` (4, n): indices and chords as rows (k, n)."""
+        idx, chord, rest = self.query(x.T)
+        return np.ascontiguousarray(idx.T), np.ascontiguousarray(chord.T), rest
 
     def query_reduce(self, x: np.ndarray, reduce):
         """``reduce(indices, angles)`` of every block of query columns ``x`` (4, n), in query order.
