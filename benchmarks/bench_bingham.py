@@ -141,7 +141,7 @@ def main():
     print("| operation | orienttrack | pyrecest 2.4.2 | ratio | note |")
     print("|---|---|---|---|---|")
     for label, a, b_, note in rows:
-        ratio = f"{b_ / a:.0f}x" if (a and b_) else "—"
+        ratio = (f"{b_ / a:.0f}x" if b_ / a >= 10 else f"{b_ / a:.1f}x") if (a and b_) else "—"
         print(f"| {label} | {fmt(a)} | {fmt(b_)} | {ratio} | {note} |")
 
 
