@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 from scipy.special import i0e, i1e, ive
@@ -240,26 +241,41 @@ def _moment_sums(zs: np.ndarray, hessian: bool):
 # of ``_MU_STEP``; the node count follows the spread ``z1 - z4`` (fewer nodes where the
 # integrand is smooth). Within a bucket every ``Z`` shares one rule, so a call costs a
 # cache look-up plus the ``Z``-dependent factors; the rounding moves the rule, not its
-# accuracy (compared with the batch path in the tests: a few 1e-15 relative).
+# accuracy (the one-Z and batch paths agree to about 1e-14, both ~1e-13 from a 160-node rule).
 _TAU_PER_OCTAVE = 8
-_MU_STEP = 0.05
+_MU_STEP = 0.05  # the smallest scale, one step, is _MU_MIN
 _NODES_BY_SPREAD = ((10.0, 24), (300.0, 32))  # spread <= bound -> nodes; otherwise _N_NODES
 
 
-@lru_cache(maxsize=1024)
-def _one_rule(k_tau: int, j_mu: int, n: int):
-    """The cached rule ``(k_tau, j_mu, n)``: ``(r, base0, half, quarter, r_min, scales, r3)``.
+class _Rule(NamedTuple):
+    """A cached one-Z quadrature rule (all arrays read-only); see :func:`_one_rule`."""
 
-    ``sin²Θ = 2^(-k_tau/8)``, ``μ = j_mu * _MU_STEP``, ``n`` Gauss–Legendre nodes in ``s``;
-    ``r`` (2, n) holds ``u = cos²θ`` and ``v = sin²θ``, ``base0`` (n,) the weights with
-    the Jacobian, ``2 w sinθ cosθ dθ/ds``, so that ``J = Σ base0 e^{-v d} i0e(u a) i0e(v c)``;
-    ``half = r / 2``, ``quarter = r² / 4``, ``r_min`` the two rows' smallest values and
-    ``scales`` the per-node scales of :func:`_one_circle_rows`' rows, (3, 2, n) without and
-    (6, 2, n) with the fourth moments, and ``r3`` the rows ``(u, v, v)`` (3, n) for
-    :func:`_one_log_normalizer`. All arrays are read-only.
+    r: np.ndarray  # (2, n): u = cos²θ and v = sin²θ at the nodes
+    base0: np.ndarray  # (n,): weights with the Jacobian, 2 w sinθ cosθ dθ/ds
+    half: np.ndarray  # (2, n): r / 2
+    quarter: np.ndarray  # (2, n): r² / 4
+    r_min: tuple  # the two rows' smallest values
+    scales: tuple  # per-node scales of _one_circle_rows' rows: (3, 2, n) and (6, 2, n)
+    r3: np.ndarray  # (3, n): the rows (u, v, v), for _one_log_normalizer
+
+
+def _theta_max(k_tau: int) -> float:
+    """``Θ`` of the truncation bucket ``k_tau``: ``sin²Θ = 2^(-k_tau/8)``."""
+    return math.asin(math.sqrt(2.0 ** (-k_tau / _TAU_PER_OCTAVE)))
+
+
+_N_THETA_MAX = 256
+_THETA_MAX = tuple(_theta_max(k) for k in range(_N_THETA_MAX))
+
+
+@lru_cache(maxsize=1024)
+def _one_rule(k_tau: int, j_mu: int, n: int) -> _Rule:
+    """The cached rule of bucket ``(k_tau, j_mu, n)``: truncation ``sin²Θ = 2^(-k_tau/8)``,
+    sinh-map scale ``μ = j_mu * _MU_STEP``, ``n`` Gauss–Legendre nodes in ``s``; with it
+    ``J = Σ base0 e^{-v d} i0e(u a) i0e(v c)``.
     """
     s, w = _gauss_legendre_01(n)
-    theta_max = math.asin(math.sqrt(2.0 ** (-k_tau / _TAU_PER_OCTAVE)))
+    theta_max = _theta_max(k_tau)
     mu = j_mu * _MU_STEP
     sinh_mu = math.sinh(mu)
     theta = np.sinh(mu * s) * (theta_max / sinh_mu)
@@ -274,7 +290,7 @@ def _one_rule(k_tau: int, j_mu: int, n: int):
     r3 = np.stack([r[0], r[1], r[1]])
     for arr in (r, base0, half, quarter, r3, *scales):
         arr.flags.writeable = False
-    return r, base0, half, quarter, (float(r[0].min()), float(r[1].min())), scales, r3
+    return _Rule(r, base0, half, quarter, (float(r[0].min()), float(r[1].min())), scales, r3)
 
 
 def _one_bucket(z1: float, z2: float, z3: float, z4: float):
@@ -302,19 +318,10 @@ def _one_nodes(z1: float, z2: float, z3: float, z4: float):
     ``u = cos²θ`` and ``v = sin²θ`` at the nodes) and ``J = Σ base i0e(u a) i0e(v c)``.
     """
     a, c, d, rule = _one_bucket(z1, z2, z3, z4)
-    base = rule[0][1] * -d
+    base = rule.r[1] * -d
     np.exp(base, out=base)
-    base *= rule[1]
+    base *= rule.base0
     return a, c, rule, base
-
-
-def _theta_max(k_tau: int) -> float:
-    """``Θ`` of the truncation bucket ``k_tau``: ``sin²Θ = 2^(-k_tau/8)``."""
-    return math.asin(math.sqrt(2.0 ** (-k_tau / _TAU_PER_OCTAVE)))
-
-
-_N_THETA_MAX = 256
-_THETA_MAX = tuple(_theta_max(k) for k in range(_N_THETA_MAX))
 
 
 def _one_log_normalizer(z1: float, z2: float, z3: float, z4: float) -> float:
@@ -323,12 +330,12 @@ def _one_log_normalizer(z1: float, z2: float, z3: float, z4: float) -> float:
     The Bessel arguments ``u a``, ``v c`` and the exponent ``-v d`` come from one product
     with the rule's rows ``(u, v, v)``."""
     a, c, d, rule = _one_bucket(z1, z2, z3, z4)
-    x = rule[6] * np.array((a, c, -d)).reshape(3, 1)
+    x = rule.r3 * np.array((a, c, -d)).reshape(3, 1)
     bessel = x[:2]
     i0e(bessel, out=bessel)
     e = x[2]
     np.exp(e, out=e)
-    e *= rule[1]
+    e *= rule.base0
     e *= x[0]
     return _LOG_2PI2 + z1 + math.log(float(e @ x[1]))
 
@@ -340,7 +347,7 @@ _ROW_COMBINATIONS = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, -1.0, 0.0]
 _ROW_COMBINATIONS_MOMENTS = np.ascontiguousarray(_ROW_COMBINATIONS[:3, :2])
 
 
-def _one_circle_rows(rule: tuple, a: float, c: float, hessian: bool) -> np.ndarray:
+def _one_circle_rows(rule: _Rule, a: float, c: float, hessian: bool) -> np.ndarray:
     """Integrand factors of the two Hopf circles of one row, shape (rows, 2, n).
 
     ``rule`` is the cached rule of :func:`_one_rule`, whose ``r`` (2, n) holds the radii²
@@ -352,7 +359,7 @@ def _one_circle_rows(rule: tuple, a: float, c: float, hessian: bool) -> np.ndarr
     per-node scales. ``r <= 1``, so ``x <= max(a, c)`` decides once whether the asymptotic
     forms of the differences (helpers above) replace the direct ones.
     """
-    r, _, half, quarter, (u_min, v_min), scales, _ = rule
+    r, _, half, quarter, (u_min, v_min), scales, _ = rule  # a _Rule
     x = r * np.array(((a,), (c,)))
     kmax = max(a, c)
     basis = np.empty((3 if hessian else 2,) + x.shape)

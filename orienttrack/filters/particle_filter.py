@@ -308,9 +308,8 @@ def _normalized_rows(q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray
 def _moved_rows(q: np.ndarray, w: np.ndarray, m, body: bool, threaded: bool) -> np.ndarray:
     """Normalised ``q ⊗ (m w)`` (``body``) or ``(m w) ⊗ q`` as new rows ``(4, n)``.
 
-    ``q`` and ``w`` are rows ``(4, n)``, ``m`` a (4, 4) matrix or ``None`` (identity). With
-    ``threaded`` the two halves of the columns run on two threads (elementwise work only,
-    so the result does not depend on the split).
+    ``q`` and ``w`` are rows ``(4, n)``, ``m`` a (4, 4) matrix or ``None`` (identity); with
+    ``threaded`` the two halves of the columns run on two threads (:func:`_by_halves`).
     """
     out = np.empty((4, q.shape[1]))
 
@@ -319,11 +318,7 @@ def _moved_rows(q: np.ndarray, w: np.ndarray, m, body: bool, threaded: bool) -> 
         rows = _multiply_rows(q[:, cols], noise) if body else _multiply_rows(noise, q[:, cols])
         _normalized_rows(rows, out=out[:, cols])
 
-    half = q.shape[1] // 2
-    if threaded:
-        list(_threads().map(move, (slice(0, half), slice(half, None))))
-    else:
-        move(slice(None))
+    _by_halves(move, q.shape[1], threaded)
     return out
 
 
@@ -335,12 +330,19 @@ def _roughened_rows(q: np.ndarray, step: np.ndarray, threaded: bool) -> np.ndarr
     def roughen(cols):
         _normalized_rows(_multiply_rows(q[:, cols], _rotvec_rows(step[:, cols])), out=out[:, cols])
 
-    half = q.shape[1] // 2
-    if threaded:
-        list(_threads().map(roughen, (slice(0, half), slice(half, None))))
-    else:
-        roughen(slice(None))
+    _by_halves(roughen, q.shape[1], threaded)
     return out
+
+
+def _by_halves(work, n: int, threaded: bool) -> None:
+    """Run ``work(cols)`` over the columns ``0..n`` of the caller's rows: as two halves on the
+    grid's two threads with ``threaded``, else at once (elementwise work, so the result does
+    not depend on the split)."""
+    if threaded:
+        half = n // 2
+        list(_threads().map(work, (slice(0, half), slice(half, None))))
+    else:
+        work(slice(None))
 
 
 def _as_rows(q: np.ndarray) -> np.ndarray:
