@@ -620,7 +620,7 @@ class GridHistogram(Distribution):
                 f"the product of this histogram and {type(other).__name__} is zero at every grid vertex"
             ) from None
 
-    def compose(self, other: Distribution, tol: float = 1e-8) -> Distribution:
+    def compose(self, other: Distribution, tol: float = 1e-8, match_noise: bool = True) -> Distribution:
         """Distribution of ``q_a ⊗ q_b``, ``q_a ~ self``, ``q_b ~ other``, on this histogram's vertices.
 
         ``p(v_i) ≈ Σ_j mass_j p_b(v_j⁻¹ ⊗ v_i)``: the cell masses are pushed through the
@@ -634,6 +634,13 @@ class GridHistogram(Distribution):
         other : Distribution
         tol : float
             Relative truncation of the kernel (see :func:`diffusion_kernel`).
+        match_noise : bool
+            An :class:`~orienttrack.distributions.IsotropicBingham` about the identity that
+            the grid does not resolve is replaced by its grid-matched noise
+            (:func:`~orienttrack.distributions.grid_noise.grid_matched_noise`), whose kernel
+            keeps the noise's mean squared step; the point-sampled kernel of such a noise is
+            far too narrow (at level 2 a kappa-400 noise moves almost no mass). ``False``
+            samples the noise density at the vertices as given.
         """
         from .uniform import Uniform
 
@@ -641,17 +648,17 @@ class GridHistogram(Distribution):
             raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
         if isinstance(other, Uniform):
             return Uniform()
-        noise = other
+        noise = self._matched(other, match_noise)
         if not _is_identity(self._right):
             noise = other.rotate(left=self._right, right=Q.conjugate(self._right))
         kernel = diffusion_kernel(self._grid, noise, side="right", tol=tol)
         return GridHistogram._from_parts(self._grid, kernel @ self._probs, self._k, self._left, self._right)
 
-    def _compose_left(self, left: Distribution, tol: float = 1e-8) -> Distribution:
+    def _compose_left(self, left: Distribution, tol: float = 1e-8, match_noise: bool = True) -> Distribution:
         """Distribution of ``q_l ⊗ q`` for ``q_l ~ left``, ``q ~ self`` (world-frame noise).
 
         ``p(v_i) ≈ Σ_j mass_j p_l(v_i ⊗ v_j⁻¹)`` through :func:`diffusion_kernel` with
-        ``side="left"``.
+        ``side="left"``; ``match_noise`` as in :meth:`compose`.
         """
         from .uniform import Uniform
 
@@ -659,11 +666,21 @@ class GridHistogram(Distribution):
             raise TypeError(f"left must be a Distribution, got {type(left).__name__}")
         if isinstance(left, Uniform):
             return Uniform()
-        noise = left
+        noise = self._matched(left, match_noise)
         if not _is_identity(self._left):
             noise = left.rotate(left=Q.conjugate(self._left), right=self._left)
         kernel = diffusion_kernel(self._grid, noise, side="left", tol=tol)
         return GridHistogram._from_parts(self._grid, kernel @ self._probs, self._k, self._left, self._right)
+
+    def _matched(self, noise: Distribution, match_noise) -> Distribution:
+        """``noise``, or its grid-matched replacement on this histogram's grid."""
+        if not isinstance(match_noise, bool):
+            raise TypeError(f"match_noise must be a bool, got {type(match_noise).__name__}")
+        if not match_noise:
+            return noise
+        from .grid_noise import grid_matched_noise
+
+        return grid_matched_noise(self._grid, noise)
 
     # -------------------------------------------------------------- conversion
     @classmethod

@@ -39,7 +39,7 @@ from ..distributions.histogram import GridHistogram, diffusion_kernel
 from ..distributions.uniform import Uniform
 from ..grids import Grid
 from .base import Filter, as_delta, as_deltas
-from .grid_noise import grid_matched_noise
+from ..distributions.grid_noise import grid_matched_noise
 
 __all__ = ["HistogramFilter"]
 
@@ -92,7 +92,7 @@ class HistogramFilter(Filter):
     tol : float
         Relative truncation of the diffusion kernels.
     match_noise : bool
-        Diffuse with the grid-matched noise of :func:`~orienttrack.filters.grid_noise.grid_matched_noise`
+        Diffuse with the grid-matched noise of :func:`~orienttrack.distributions.grid_noise.grid_matched_noise`
         (default): an isotropic Bingham noise about the identity that is narrow against the
         grid spacing is replaced by the one whose kernel on this grid has the noise's mean
         squared step angle. ``False`` samples the given noise's density at the vertices as is.

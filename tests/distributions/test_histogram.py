@@ -502,8 +502,30 @@ def test_compose_with_uniform_and_bad(hist):
 def test_compose_very_narrow_noise_moves_to_nearest_vertex(g1):
     f = np.random.default_rng(17).random(len(g1))
     h = GridHistogram(g1, f)
-    out = h.compose(IsotropicBingham(Q.identity(), 1e7))
+    noise = IsotropicBingham(Q.identity(), 1e7)
+    out = h.compose(noise, match_noise=False)  # the point-sampled kernel: the identity
     np.testing.assert_allclose(out.probabilities, h.probabilities, rtol=1e-12)
+    # the grid-matched kernel moves just enough mass for the noise's E[theta^2] (~6e-7 rad^2)
+    matched = h.compose(noise)
+    assert np.abs(matched.probabilities - h.probabilities).sum() < 1e-5
+
+
+def test_compose_matches_the_spread_of_a_noise_the_grid_does_not_resolve(g2):
+    # a point mass diffused by a narrow noise: the histogram's mean squared angle from the
+    # mass's vertex is the noise's E[theta^2] with matching, far less without
+    from orienttrack.distributions.grid_noise import mean_squared_angle
+
+    src = 100
+    values = np.full(len(g2), 1e-300)
+    values[src] = 1.0
+    h = GridHistogram(g2, values)
+    noise = IsotropicBingham(Q.identity(), 400.0)  # E[theta^2] = 49 deg^2, level-2 spacing ~13 deg
+    theta2 = Q.angle(g2.vertices, g2.vertices[src]) ** 2
+    spread = {m: float(np.sum(h.compose(noise, match_noise=m).probabilities * theta2)) for m in (True, False)}
+    assert spread[True] == pytest.approx(mean_squared_angle(400.0), rel=0.1)
+    assert spread[False] < 0.1 * mean_squared_angle(400.0)
+    with pytest.raises(TypeError, match="match_noise must be a bool"):
+        h.compose(noise, match_noise=1)
 
 
 def test_kernel_bad_arguments(g1):

@@ -205,7 +205,7 @@ def test_calibration_on_a_grid_that_resolves_the_likelihoods():
 def test_grid_matched_noise_keeps_the_spread_over_many_steps(grid2):
     # A belief started on one cell and diffused 12 times by kappa-400 noise (narrower than
     # the level-2 spacing) spreads like the true random walk: E[theta^2] adds per step.
-    from orienttrack.filters.grid_noise import mean_squared_angle
+    from orienttrack.distributions.grid_noise import mean_squared_angle
 
     noise = IsotropicBingham(Q.identity(), 400.0)
     start = np.zeros(len(grid2))

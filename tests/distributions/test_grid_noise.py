@@ -7,7 +7,7 @@ from scipy.integrate import quad
 from orienttrack import quaternion as Q
 from orienttrack.distributions.bingham import Bingham, IsotropicBingham
 from orienttrack.distributions.histogram import diffusion_kernel
-from orienttrack.filters.grid_noise import grid_matched_noise, kernel_mean_squared_angle, mean_squared_angle
+from orienttrack.distributions.grid_noise import grid_matched_noise, kernel_mean_squared_angle, mean_squared_angle
 from orienttrack.grids import so3_grid
 
 
