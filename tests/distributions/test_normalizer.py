@@ -347,6 +347,20 @@ def test_fit_single_row_matches_batch(seed):
     np.testing.assert_array_equal(fit_bingham_concentrations(np.full(4, 0.25)), 0.0)
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.0, 4.0), min_size=3, max_size=3), st.permutations(range(4)))
+def test_fit_one_row_reaches_the_tolerance(log_lams, perm):
+    # the one-row Newton iteration may end on a predicted residual (quadratic convergence);
+    # the moments it reaches must still be within the fit's tolerance (1e-12 relative, plus
+    # the quadrature's own accuracy) for distinct targets from weak to concentrated
+    Z = np.r_[0.0, -(10.0 ** np.array(log_lams))][list(perm)]
+    _, s = bingham_moments(Z)
+    if np.min(np.diff(np.sort(s))) < 1e-6 * s.min():
+        return  # near-ties are covered elsewhere
+    _, m = bingham_moments(fit_bingham_concentrations(s))
+    np.testing.assert_allclose(m, s, rtol=3e-12, atol=0)
+
+
 def test_fit_very_concentrated():
     Z = np.array([0.0, -1e5, -3e5, -9e5])
     _, s = bingham_moments(Z)
