@@ -1,7 +1,6 @@
 """The tabulated inverse of the Bingham moment map (the moment fit's starting point)."""
 
 import numpy as np
-import pytest
 
 from orienttrack.distributions import bingham_moments, fit_bingham_concentrations
 from orienttrack.distributions import moment_inverse_table as T

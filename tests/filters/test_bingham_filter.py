@@ -137,7 +137,6 @@ def test_update_is_exact_bingham_product():
 
 
 def test_mixture_likelihood_exact_posterior_is_collapsed_by_moments():
-    rng = np.random.default_rng(8)
     prior = IsotropicBingham(Q.identity(), 40.0)
     comps = [IsotropicBingham(Q.from_rotvec([0.1, 0, 0]), 60.0), IsotropicBingham(Q.from_rotvec([0, 0.3, 0]), 30.0)]
     like = Mixture(comps, [0.7, 0.3])
@@ -298,7 +297,6 @@ def test_cross_check_with_pyrecest_on_anisotropic_noise():
 
     rng = np.random.default_rng(12)
     sys_noise = Bingham(np.eye(4)[:, [1, 2, 3, 0]] @ np.eye(4), [-400.0, -250.0, -120.0, 0.0])
-    ours = BinghamFilter(noise=sys_noise)
     theirs = PyrecestBinghamFilter()
     theirs.filter_state = BinghamDistribution(np.array([-1e-3, -1e-3, -1e-3, 0.0]), np.eye(4))
     ours_prior = BinghamFilter(Bingham(np.eye(4), [-1e-3, -1e-3, -1e-3, 0.0]), noise=sys_noise)
