@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from orienttrack import grids
-from orienttrack import quaternion as quat
 from orienttrack.data import (PoseDataset, make_dataset, render, render_grid, stratified_orientations)
 from orienttrack.data import cache
 

@@ -7,7 +7,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import integrate as sint
-from scipy.special import i0, i1
 
 from orienttrack import quaternion as Q
 from orienttrack.distributions.bingham import Bingham, IsotropicBingham, compose_scatter, scatter_matrix
