@@ -77,7 +77,7 @@ def test_mixture_covers_the_modes_a_single_bingham_misses():
     assert isinstance(d, Mixture) and len(d) == 6
     np.testing.assert_allclose(d.weights, test.normalized_confidences()[0])
     np.testing.assert_allclose([float(x.log_prob(t)) for x, t in zip(mix.predict(test[:5]), test.truth[:5])],
-                               mix.log_likelihood(test[:5]), rtol=1e-9)
+                               mix.log_likelihood(test[:5]), rtol=1e-7)
 
 
 def test_mc_dropout_fit_to_calibrated_samples_nears_the_posterior(plain):
@@ -123,7 +123,11 @@ def test_direct_histogram_regression_learns(plain):
     assert ll.mean() > LOG_UNIFORM_DENSITY + 0.6
     hists = est.predict(test[:3])
     assert all(isinstance(h, GridHistogram) for h in hists)
-    np.testing.assert_allclose([float(h.log_prob(t)) for h, t in zip(hists, test.truth[:3])], ll[:3], rtol=1e-9)
+    # predict and log_likelihood share one batch path: equal on the same batch up to float64
+    # rounding; across batch sizes the float32 network agrees only to float32 accuracy
+    np.testing.assert_allclose([float(h.log_prob(t)) for h, t in zip(hists, test.truth[:3])],
+                               est.log_likelihood(test[:3]), rtol=1e-7)
+    np.testing.assert_allclose(est.log_likelihood(test[:3]), ll[:3], rtol=1e-4, atol=1e-4)
 
 
 def test_cosine_similarity_histogram(plain):

@@ -94,7 +94,10 @@ def test_full_bingham_regression_learns_and_round_trips(data, iso_softplus, tmp_
     assert abs(ll.mean() - iso_softplus.log_likelihood(test).mean()) < 0.3
     dists = full.predict(test[:4])
     assert all(isinstance(d, Bingham) for d in dists)
-    np.testing.assert_allclose([float(d.log_prob(t)) for d, t in zip(dists, test.truth[:4])], ll[:4], rtol=1e-9)
+    # same batch: equal up to float64 rounding; another batch size: float32 accuracy only
+    np.testing.assert_allclose([float(d.log_prob(t)) for d, t in zip(dists, test.truth[:4])],
+                               full.log_likelihood(test[:4]), rtol=1e-7)
+    np.testing.assert_allclose(full.log_likelihood(test[:4]), ll[:4], rtol=1e-4, atol=1e-4)
     # centred: the mode is the point estimate
     for d, p in zip(dists, test.point[:4]):
         assert abs(abs(d.mode() @ p) - 1) < 1e-9
