@@ -308,6 +308,64 @@ def _dense_pairs(V: np.ndarray, noise, side: str, log_tol: float):
 
 
 # ------------------------------------------------------------------ GridHistogram
+#: Nearest vertices used by :meth:`GridHistogram.mode` to refine the best vertex.
+REFINE_NEIGHBOURS = 30
+
+
+def refined_peak(centre, points, values, max_step: float) -> np.ndarray:
+    """Maximum of a local quadratic fit of ``log values`` around ``centre`` (internal API).
+
+    The body-frame rotation vectors ``e_i = log(centre⁻¹ ⊗ points_i)`` and the log values
+    ``l_i = log(values_i / max(values))`` are fitted by weighted least squares (weights
+    ``values_i / max(values)``, so the peak counts most) with
+    ``l ≈ c + gᵀe - eᵀ H e / 2``; the maximum ``e* = H⁻¹ g`` gives
+    ``centre ⊗ Exp(e*)``. For the values of a Bingham or isotropic Bingham density the fit is
+    exact to second order about its mode.
+
+    Parameters
+    ----------
+    centre : array_like of shape (4,)
+        The vertex of largest value.
+    points : array_like of shape (n, 4)
+        Neighbouring vertices (``centre`` may be among them).
+    values : array_like of shape (n,)
+        Non-negative density values at ``points``.
+    max_step : float
+        Largest accepted distance (radians) of the refined peak from ``centre``.
+
+    Returns
+    -------
+    numpy.ndarray of shape (4,)
+        The refined peak, or ``centre`` itself when fewer than 10 points carry at least
+        ``1e-6`` of the largest value, the fitted ``H`` is not positive definite or
+        ``|e*| > max_step``.
+    """
+    c = np.asarray(centre, dtype=float)
+    v = np.asarray(values, dtype=float)
+    rel = v / v.max()
+    use = rel >= 1e-6
+    if int(use.sum()) < 10:
+        return c.copy()
+    d = Q.canonical(Q._raw_multiply(np.array([c[0], -c[1], -c[2], -c[3]]), np.asarray(points, float)[use]))
+    e = Q.to_rotvec(d)
+    l = np.log(rel[use])
+    w = np.sqrt(rel[use])
+    x, y, z = e[:, 0], e[:, 1], e[:, 2]
+    # columns: 1, e (3), then the six entries of -H/2 (xx, yy, zz, xy, xz, yz)
+    A = np.stack([np.ones_like(x), x, y, z, x * x, y * y, z * z, x * y, x * z, y * z], axis=1)
+    coef, *_ = np.linalg.lstsq(A * w[:, None], l * w, rcond=None)
+    g = coef[1:4]
+    a = coef[4:]
+    H = -np.array([[2 * a[0], a[3], a[4]], [a[3], 2 * a[1], a[5]], [a[4], a[5], 2 * a[2]]])
+    evals = np.linalg.eigvalsh(H)
+    if not evals[0] > 0:
+        return c.copy()
+    step = np.linalg.solve(H, g)
+    if not np.linalg.norm(step) <= max_step:
+        return c.copy()
+    return Q._raw_multiply(c, Q.from_rotvec(step))
+
+
 @register
 class GridHistogram(Distribution):
     """Histogram density on a grid of rotations with K-nearest inverse-distance interpolation.
@@ -556,13 +614,41 @@ class GridHistogram(Distribution):
             out = self._push(out)
         return Q.canonical(out)
 
-    def mode(self) -> np.ndarray:
-        """The vertex of largest value, shape (4,), canonical sign.
+    def mode(self, refine: bool = True) -> np.ndarray:
+        """The most probable rotation, shape (4,), canonical sign.
 
-        The inverse-distance interpolant is a convex combination of vertex values, so this
-        vertex is an exact maximiser of the interpolated density (ties: the first index).
+        Parameters
+        ----------
+        refine : bool
+            ``False``: the vertex of largest value. The inverse-distance interpolant is a
+            convex combination of vertex values, so this vertex is an exact maximiser of the
+            interpolated density (ties: the first index), but it is locked to the grid: its
+            error is up to the covering radius (13 degrees at level 2) even when the values
+            sample a smooth peak. ``True`` (default): that vertex refined off the grid by a
+            local quadratic fit of the log values (:func:`refined_peak`), the maximum of
+            the smooth density the neighbouring vertex values sample (a local Bingham or
+            Gaussian fit, exact to second order).
+
+        Notes
+        -----
+        The refinement falls back to the vertex when fewer than 10 of its
+        :data:`REFINE_NEIGHBOURS` nearest vertices carry at least ``1e-6`` of its value (a
+        peak narrower than the grid), when the fitted curvature is not negative definite (a
+        flat or saddle-shaped neighbourhood) or when the fitted maximum lies farther than
+        the grid's covering radius from the vertex. It is computed on :attr:`grid` and
+        pushed through the recorded rotation, so it commutes with :meth:`rotate`.
         """
-        return self.vertices[int(np.argmax(self._values))].copy()
+        best = int(np.argmax(self._values))
+        if not refine:
+            return self.vertices[best].copy()
+        v0 = self._grid.vertices[best]
+        k = min(REFINE_NEIGHBOURS, len(self._grid))
+        idx, _ = self._grid.nearest(v0, k=k)
+        peak = refined_peak(v0, self._grid.vertices[idx], self._values[idx],
+                            max_step=_sampling_radius(self._grid) / _RADIUS_FACTOR)
+        if self._transformed:
+            peak = self._push(peak)
+        return Q.canonical(peak)
 
     # --------------------------------------------------------------- transforms
     def rotate(self, left=None, right=None) -> "GridHistogram":

@@ -316,10 +316,43 @@ def test_sample_bad_n(hist):
 
 # ------------------------------------------------------------------------ mode
 def test_mode_is_largest_vertex_and_maximises_density(hist, bingham):
-    m = hist.mode()
+    m = hist.mode(refine=False)
     np.testing.assert_array_equal(m, hist.vertices[np.argmax(hist.values)])
     assert np.max(hist.prob(Q.random(20_000, rng=11))) <= hist.prob(m) * (1 + 1e-12)
     assert np.degrees(Q.angle(m, bingham.mode())) < 13.0
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([20.0, 60.0, 200.0]))
+def test_refined_mode_recovers_an_off_grid_peak(seed, kappa):
+    # the vertex mode is off by up to the 13-degree covering radius of the level-2 grid; the
+    # quadratic fit of the log values is exact to second order for an isotropic Bingham
+    mean = Q.random(rng=seed)
+    h = GridHistogram.from_distribution(IsotropicBingham(mean, kappa), so3_grid(2))
+    assert np.degrees(Q.angle(h.mode(), mean)) < 0.5
+    assert np.degrees(Q.angle(h.mode(refine=False), mean)) < 13.0
+
+
+def test_refined_mode_of_an_anisotropic_bingham():
+    b = Bingham(Q.left_matrix(Q.from_rotvec([0.4, -1.1, 0.3])), [0.0, -40.0, -90.0, -150.0])
+    h = GridHistogram.from_distribution(b, so3_grid(2))
+    assert np.degrees(Q.angle(h.mode(), b.mode())) < 1.0
+
+
+def test_refined_mode_falls_back_to_the_vertex():
+    g = so3_grid(1)
+    flat = GridHistogram(g, np.ones(len(g)))  # no curvature: the first vertex
+    np.testing.assert_array_equal(flat.mode(), flat.mode(refine=False))
+    spike = np.full(len(g), 1e-12)
+    spike[7] = 1.0  # a peak narrower than the grid
+    np.testing.assert_array_equal(GridHistogram(g, spike).mode(), g.vertices[7])
+
+
+def test_refined_mode_commutes_with_rotate():
+    h = GridHistogram.from_distribution(IsotropicBingham(Q.from_rotvec([0.2, 0.5, -0.3]), 50.0), so3_grid(2))
+    L, R = Q.from_rotvec([0.3, 0.0, -0.4]), Q.from_rotvec([0.0, 1.2, 0.1])
+    np.testing.assert_allclose(h.rotate(L, R).mode(), Q.canonical(Q.multiply(Q.multiply(L, h.mode()), R)),
+                               atol=1e-12)
 
 
 # ------------------------------------------------------------------- transforms
