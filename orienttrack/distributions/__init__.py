@@ -14,7 +14,7 @@ from .normalizer import (
     isotropic_bingham_log_normalizer,
 )
 from .bingham_sampling import sample_bingham
-from .bingham import Bingham, IsotropicBingham
+from .bingham import AmbiguousModeWarning, Bingham, IsotropicBingham
 from .mixture import Mixture
 from .uniform import Uniform
 from .histogram import GridHistogram
@@ -22,6 +22,7 @@ from .particles import Particles
 
 __all__ = [
     "Distribution",
+    "AmbiguousModeWarning",
     "Bingham",
     "IsotropicBingham",
     "Mixture",

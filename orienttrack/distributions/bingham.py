@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 from scipy.linalg.lapack import dsyevd
@@ -18,7 +19,12 @@ from .normalizer import (
     fit_isotropic_concentration,
 )
 
-__all__ = ["Bingham", "IsotropicBingham", "compose_scatter", "scatter_matrix"]
+__all__ = ["AmbiguousModeWarning", "Bingham", "IsotropicBingham", "compose_scatter", "scatter_matrix"]
+
+
+class AmbiguousModeWarning(UserWarning):
+    """A distribution's mode is not unique (flat along a circle of rotations); one
+    representative was returned."""
 
 _LOG2 = math.log(2.0)
 _ORTHO_TOL = 1e-8
@@ -228,6 +234,20 @@ class Bingham(Distribution):
         return sample_bingham(self._M, self._Z, n, rng=rng)
 
     def mode(self) -> np.ndarray:
+        """The last principal axis (canonical sign).
+
+        When the two largest concentrations tie (``Z[-2] == Z[-1]`` to 1e-9 relative), the
+        density is flat along a circle of rotations (a girdle, e.g. a gravity-only belief
+        whose heading is unobserved) and every rotation on it is a mode: the last column of
+        ``M`` is returned as one representative and an :class:`AmbiguousModeWarning` is
+        issued.
+        """
+        z = self._Z
+        if z[-2] >= -1e-9 * max(1.0, -float(z[0])):
+            warnings.warn(
+                "the Bingham's mode is not unique (its two largest concentrations tie: a girdle, "
+                "e.g. an unobserved heading); returning one representative of the circle of modes",
+                AmbiguousModeWarning, stacklevel=2)
         return Q.canonical(self._M[:, -1])
 
     # -------------------------------------------------------------- transforms
@@ -304,6 +324,52 @@ class Bingham(Distribution):
         """Maximum-likelihood Bingham for (weighted) samples ``(n, 4)`` (either sign)."""
         return cls.from_scatter(scatter_matrix(samples, weights))
 
+    # ---------------------------------------------------------- measurements
+    @classmethod
+    def from_direction(cls, body, world, std) -> "Bingham":
+        """Exact girdle of a direction measurement: body vector ``body`` observing the world
+        vector ``world`` (both unit, shape (3,)) with tangent std ``std`` radians.
+
+        The likelihood ``exp(kappa world · R(q) body)``, ``kappa = 1/std²``, as the Bingham
+        ``Z = (-2 kappa, -2 kappa, 0, 0)``; see :mod:`orienttrack.distributions.measurements`.
+        """
+        from .measurements import direction_bingham
+
+        return direction_bingham(body, world, std)
+
+    @classmethod
+    def from_directions(cls, body, world, std) -> "Bingham":
+        """Exact product of several direction girdles (Wahba / TRIAD): ``body``, ``world``
+        of shape (n, 3) (unit), ``std`` a scalar or (n,) radians; the exponents add."""
+        from .measurements import directions_bingham
+
+        return directions_bingham(body, world, std)
+
+    @classmethod
+    def from_information(cls, mode, information, frame: str = "world") -> "Bingham":
+        """Bingham whose log density near ``mode`` is ``-½ δθᵀ Λ δθ`` for the rotation-vector
+        error ``δθ`` (``q = exp(δθ) ⊗ mode`` in the world frame, ``mode ⊗ exp(δθ)`` in the
+        body frame); ``information`` ``Λ`` (3, 3) PSD, radians⁻², zero eigenvalues flat."""
+        from .measurements import tangent_bingham
+
+        return tangent_bingham(mode, information, frame)
+
+    @classmethod
+    def from_covariance(cls, mode, covariance, frame: str = "world") -> "Bingham":
+        """As :meth:`from_information` with ``Λ = covariance⁻¹`` (positive definite, radians²)."""
+        from .._validation import as_finite_array
+
+        C = as_finite_array(covariance, "covariance")
+        if C.shape != (3, 3):
+            raise ValueError(f"covariance must have shape (3, 3), got {C.shape}")
+        if np.max(np.abs(C - C.T)) > 1e-8 * max(1.0, float(np.abs(C).max())):
+            raise ValueError("covariance must be symmetric")
+        try:
+            np.linalg.cholesky(C)
+        except np.linalg.LinAlgError:
+            raise ValueError("covariance must be positive definite") from None
+        return cls.from_information(mode, np.linalg.inv(0.5 * (C + C.T)), frame)
+
     # ---------------------------------------------------------- serialisation
     def _state(self) -> dict:
         return {"M": self._M, "Z": self._Z}
@@ -313,7 +379,7 @@ class Bingham(Distribution):
         return cls(state["M"], state["Z"])
 
     def __repr__(self) -> str:
-        return f"Bingham(mode={np.round(self.mode(), 4).tolist()}, Z={np.round(self._Z, 4).tolist()})"
+        return f"Bingham(mode={np.round(Q.canonical(self._M[:, -1]), 4).tolist()}, Z={np.round(self._Z, 4).tolist()})"
 
 
 def _eigh(S: np.ndarray):
@@ -442,6 +508,18 @@ class IsotropicBingham(Bingham):
             principal eigenvector of the weighted scatter matrix (its MLE).
         """
         return cls.from_scatter(scatter_matrix(samples, weights), mode=mode)
+
+    @classmethod
+    def from_std(cls, mean, std) -> "IsotropicBingham":
+        """Isotropic Bingham whose rotation-vector error has std ``std`` radians per axis.
+
+        ``kappa = 2 / std²`` (near the mode the error is Gaussian with variance ``2/kappa``
+        per axis: ``(mean·q)² = cos²(θ/2) ≈ 1 - θ²/4``); the approximation is exact in the
+        concentrated limit and within 2% in the standard deviation for ``std <= 0.1``.
+        """
+        from .measurements import isotropic_concentration_from_std
+
+        return cls(mean, isotropic_concentration_from_std(std))
 
     def _state(self) -> dict:
         return {"mean": self._mean, "kappa": self._kappa}

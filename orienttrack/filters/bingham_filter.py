@@ -595,9 +595,18 @@ class BinghamFilter(Filter):
         elif isinstance(measurement, Distribution):
             self._update_unscented(measurement, eps)
         elif isinstance(measurement, np.ndarray):
+            if measurement.ndim <= 2 and measurement.shape[-1:] == (4,):
+                raise TypeError(
+                    f"measurement must be a distribution (a likelihood), not a quaternion array of shape "
+                    f"{measurement.shape}: wrap a measured orientation q as IsotropicBingham.from_std(q, std) "
+                    "or IsotropicBingham(q, kappa), a measured direction as Bingham.from_direction(body, world, std)")
             A = self._check_exponents(measurement)
             self._update_mixture(A[:, None], np.zeros((self.n_tracks, 1)), eps)
         elif isinstance(measurement, (list, tuple)):
+            if measurement and all(isinstance(m, (int, float, np.number)) for m in measurement):
+                raise TypeError(
+                    "measurement must be a distribution (a likelihood), not a sequence of numbers: wrap a "
+                    "measured orientation q as IsotropicBingham.from_std(q, std) or IsotropicBingham(q, kappa)")
             self._update_per_track(measurement, eps)
         else:
             raise TypeError(

@@ -341,3 +341,21 @@ def test_bad_input():
         BinghamFilter(n_tracks=0)
     with pytest.raises(ValueError, match="M and Z must be finite"):
         BinghamFilter.from_arrays(np.full((1, 4, 4), np.nan), np.zeros((1, 4)))
+
+
+def test_update_with_a_bare_quaternion_names_the_distribution_to_use():
+    f = BinghamFilter()
+    for q in (Q.identity(), Q.identity()[None], [1.0, 0.0, 0.0, 0.0]):
+        with pytest.raises(TypeError, match="IsotropicBingham.from_std"):
+            f.update(q)
+
+
+def test_mode_of_a_gravity_only_belief_warns_that_heading_is_arbitrary():
+    from orienttrack.distributions import AmbiguousModeWarning
+
+    f = BinghamFilter()
+    f.update(Bingham.from_direction([0.0, 0.0, 1.0], [0.0, 0.0, 1.0], 0.05))
+    with pytest.warns(AmbiguousModeWarning, match="not unique"):
+        m = f.belief.mode()
+    # the representative still has the measured tilt
+    np.testing.assert_allclose(Q.rotate_vectors(m, [0.0, 0.0, 1.0]), [0, 0, 1], atol=1e-9)
