@@ -13,7 +13,7 @@ Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions, active rotat
 from .datasets import GridRenders, PoseDataset, make_dataset, render_grid, stratified_orientations
 from .objects import OBJECTS, SyntheticObject, get_object, object_names
 from .render import RenderResult, RenderSettings, canonical_pose, gl_available, render, render_full
-from .videos import Video, make_video
+from .videos import GyroReadings, Video, gyro_readings, make_video
 
 __all__ = [
     "OBJECTS",
@@ -33,6 +33,8 @@ __all__ = [
     "GridRenders",
     "make_video",
     "Video",
+    "gyro_readings",
+    "GyroReadings",
     "PoseNet",
     "train_pose_net",
     "load_pose_net",

@@ -6,10 +6,14 @@ video -- one background, one set of distractors, one light -- and each frame get
 sensor noise. An *occlusion event* is a textured polygon that slides across the object
 over a contiguous run of frames (entering on one side and leaving on the other), so the
 visible fraction dips and recovers.
+
+:func:`gyro_readings` turns a video's true body rates into those of a gyroscope filming
+along: white noise per axis and a constant bias unknown to the filters.
 """
 
 from __future__ import annotations
 
+import math
 import numbers
 from dataclasses import dataclass, field
 
@@ -23,7 +27,7 @@ from .render import (RenderSettings, SceneParams, _child_rngs, _random_distracto
                      resolve_backend)
 from .scene import Light
 
-__all__ = ["Video", "make_video", "occlusion_schedule"]
+__all__ = ["GyroReadings", "Video", "gyro_readings", "make_video", "occlusion_schedule"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -185,3 +189,55 @@ def make_video(obj, n_frames: int = 100, seed: int = 0, size: int = 64, *, angul
         _cache.store("video", o.name, params, {"frames": video.frames, "visible_fraction": video.visible_fraction,
                                                "occluded": occluded})
     return video
+
+
+@dataclass(frozen=True)
+class GyroReadings:
+    """Measured body rates of a video (a simulated gyroscope).
+
+    Attributes
+    ----------
+    rates : ndarray, shape (T-1, 3)
+        ``angular_velocities + bias + noise``, radians per frame (body frame).
+    bias : ndarray, shape (3,)
+        The constant bias, radians per frame.
+    noise_sigma : float
+        Per-axis standard deviation of the white noise, radians per frame.
+    """
+
+    rates: np.ndarray
+    bias: np.ndarray
+    noise_sigma: float
+
+
+def gyro_readings(video, noise_deg: float = 1.0, bias_deg: float = 0.5, seed: int = 0) -> GyroReadings:
+    """Simulate a gyroscope on a video: true body rates plus white noise and a constant bias.
+
+    Parameters
+    ----------
+    video : Video or array_like of shape (T-1, 3)
+        A video (its ``angular_velocities``) or the true body rates, radians per frame.
+    noise_deg : float
+        Per-axis standard deviation of the white noise, degrees per frame (default 1).
+    bias_deg : float
+        Magnitude of the bias on each axis, degrees per frame (default 0.5), with a random
+        sign per axis (so ``|bias| = sqrt(3) bias_deg``).
+    seed : int
+        Seed of the signs and the noise.
+
+    Returns
+    -------
+    GyroReadings
+    """
+    omega = np.asarray(getattr(video, "angular_velocities", video), dtype=np.float64)
+    if omega.ndim != 2 or omega.shape[1] != 3 or not np.all(np.isfinite(omega)):
+        raise ValueError(f"video must be a Video or finite rates of shape (T-1, 3), got shape {omega.shape}")
+    for name, v in (("noise_deg", noise_deg), ("bias_deg", bias_deg)):
+        if isinstance(v, bool) or not isinstance(v, (numbers.Real, np.floating, np.integer)) \
+                or not (math.isfinite(float(v)) and float(v) >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0 (degrees per frame), got {v!r}")
+    gen = np.random.default_rng(int(seed))
+    bias = math.radians(float(bias_deg)) * gen.choice([-1.0, 1.0], size=3)
+    sigma = math.radians(float(noise_deg))
+    rates = omega + bias + sigma * gen.standard_normal(omega.shape)
+    return GyroReadings(rates, bias, sigma)

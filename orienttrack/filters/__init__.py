@@ -8,6 +8,10 @@ outlier_weight=None)``, ``belief`` and ``run(measurements, deltas=None)``.
 * :class:`HistogramFilter` -- grid Bayes filter with a forward-backward smoother and the
   MAP (Viterbi) path;
 * :class:`ParticleFilter` -- particle filter with ESS-triggered resampling and roughening;
+* motion models (:mod:`~orienttrack.filters.motion`): :class:`RandomWalk`,
+  :class:`ConstantVelocity` (angular-velocity state), :class:`Gyro` (measured rate with noise
+  and a bias state); :class:`MotionParticleFilter` carries their state per particle and
+  :func:`run_with_steps` hands a :class:`StepEstimator`'s steps to the other filters;
 * :func:`fuse_views` -- multi-view fusion of calibrated cameras;
 * :class:`GtsamSmoother` -- batch factor-graph smoother over ``Rot3`` (imports gtsam
   when first accessed, never at ``import orienttrack.filters``);
@@ -20,6 +24,8 @@ from .bingham_filter import BinghamFilter
 from .evaluation import hdr_coverage, mean_angular_error, mean_log_likelihood, point_estimates
 from .fusion import fuse_views
 from .histogram_filter import HistogramFilter
+from .motion import ConstantVelocity, Gyro, MotionModel, RandomWalk, StepEstimator, run_with_steps
+from .motion_particle_filter import MotionParticleFilter
 from .particle_filter import ParticleFilter
 from .simulate import SimulatedSequence, simulate_sequence
 
@@ -28,6 +34,13 @@ __all__ = [
     "BinghamFilter",
     "HistogramFilter",
     "ParticleFilter",
+    "MotionParticleFilter",
+    "MotionModel",
+    "RandomWalk",
+    "ConstantVelocity",
+    "Gyro",
+    "StepEstimator",
+    "run_with_steps",
     "GtsamSmoother",
     "fuse_views",
     "simulate_sequence",

@@ -65,3 +65,22 @@ def test_bad_input():
         make_video("mug", 0)
     with pytest.raises(ValueError, match="occlusion_events"):
         make_video("mug", 5, occlusion_events=-1)
+
+
+def test_gyro_readings_add_a_constant_bias_and_white_noise():
+    import math
+
+    from orienttrack.data import gyro_readings
+
+    omega = np.random.default_rng(0).normal(0, 0.03, (20_000, 3))
+    g = gyro_readings(omega, noise_deg=1.0, bias_deg=0.5, seed=3)
+    np.testing.assert_allclose(np.abs(g.bias), math.radians(0.5))
+    err = g.rates - omega - g.bias
+    np.testing.assert_allclose(err.std(axis=0), math.radians(1.0), rtol=0.03)
+    np.testing.assert_allclose(err.mean(axis=0), 0.0, atol=5e-4)
+    assert g.noise_sigma == pytest.approx(math.radians(1.0))
+    np.testing.assert_array_equal(gyro_readings(omega, seed=3).rates, g.rates)  # seeded
+    with pytest.raises(ValueError, match="noise_deg must be a finite number >= 0"):
+        gyro_readings(omega, noise_deg=-1.0)
+    with pytest.raises(ValueError, match="video must be a Video or finite rates"):
+        gyro_readings(np.zeros((5, 2)))
