@@ -24,6 +24,7 @@ from .distributions import (
     bingham_log_normalizer,
 )
 from .filters import BinghamFilter, HistogramFilter, ParticleFilter, fuse_views, simulate_sequence
+from .errors import FormatError
 from .grids import Grid, healpix_so3_grid, so3_grid
 from .symmetry import ContinuousSymmetry, FiniteSymmetry, symmetric_angle, symmetrize
 
@@ -32,6 +33,7 @@ __version__ = "0.1.0"
 __all__ = [
     "quaternion",
     "metrics",
+    "FormatError",
     "Distribution",
     "Bingham",
     "IsotropicBingham",

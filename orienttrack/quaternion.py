@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import as_finite_array, as_rng
+from ._validation import as_finite_array, as_real_array, as_rng, as_shape
 
 __all__ = [
     "UNIT_TOLERANCE",
@@ -53,6 +53,9 @@ __all__ = [
 
 #: Largest deviation of ``|q|`` from 1 that :func:`as_quaternion` accepts.
 UNIT_TOLERANCE = 1e-6
+#: ``| |q|^2 - 1 |`` up to which a quaternion counts as unit to rounding and is not rescaled
+#: (a rescaled quaternion lands within about 4 eps of 1).
+_UNIT_ROUNDING = 8.0 * np.finfo(np.float64).eps
 
 
 def _is_scipy_rotation(q) -> bool:
@@ -78,7 +81,10 @@ def as_quaternion(q, name: str = "q") -> np.ndarray:
     -------
     numpy.ndarray of shape (..., 4)
         The quaternions, rescaled to unit norm to remove rounding (the input must already
-        be unit to within :data:`UNIT_TOLERANCE`). Signs are kept as given.
+        be unit to within :data:`UNIT_TOLERANCE`). Quaternions already unit to rounding
+        (``| |q|^2 - 1 | <= 8 eps``) are returned bit for bit, so validating a result again
+        changes nothing (``as_quaternion(as_quaternion(q)) == as_quaternion(q)`` exactly).
+        Signs are kept as given.
 
     Raises
     ------
@@ -87,17 +93,16 @@ def as_quaternion(q, name: str = "q") -> np.ndarray:
         by more than :data:`UNIT_TOLERANCE` (use :func:`normalize` for raw 4-vectors).
     """
     arr, n2 = checked_with_norm2(q, name)
-    return arr / np.sqrt(n2)[..., None]
+    # dividing by exactly 1 keeps the bits of quaternions that are already unit to rounding
+    scale = np.where(np.abs(n2 - 1.0) <= _UNIT_ROUNDING, 1.0, np.sqrt(n2))
+    return arr / scale[..., None]
 
 
 def as_float_quaternion_array(q, name: str = "q") -> np.ndarray:
     """``q`` as a float64 array of shape (..., 4) (a scipy Rotation is converted); no norm check."""
     if _is_scipy_rotation(q):
         return from_scipy(q)
-    try:
-        arr = np.asarray(q, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be a numeric array, got {type(q).__name__}") from exc
+    arr = as_real_array(q, name)
     if arr.ndim == 0 or arr.shape[-1] != 4:
         raise ValueError(f"{name} must have shape (..., 4), got shape {arr.shape}")
     return arr
@@ -155,12 +160,18 @@ def normalize(q) -> np.ndarray:
     ------
     ValueError
         On a non-finite value or a zero-norm vector.
+
+    Notes
+    -----
+    Each vector is first divided by its largest absolute entry, so the norm neither
+    overflows (``[1e300, 1e300, 0, 0]``) nor underflows (``[1e-300, 0, 0, 0]``).
     """
     arr = as_finite_array(q, "q", last_dim=4)
-    norm = np.linalg.norm(arr, axis=-1, keepdims=True)
-    if np.any(norm < 1e-300):
+    scale = np.max(np.abs(arr), axis=-1, keepdims=True)
+    if np.any(scale == 0.0):
         raise ValueError("q contains a zero-norm vector, which is not a rotation")
-    return arr / norm
+    arr = arr / scale
+    return arr / np.linalg.norm(arr, axis=-1, keepdims=True)
 
 
 def identity(shape=()) -> np.ndarray:
@@ -474,15 +485,22 @@ def random(n=None, rng=None) -> np.ndarray:
     Parameters
     ----------
     n : None, int or tuple of int
-        Batch shape; ``None`` returns a single quaternion of shape ``(4,)``.
+        Batch shape (integers ``>= 0``); ``None`` returns a single quaternion of shape ``(4,)``.
     rng : None, int or numpy.random.Generator
 
     Returns
     -------
     numpy.ndarray of shape ``n + (4,)``
+
+    Raises
+    ------
+    TypeError
+        If ``n`` is not None, an integer or a tuple of integers (``1.5``, ``"3"``, ``True``).
+    ValueError
+        If a size is negative.
     """
+    shape = as_shape(n, "n")
     gen = as_rng(rng)
-    shape = () if n is None else ((int(n),) if np.isscalar(n) else tuple(int(s) for s in n))
     g = gen.standard_normal(shape + (4,))
     norm = np.linalg.norm(g, axis=-1, keepdims=True)
     return _canonical_sign(g / norm)
@@ -496,9 +514,14 @@ def average(q, weights=None) -> np.ndarray:
 
     Parameters
     ----------
-    q : array_like of shape (..., n, 4)
+    q : array_like of shape (..., n, 4), ``n >= 1``
     weights : array_like of shape (..., n), optional
         Non-negative weights (not all zero); uniform when omitted.
+
+    Raises
+    ------
+    ValueError
+        If ``n == 0``, or the weights are negative or sum to zero.
 
     Returns
     -------
@@ -507,14 +530,24 @@ def average(q, weights=None) -> np.ndarray:
     q = as_quaternion(q)
     if q.ndim < 2:
         raise ValueError(f"q must have shape (..., n, 4), got {q.shape}")
+    if q.shape[-2] == 0:
+        raise ValueError(f"q must hold at least one rotation to average, got shape {q.shape}")
     if weights is None:
         w = np.ones(q.shape[:-1])
     else:
         w = as_finite_array(weights, "weights")
         if w.shape != q.shape[:-1]:
-            w = np.broadcast_to(w, q.shape[:-1])
-        if np.any(w < 0) or np.any(np.sum(w, axis=-1) <= 0):
+            try:
+                w = np.broadcast_to(w, q.shape[:-1])
+            except ValueError:
+                raise ValueError(
+                    f"weights must have shape {q.shape[:-1]} (or broadcast to it), got {w.shape}"
+                ) from None
+        if np.any(w < 0) or np.any(np.max(w, axis=-1) <= 0):
             raise ValueError("weights must be non-negative with a positive sum")
+        # the eigenvector does not depend on the weights' scale: divide by the largest so that
+        # the scatter matrix cannot overflow
+        w = w / np.max(w, axis=-1, keepdims=True)
     scatter = np.einsum("...n,...ni,...nj->...ij", w, q, q)
     _, vecs = np.linalg.eigh(scatter)
     return _canonical_sign(vecs[..., :, -1])

@@ -16,14 +16,27 @@ from __future__ import annotations
 
 import json
 import math
+import zipfile
+import zlib
 from abc import ABC, abstractmethod
 from pathlib import Path
 
 import numpy as np
 
 from .. import quaternion as Q
+from .._validation import as_finite_array
+from ..errors import FormatError
 
-__all__ = ["Distribution", "LOG_UNIFORM_DENSITY", "UNIFORM_DENSITY", "register", "from_dict", "load"]
+__all__ = [
+    "Distribution",
+    "FormatError",
+    "LOG_UNIFORM_DENSITY",
+    "UNIFORM_DENSITY",
+    "MAX_NESTING",
+    "register",
+    "from_dict",
+    "load",
+]
 
 #: Density of the uniform distribution w.r.t. the volume-pi^2 rotation measure.
 UNIFORM_DENSITY = 1.0 / math.pi**2
@@ -157,7 +170,7 @@ class Distribution(ABC):
 
     @staticmethod
     def from_dict(data: dict) -> "Distribution":
-        """Rebuild any distribution from :meth:`to_dict` output."""
+        """Rebuild any distribution from :meth:`to_dict` output (exactly; see :func:`from_dict`)."""
         return from_dict(data)
 
     def save(self, path) -> Path:
@@ -170,7 +183,10 @@ class Distribution(ABC):
 
     @staticmethod
     def load(path) -> "Distribution":
-        """Read a distribution written by :meth:`save`."""
+        """Read a distribution written by :meth:`save` (exactly; see :func:`load`).
+
+        Raises :class:`~orienttrack.FormatError` for a corrupt or malformed file.
+        """
         return load(path)
 
     def __repr__(self) -> str:
@@ -195,45 +211,125 @@ def _encode(value, arrays: dict | None):
     return value
 
 
-def _decode(value, arrays):
+#: Deepest nesting of distributions, dicts and lists a file may hold (each mixture inside a
+#: mixture adds three levels: the distribution, its state dict and its component list).
+MAX_NESTING = 100
+#: numpy dtype kinds a stored array may have: bool, signed and unsigned integers, floats.
+_ARRAY_KINDS = "biuf"
+
+
+def _decode(value, arrays, depth: int = 0):
+    if depth > MAX_NESTING:
+        raise ValueError(f"nesting deeper than {MAX_NESTING} levels")
     if isinstance(value, dict):
         if "__distribution__" in value:
             cls = _lookup(value["__distribution__"])
-            return cls._from_state(_decode(value["state"], arrays))
+            if "state" not in value:
+                raise ValueError(f"nested {value['__distribution__']!r} has no 'state'")
+            return cls._from_state(_decode(value["state"], arrays, depth + 1))
         if "__array__" in value:
-            return np.asarray(value["__array__"], dtype=value.get("dtype", "float64"))
+            dtype = np.dtype(value.get("dtype", "float64"))
+            if dtype.kind not in _ARRAY_KINDS:
+                raise ValueError(f"array of dtype {dtype} is not allowed")
+            return np.asarray(value["__array__"], dtype=dtype)
         if "__npz__" in value:
-            return np.asarray(arrays[value["__npz__"]])
-        return {k: _decode(v, arrays) for k, v in value.items()}
+            key = value["__npz__"]
+            if arrays is None or key not in arrays:
+                raise ValueError(f"array entry {key!r} is missing")
+            arr = arrays[key]
+            if arr.dtype.kind not in _ARRAY_KINDS:
+                raise ValueError(f"array entry {key!r} has dtype {arr.dtype}, which is not allowed")
+            return arr
+        return {k: _decode(v, arrays, depth + 1) for k, v in value.items()}
     if isinstance(value, list):
-        return [_decode(v, arrays) for v in value]
+        return [_decode(v, arrays, depth + 1) for v in value]
     return value
 
 
-def _lookup(kind: str) -> type:
+def _lookup(kind) -> type:
     from .. import distributions  # noqa: F401  (importing the package registers every kind)
 
     try:
         return _REGISTRY[kind]
-    except KeyError:
+    except (KeyError, TypeError):
         raise ValueError(f"unknown distribution kind {kind!r}; known: {sorted(_REGISTRY)}") from None
 
 
+# What a malformed state can raise inside a ``_from_state``: each becomes a FormatError.
+_STATE_ERRORS = (KeyError, IndexError, TypeError, ValueError, AttributeError, RecursionError)
+
+
+def _rebuild(header, arrays, source) -> Distribution:
+    """The distribution described by a decoded header, or a :class:`FormatError` naming ``source``."""
+    if not isinstance(header, dict) or "kind" not in header or "state" not in header:
+        raise FormatError(source, "not an orienttrack distribution (no 'kind' and 'state')")
+    version = header.get("version", _FORMAT_VERSION)
+    if not isinstance(version, int) or isinstance(version, bool) or version > _FORMAT_VERSION:
+        raise FormatError(source, f"format version {version!r} is not supported (this library reads {_FORMAT_VERSION})")
+    try:
+        cls = _lookup(header["kind"])
+        return cls._from_state(_decode(header["state"], arrays, 1))
+    except FormatError as exc:
+        raise FormatError(source, exc.problem) from None
+    except _STATE_ERRORS as exc:
+        what = f"missing entry {exc}" if isinstance(exc, KeyError) else str(exc) or type(exc).__name__
+        if isinstance(exc, RecursionError):
+            what = f"nesting deeper than {MAX_NESTING} levels"
+        raise FormatError(source, f"invalid {header.get('kind')!r} state: {what}") from None
+
+
 def from_dict(data: dict) -> Distribution:
-    """Rebuild a distribution from :meth:`Distribution.to_dict` output."""
-    if not isinstance(data, dict) or "kind" not in data or "state" not in data:
-        raise ValueError("data must be a dict produced by Distribution.to_dict()")
-    cls = _lookup(data["kind"])
-    return cls._from_state(_decode(data["state"], None))
+    """Rebuild a distribution from :meth:`Distribution.to_dict` output.
+
+    The stored arrays are validated and kept exactly (no renormalisation), so
+    ``from_dict(d.to_dict())`` reproduces ``d`` bit for bit.
+
+    Raises
+    ------
+    FormatError
+        If ``data`` does not describe a valid distribution (the message says what is wrong).
+    """
+    return _rebuild(data, None, "dict")
 
 
 def load(path) -> Distribution:
-    """Read a distribution written by :meth:`Distribution.save`."""
-    with np.load(Path(path), allow_pickle=False) as npz:
-        header = json.loads(str(npz["__header__"]))
-        arrays = {k: npz[k] for k in npz.files if k != "__header__"}
-    cls = _lookup(header["kind"])
-    return cls._from_state(_decode(header["state"], arrays))
+    """Read a distribution written by :meth:`Distribution.save`.
+
+    The file is an ``.npz`` archive read with ``allow_pickle=False`` (hostile files cannot
+    run code); arrays are validated and kept exactly, so ``load(d.save(p))`` reproduces
+    ``d`` bit for bit. Sizes are checked against the arrays present before anything large is
+    built (a histogram naming a library grid must carry as many values as that grid has
+    vertices).
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    FormatError
+        If the file is not a valid distribution file: not an ``.npz`` archive, truncated,
+        without header, with a malformed or too deeply nested header, an unknown kind, or
+        arrays that do not fit the state they belong to.
+    """
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            if "__header__" not in npz.files:
+                raise FormatError(path, "no '__header__' entry (not written by Distribution.save)")
+            text = npz["__header__"]
+            arrays = {k: npz[k] for k in npz.files if k != "__header__"}
+    except (FileNotFoundError, IsADirectoryError, PermissionError, FormatError):
+        raise
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError) as exc:
+        raise FormatError(path, f"not a readable .npz archive ({type(exc).__name__}: {exc})") from None
+    if text.dtype.kind != "U" or text.ndim != 0:
+        raise FormatError(path, "'__header__' is not a JSON string")
+    try:
+        header = json.loads(str(text))
+    except RecursionError:
+        raise FormatError(path, f"header nested deeper than {MAX_NESTING} levels") from None
+    except ValueError as exc:
+        raise FormatError(path, f"header is not valid JSON ({exc})") from None
+    return _rebuild(header, arrays, path)
 
 
 def as_rotation_or_identity(r, name: str) -> np.ndarray:
@@ -244,3 +340,27 @@ def as_rotation_or_identity(r, name: str) -> np.ndarray:
     if q.shape != (4,):
         raise ValueError(f"{name} must be a single rotation of shape (4,), got {q.shape}")
     return q
+
+
+#: Largest ``|Σ p - 1|`` a stored probability vector may show (saved ones are normalised).
+STORED_SUM_TOLERANCE = 1e-9
+
+
+def restored_probabilities(p, name: str, n: int) -> np.ndarray:
+    """A stored probability vector of shape ``(n,)``, validated and returned bit for bit.
+
+    Raises
+    ------
+    TypeError, ValueError
+        If it is not real, finite, of shape ``(n,)``, non-negative and summing to 1 within
+        :data:`STORED_SUM_TOLERANCE`.
+    """
+    arr = as_finite_array(p, name)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {arr.shape}")
+    if np.any(arr < 0):
+        raise ValueError(f"{name} must be non-negative")
+    total = float(arr.sum())
+    if not abs(total - 1.0) <= STORED_SUM_TOLERANCE:
+        raise ValueError(f"{name} must sum to 1 as saved, got a sum of {total!r}")
+    return np.array(arr)

@@ -9,7 +9,7 @@ import numpy as np
 from scipy.linalg.lapack import dsyevd
 
 from .. import quaternion as Q
-from .._validation import as_finite_array
+from .._validation import as_finite_array, as_real_array, as_real_number
 from .base import Distribution, as_rotation_or_identity, register
 from .bingham_sampling import sample_bingham
 from .normalizer import (
@@ -83,10 +83,7 @@ _EYE4.flags.writeable = False
 
 
 def _check_orthogonal(M) -> np.ndarray:
-    try:
-        M = np.asarray(M, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"M must be a numeric array, got {type(M).__name__}") from exc
+    M = as_real_array(M, "M")
     if M.shape != (4, 4):
         raise ValueError(f"M must have shape (4, 4), got {M.shape}")
     if not math.isfinite(float(M.sum())):  # any NaN or inf makes the sum non-finite
@@ -439,12 +436,7 @@ class IsotropicBingham(Bingham):
 
     def __init__(self, mean, kappa):
         mean = Q.canonical(as_rotation_or_identity(mean, "mean"))
-        try:
-            kappa = float(kappa)
-        except (TypeError, ValueError):
-            raise TypeError(f"kappa must be a real number, got {type(kappa).__name__}") from None
-        if not math.isfinite(kappa) or kappa < 0:
-            raise ValueError(f"kappa must be finite and >= 0, got {kappa}")
+        kappa = as_real_number(kappa, "kappa", minimum=0.0)
         self._mean = mean
         self._kappa = kappa
         # columns of L(mean) are mean ⊗ e_i: an orthonormal frame whose first column is mean;
@@ -526,6 +518,7 @@ class IsotropicBingham(Bingham):
 
     @classmethod
     def _from_state(cls, state: dict) -> "IsotropicBingham":
+        # the stored mean is unit to rounding, so the constructor keeps it bit for bit
         return cls(state["mean"], state["kappa"])
 
     def __repr__(self) -> str:

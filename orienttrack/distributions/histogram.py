@@ -22,9 +22,14 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from .. import quaternion as Q
-from .._validation import as_finite_array, as_positive_int, as_rng
+from .._validation import as_finite_array, as_nonnegative_int, as_normalized_weights, as_positive_int, as_rng
 from ..grids import Grid, covering_radius, healpix_so3_grid, so3_grid
-from .base import Distribution, as_rotation_or_identity, register
+from .base import (
+    Distribution,
+    as_rotation_or_identity,
+    register,
+    restored_probabilities,
+)
 
 __all__ = ["GridHistogram", "diffusion_kernel", "clear_diffusion_kernel_cache"]
 
@@ -36,6 +41,12 @@ _RADIUS_FACTOR = 1.3
 #: Largest number of (query, vertex) pairs evaluated at once in dense kernels.
 _DENSE_BLOCK = 1 << 21
 _LIBRARY_GRIDS = {"so3": so3_grid, "healpix": healpix_so3_grid}
+#: Vertex count of each library grid by level (checked against a file's arrays before a
+#: stored grid is built, so a tiny file cannot make :func:`load` build a huge grid).
+_LIBRARY_GRID_SIZES = {
+    "so3": (60, 420, 3_240, 25_680, 204_960, 1_638_720),
+    "healpix": tuple(72 * 8**level for level in range(7)),
+}
 
 
 # ----------------------------------------------------------------------- helpers
@@ -420,15 +431,8 @@ class GridHistogram(Distribution):
     def __init__(self, grid, values, k: int = 4):
         grid = _check_grid(grid)
         n = len(grid)
-        f = as_finite_array(values, "values")
-        if f.shape != (n,):
-            raise ValueError(f"values must have shape ({n},) to match the grid, got {f.shape}")
-        if np.any(f < 0):
-            raise ValueError("values must be non-negative")
-        total = float(f.sum())
-        if not total > 0:
-            raise ValueError("values must not all be zero")
-        self._init(grid, f / total, _check_k(k, n), Q.identity(), Q.identity())
+        p = as_normalized_weights(values, "values", n)
+        self._init(grid, p, _check_k(k, n), Q.identity(), Q.identity())
 
     def _init(self, grid, probabilities, k, left, right):
         self._grid = grid
@@ -591,7 +595,7 @@ class GridHistogram(Distribution):
         -------
         numpy.ndarray of shape (n, 4), canonical sign.
         """
-        n = as_positive_int(n, "n")
+        n = as_nonnegative_int(n, "n")
         gen = as_rng(rng)
         cells = gen.choice(len(self._grid), size=n, p=self._probs)
         radius = _sampling_radius(self._grid)
@@ -829,18 +833,37 @@ class GridHistogram(Distribution):
     @classmethod
     def _from_state(cls, state: dict) -> "GridHistogram":
         gs = state["grid"]
+        if not isinstance(gs, dict):
+            raise TypeError("grid must be a dict with 'name' and 'level'")
+        probs = as_finite_array(state["probabilities"], "probabilities")
+        if probs.ndim != 1:
+            raise ValueError(f"probabilities must have shape (N,), got {probs.shape}")
+        n = probs.shape[0]
         if "vertices" in gs:
-            grid = Grid(gs["vertices"], name=gs["name"], level=int(gs["level"]))
+            vertices = as_finite_array(gs["vertices"], "grid vertices")
+            if vertices.shape != (n, 4):
+                raise ValueError(f"grid vertices must have shape ({n}, 4) to match probabilities, got {vertices.shape}")
+            grid = Grid(vertices, name=gs["name"], level=int(gs["level"]))
         else:
-            builder = _LIBRARY_GRIDS.get(gs["name"])
-            if builder is None:
+            sizes = _LIBRARY_GRID_SIZES.get(gs["name"])
+            if sizes is None:
                 raise ValueError(f"unknown grid family {gs['name']!r} and no vertices stored")
-            grid = builder(int(gs["level"]))
-        hist = cls(grid, state["probabilities"], k=int(state["k"]))
-        if "left" in state:
-            left = as_rotation_or_identity(state["left"], "left")
-            right = as_rotation_or_identity(state["right"], "right")
-            hist = cls._from_parts(grid, hist._probs, hist._k, left, right)
+            level = gs["level"]
+            if isinstance(level, bool) or not isinstance(level, int) or not 0 <= level < len(sizes):
+                raise ValueError(f"grid level must be an integer from 0 to {len(sizes) - 1}, got {level!r}")
+            # check the size against the arrays present before building anything
+            if sizes[level] != n:
+                raise ValueError(
+                    f"{gs['name']!r} grid of level {level} has {sizes[level]} vertices but "
+                    f"{n} probabilities are stored"
+                )
+            grid = _LIBRARY_GRIDS[gs["name"]](level)
+        probs = restored_probabilities(probs, "probabilities", len(grid))
+        k = _check_k(state["k"], len(grid))
+        left = as_rotation_or_identity(state.get("left"), "left")
+        right = as_rotation_or_identity(state.get("right"), "right")
+        hist = cls.__new__(cls)
+        hist._init(grid, probs, k, left, right)  # stored arrays kept bit for bit
         return hist
 
     def __repr__(self) -> str:

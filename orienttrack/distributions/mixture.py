@@ -7,8 +7,8 @@ from scipy.optimize import minimize
 from scipy.special import logsumexp
 
 from .. import quaternion as Q
-from .._validation import as_finite_array, as_positive_int, as_rng
-from .base import Distribution, register
+from .._validation import as_nonnegative_int, as_real_array, as_normalized_weights, as_rng
+from .base import Distribution, register, restored_probabilities
 from .bingham import Bingham
 from .normalizer import bingham_log_normalizer
 
@@ -47,12 +47,7 @@ class Mixture(Distribution):
         if weights is None:
             w = np.full(len(comps), 1.0 / len(comps))
         else:
-            w = as_finite_array(weights, "weights")
-            if w.shape != (len(comps),):
-                raise ValueError(f"weights must have shape ({len(comps)},), got {w.shape}")
-            if np.any(w < 0) or w.sum() <= 0:
-                raise ValueError("weights must be non-negative with a positive sum")
-            w = w / w.sum()
+            w = as_normalized_weights(weights, "weights", len(comps))
         self._components = tuple(comps)
         self._weights = w
         self._weights.flags.writeable = False
@@ -60,7 +55,7 @@ class Mixture(Distribution):
     @classmethod
     def from_log_weights(cls, components, log_weights) -> "Mixture":
         """Build from unnormalised log weights (stable for very different magnitudes)."""
-        lw = np.asarray(log_weights, dtype=float)
+        lw = as_real_array(log_weights, "log_weights")
         if np.any(np.isnan(lw)) or np.all(lw == -np.inf):
             raise ValueError("log_weights must contain a finite value and no NaN")
         return cls(components, np.exp(lw - np.max(lw)))
@@ -87,8 +82,10 @@ class Mixture(Distribution):
         return logsumexp(terms, axis=0)
 
     def sample(self, n, rng=None) -> np.ndarray:
-        n = as_positive_int(n, "n")
+        n = as_nonnegative_int(n, "n")
         gen = as_rng(rng)
+        if n == 0:
+            return np.empty((0, 4))
         counts = gen.multinomial(n, self._weights)
         parts = [c.sample(int(k), rng=gen) for c, k in zip(self._components, counts) if k > 0]
         out = np.concatenate(parts, axis=0)
@@ -179,7 +176,15 @@ class Mixture(Distribution):
 
     @classmethod
     def _from_state(cls, state: dict) -> "Mixture":
-        return cls(state["components"], state["weights"])
+        comps = state["components"]
+        if not isinstance(comps, list):
+            raise TypeError("components must be a list of distributions")
+        mix = cls(comps)  # validates the components
+        # the stored weights, validated and kept bit for bit (dividing by their sum again
+        # would drift on each save/load cycle)
+        mix._weights = restored_probabilities(state["weights"], "weights", len(comps))
+        mix._weights.flags.writeable = False
+        return mix
 
     def __repr__(self) -> str:
         return f"Mixture({len(self._components)} components, weights={np.round(self._weights, 4).tolist()})"

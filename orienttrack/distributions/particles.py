@@ -7,14 +7,26 @@ w.r.t. the rotation measure of total volume ``pi**2`` (uniform density ``1/pi**2
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import quaternion as Q
-from .._validation import as_finite_array, as_positive_int, as_rng
-from .base import Distribution, as_rotation_or_identity, register
+from .._validation import (
+    as_finite_array,
+    as_nonnegative_int,
+    as_normalized_weights,
+    as_positive_int,
+    as_real_array,
+    as_real_number,
+    as_rng,
+)
+from .base import (
+    Distribution,
+    as_rotation_or_identity,
+    register,
+    restored_probabilities,
+)
 from .normalizer import bingham_log_normalizer
 
 __all__ = ["Particles", "rule_of_thumb_bandwidth"]
@@ -75,12 +87,7 @@ def rule_of_thumb_bandwidth(quats, weights) -> float:
 def _check_bandwidth(bandwidth):
     if bandwidth is None:
         return None
-    if isinstance(bandwidth, bool) or not isinstance(bandwidth, (numbers.Real, np.floating, np.integer)):
-        raise TypeError(f"bandwidth must be None or a positive real kappa, got {type(bandwidth).__name__}")
-    kappa = float(bandwidth)
-    if not (math.isfinite(kappa) and kappa > 0):
-        raise ValueError(f"bandwidth must be a finite kappa > 0, got {bandwidth}")
-    return kappa
+    return as_real_number(bandwidth, "bandwidth", minimum=0.0, strict=True)
 
 
 @register
@@ -123,15 +130,7 @@ class Particles(Distribution):
         if weights is None:
             w = np.full(n, 1.0 / n)
         else:
-            w = as_finite_array(weights, "weights")
-            if w.shape != (n,):
-                raise ValueError(f"weights must have shape ({n},), got {w.shape}")
-            if np.any(w < 0):
-                raise ValueError("weights must be non-negative")
-            total = float(w.sum())
-            if not total > 0:
-                raise ValueError("weights must have a positive sum")
-            w = w / total
+            w = as_normalized_weights(weights, "weights", n)
         self._init(Q.canonical(q), w, _check_bandwidth(bandwidth))
 
     def _init(self, q, w, bandwidth, kappa=None):
@@ -150,7 +149,7 @@ class Particles(Distribution):
     @classmethod
     def from_log_weights(cls, quats, log_weights, bandwidth=None) -> "Particles":
         """Build from unnormalised log weights (stable for weights of very different size)."""
-        lw = np.asarray(log_weights, dtype=float)
+        lw = as_real_array(log_weights, "log_weights")
         if np.any(np.isnan(lw)) or np.any(lw == np.inf):
             raise ValueError("log_weights must not contain NaN or +inf")
         if lw.size == 0 or np.all(lw == -np.inf):
@@ -306,7 +305,7 @@ class Particles(Distribution):
         -------
         numpy.ndarray of shape (n, 4), canonical sign.
         """
-        n = as_positive_int(n, "n")
+        n = as_nonnegative_int(n, "n")
         gen = as_rng(rng)
         idx = gen.choice(len(self), size=n, p=self._w)
         out = self._q[idx]  # stored with canonical sign
@@ -419,13 +418,12 @@ class Particles(Distribution):
 
     @classmethod
     def _from_state(cls, state: dict) -> "Particles":
-        fresh = cls(state["quats"], state["weights"], bandwidth=state.get("bandwidth"))
-        # The stored rotations are already unit and canonical; rescaling them again can move
-        # a coordinate by one rounding step, so keep them bit for bit once validated.
-        stored = np.asarray(state["quats"], dtype=float)
-        if stored.shape == fresh._q.shape and np.max(np.abs(stored - fresh._q)) <= 1e-12:
-            fresh._init(stored, fresh._w, fresh._bandwidth_arg)
-        return fresh
+        # validated, then kept bit for bit: renormalising again would drift on each cycle
+        q = Q.canonical(Q.as_quaternion(state["quats"], "quats"))  # bit for bit: unit to rounding
+        if q.ndim != 2 or q.shape[0] == 0:
+            raise ValueError(f"quats must have shape (n, 4) with n >= 1, got {q.shape}")
+        w = restored_probabilities(state["weights"], "weights", q.shape[0])
+        return cls._trusted(q, w, _check_bandwidth(state.get("bandwidth")))
 
     def __repr__(self) -> str:
         return f"Particles(n={len(self)}, n_eff={self.effective_sample_size():.4g}, kappa={self._kappa:.4g})"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import quaternion as Q
+from .._validation import as_nonnegative_int
 from .base import LOG_UNIFORM_DENSITY, Distribution, register
 
 __all__ = ["Uniform"]
@@ -25,7 +26,7 @@ class Uniform(Distribution):
         return np.full(q.shape[:-1], LOG_UNIFORM_DENSITY)
 
     def sample(self, n, rng=None) -> np.ndarray:
-        return Q.random(n, rng=rng)
+        return Q.random(as_nonnegative_int(n, "n"), rng=rng)
 
     def mode(self) -> np.ndarray:
         """Every rotation is a mode; returns the identity by convention."""

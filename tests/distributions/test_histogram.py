@@ -86,7 +86,7 @@ def test_values_and_probabilities_normalised(g1):
     [
         (np.ones(5), ValueError, r"values must have shape \(420,\)"),
         (-np.ones(420), ValueError, "non-negative"),
-        (np.zeros(420), ValueError, "not all be zero"),
+        (np.zeros(420), ValueError, "positive sum"),
         (np.r_[np.nan, np.ones(419)], ValueError, "finite"),
         ("abc", TypeError, "numeric"),
     ],
@@ -309,9 +309,10 @@ def test_sample_reproducible_and_rotated(hist):
     np.testing.assert_allclose(b, Q.canonical(Q.multiply(Q.multiply(L, a), R)), atol=1e-12)
 
 
-def test_sample_bad_n(hist):
-    with pytest.raises(ValueError, match="n must be a positive integer"):
-        hist.sample(0)
+def test_sample_zero_and_bad_n(hist):
+    assert hist.sample(0, rng=1).shape == (0, 4)
+    with pytest.raises(ValueError, match="n must be an integer >= 0"):
+        hist.sample(-1)
 
 
 # ------------------------------------------------------------------------ mode

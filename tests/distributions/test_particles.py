@@ -58,8 +58,8 @@ def test_weights_normalised_and_signs_canonical():
         ({"weights": -np.ones(5)}, ValueError, "non-negative"),
         ({"weights": np.zeros(5)}, ValueError, "positive sum"),
         ({"weights": np.r_[np.inf, np.ones(4)]}, ValueError, "finite"),
-        ({"bandwidth": -1.0}, ValueError, "kappa > 0"),
-        ({"bandwidth": "wide"}, TypeError, "bandwidth must be None or a positive real"),
+        ({"bandwidth": -1.0}, ValueError, "bandwidth must be > 0"),
+        ({"bandwidth": "wide"}, TypeError, "bandwidth must be a real number"),
     ],
 )
 def test_bad_input_raises(kwargs, err, match):
@@ -156,7 +156,7 @@ def test_sample_reproducible_and_resample(cloud):
     r = cloud.resample(rng=14)
     assert len(r) == len(cloud)
     np.testing.assert_allclose(r.weights, 1 / len(cloud))
-    with pytest.raises(ValueError, match="n must be a positive integer"):
+    with pytest.raises(ValueError, match="n must be an integer >= 0"):
         cloud.sample(-1)
 
 
