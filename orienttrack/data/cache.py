@@ -16,6 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .._files import atomic_write, read_npz
+from ..errors import FormatError
+
 __all__ = ["DATA_VERSION", "cache_dir", "cache_key", "cache_path", "load", "store", "entries", "clear", "CacheEntry"]
 
 DATA_VERSION = 1
@@ -54,27 +57,48 @@ def cache_path(kind: str, name: str, params: dict) -> Path:
     return cache_dir() / f"{kind}-{name}-{cache_key(params)}.npz"
 
 
-def load(kind: str, name: str, params: dict) -> dict | None:
-    """The arrays stored for these parameters, or ``None`` when not cached."""
+def load(kind: str, name: str, params: dict, required=()) -> dict | None:
+    """The arrays stored for these parameters, or ``None`` when not cached.
+
+    Any unreadable entry (truncated, corrupt, not an archive, or lacking one of the
+    ``required`` arrays) counts as not cached, so the caller regenerates it and
+    :func:`store` replaces it.
+    """
     path = cache_path(kind, name, params)
     if not path.exists():
         return None
     try:
-        with np.load(path, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError):
-        return None  # a truncated file from an interrupted write: regenerate
+        arrays = read_npz(path)
+    except (FormatError, OSError):
+        return None
+    if any(k not in arrays for k in required):
+        return None
+    return arrays
 
 
 def store(kind: str, name: str, params: dict, arrays: dict) -> Path:
-    """Write ``arrays`` (name -> ndarray) atomically and the parameters as JSON; return the path."""
+    """Write ``arrays`` (name -> ndarray) and the parameters as JSON, each atomically; return the path.
+
+    Both files are written under temporary names and renamed into place, so an interrupted
+    write never leaves a partial entry behind.
+
+    Raises
+    ------
+    OSError
+        If the cache folder cannot be created or written (e.g. ``ORIENTTRACK_CACHE`` points
+        somewhere read-only).
+    """
     path = cache_path(kind, name, params)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + f".tmp{os.getpid()}.npz")
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, path)
+
+    def write_npz(tmp):
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+
+    atomic_write(path, write_npz)
     meta = {"kind": kind, "object": name, "version": DATA_VERSION, "params": _canon(params)}
-    path.with_suffix(".json").write_text(json.dumps(meta, indent=1, sort_keys=True, default=str))
+    text = json.dumps(meta, indent=1, sort_keys=True, default=str)
+    atomic_write(path.with_suffix(".json"), lambda tmp: Path(tmp).write_text(text))
     return path
 
 

@@ -221,7 +221,7 @@ def make_dataset(obj, n: int, seed: int = 0, size: int = 64, *, orientations: st
               "grid_level": int(grid_level) if orientations == "stratified" else None,
               "settings": st.as_dict(), "backend": used}
     if cache:
-        hit = _cache.load("dataset", o.name, params)
+        hit = _cache.load("dataset", o.name, params, required=("images", "quaternions", "visible_fraction"))
         if hit is not None:
             return PoseDataset(o.name, hit["images"], hit["quaternions"], hit["visible_fraction"], params)
     gen = np.random.default_rng(int(seed))
@@ -264,7 +264,7 @@ def render_grid(obj, level: int = 1, size: int = 64, *, grid: str = "so3", backe
     used = resolve_backend(backend)
     params = {"object": o.name, "grid": grid, "level": level, "size": int(size), "backend": used}
     if cache:
-        hit = _cache.load("grid", o.name, params)
+        hit = _cache.load("grid", o.name, params, required=("images", "quaternions"))
         if hit is not None:
             return GridRenders(o.name, hit["images"], hit["quaternions"], grid, level)
     q = np.asarray(g.vertices, dtype=np.float64)

@@ -30,6 +30,9 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from .._files import load_torch, parse_json
+from ..errors import FormatError
+
 __all__ = ["PoseNet", "torch_threads", "symmetry_loss", "rotation_loss", "train_pose_net", "evaluate_pose_net", "load_pose_net",
            "images_to_tensor"]
 
@@ -373,9 +376,17 @@ def load_pose_net(path) -> PoseNet:
     js, pt = base.with_suffix(".json"), base.with_suffix(".pt")
     if not js.exists() or not pt.exists():
         raise FileNotFoundError(f"need both {pt} and {js}")
-    meta = json.loads(js.read_text())
-    net = PoseNet(**meta["config"])
-    net.load_state_dict(torch.load(pt, weights_only=True))
+    meta = parse_json(js.read_text(), js, "metadata")
+    if not isinstance(meta, dict) or not isinstance(meta.get("config"), dict):
+        raise FormatError(js, "no 'config' dict")
+    state = load_torch(pt)
+    if not isinstance(state, dict):
+        raise FormatError(pt, "not a state dict of tensors")
+    try:
+        net = PoseNet(**meta["config"])
+        net.load_state_dict(state)
+    except (TypeError, ValueError, RuntimeError, KeyError) as exc:
+        raise FormatError(pt, f"does not fit the configuration in {js.name}: {str(exc).strip().splitlines()[0]}") from None
     net.metadata = meta.get("metadata", {})
     net.eval()
     return net

@@ -161,7 +161,7 @@ def make_video(obj, n_frames: int = 100, seed: int = 0, size: int = 64, *, angul
     traj = random_trajectory(int(n_frames), g_traj, angular_speed=angular_speed, smoothness=smoothness)
     events = occlusion_schedule(int(n_frames), int(occlusion_events), occlusion_length, g_occ)
     if cache:
-        hit = _cache.load("video", o.name, params)
+        hit = _cache.load("video", o.name, params, required=("frames", "visible_fraction", "occluded"))
         if hit is not None:
             return Video(o.name, hit["frames"], traj.quaternions, traj.deltas, traj.angular_velocities,
                          hit["visible_fraction"], hit["occluded"], params)

@@ -16,14 +16,13 @@ from __future__ import annotations
 
 import json
 import math
-import zipfile
-import zlib
 from abc import ABC, abstractmethod
 from pathlib import Path
 
 import numpy as np
 
 from .. import quaternion as Q
+from .._files import atomic_write, parse_json, read_npz
 from .._validation import as_finite_array
 from ..errors import FormatError
 
@@ -174,12 +173,22 @@ class Distribution(ABC):
         return from_dict(data)
 
     def save(self, path) -> Path:
-        """Write to ``path`` (``.npz``: arrays as entries, structure as JSON; no pickle)."""
+        """Write to ``path`` (``.npz``: arrays as entries, structure as JSON; no pickle).
+
+        ``.npz`` is appended when ``path`` has another suffix. The file is written to a
+        temporary name and renamed into place, so a reader never sees a partial file.
+        Returns the path written.
+        """
         path = Path(path)
+        path = path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
         arrays: dict[str, np.ndarray] = {}
         header = {"kind": self.kind, "version": _FORMAT_VERSION, "state": _encode(self._state(), arrays)}
-        np.savez(path, __header__=np.array(json.dumps(header)), **arrays)
-        return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
+
+        def write(tmp):
+            with open(tmp, "wb") as fh:
+                np.savez(fh, __header__=np.array(json.dumps(header)), **arrays)
+
+        return atomic_write(path, write)
 
     @staticmethod
     def load(path) -> "Distribution":
@@ -311,24 +320,10 @@ def load(path) -> Distribution:
         arrays that do not fit the state they belong to.
     """
     path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            if "__header__" not in npz.files:
-                raise FormatError(path, "no '__header__' entry (not written by Distribution.save)")
-            text = npz["__header__"]
-            arrays = {k: npz[k] for k in npz.files if k != "__header__"}
-    except (FileNotFoundError, IsADirectoryError, PermissionError, FormatError):
-        raise
-    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError) as exc:
-        raise FormatError(path, f"not a readable .npz archive ({type(exc).__name__}: {exc})") from None
-    if text.dtype.kind != "U" or text.ndim != 0:
-        raise FormatError(path, "'__header__' is not a JSON string")
-    try:
-        header = json.loads(str(text))
-    except RecursionError:
-        raise FormatError(path, f"header nested deeper than {MAX_NESTING} levels") from None
-    except ValueError as exc:
-        raise FormatError(path, f"header is not valid JSON ({exc})") from None
+    arrays = read_npz(path)
+    if "__header__" not in arrays:
+        raise FormatError(path, "no '__header__' entry (not written by Distribution.save)")
+    header = parse_json(arrays.pop("__header__"), path, "'__header__'")
     return _rebuild(header, arrays, path)
 
 

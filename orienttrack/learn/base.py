@@ -31,6 +31,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .._files import load_torch, parse_json
+from ..errors import FormatError
 from .record import EstimatorInputs
 
 __all__ = ["LIKELIHOOD_CLIP", "Estimator", "TorchEstimator", "load_estimator", "register_estimator"]
@@ -201,18 +203,42 @@ class Estimator(ABC):
 
 
 def load_estimator(path) -> Estimator:
-    """Read any estimator written by :meth:`Estimator.save`."""
+    """Read any estimator written by :meth:`Estimator.save`.
+
+    The file is read with ``torch.load(weights_only=True)`` (no arbitrary pickle).
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    FormatError
+        If the file is empty, corrupt, not an estimator file, names an unknown class or
+        holds a state that does not fit its configuration.
+    """
     from . import baselines, bingham_regression, comparison  # noqa: F401  (register the classes)
 
-    payload = torch.load(Path(path), map_location="cpu", weights_only=True)
+    path = Path(path)
+    payload = load_torch(path)
     if not isinstance(payload, dict) or payload.get("format") != _FORMAT:
-        raise ValueError(f"{path} is not an orienttrack estimator file")
+        raise FormatError(path, "not an orienttrack estimator file")
+    missing = {"class", "config", "meta", "state"} - set(payload)
+    if missing:
+        raise FormatError(path, f"missing entries {sorted(missing)}")
     name = payload["class"]
-    if name not in _REGISTRY:
-        raise ValueError(f"unknown estimator class {name!r} in {path}; known: {sorted(_REGISTRY)}")
-    est = _REGISTRY[name](**json.loads(payload["config"]))
-    est._set_state(dict(payload["state"]), json.loads(payload["meta"]))
-    est.history_ = json.loads(payload.get("history", "[]"))
+    if not isinstance(name, str) or name not in _REGISTRY:
+        raise FormatError(path, f"unknown estimator class {name!r}; known: {sorted(_REGISTRY)}")
+    config = parse_json(payload["config"], path, "'config'")
+    meta = parse_json(payload["meta"], path, "'meta'")
+    history = parse_json(payload.get("history", "[]"), path, "'history'")
+    if not isinstance(config, dict) or not isinstance(payload["state"], dict):
+        raise FormatError(path, "'config' and 'state' must be dicts")
+    try:
+        est = _REGISTRY[name](**config)
+        est._set_state(dict(payload["state"]), meta)
+    except (KeyError, IndexError, TypeError, ValueError, RuntimeError, AttributeError) as exc:
+        what = f"missing entry {exc}" if isinstance(exc, KeyError) else str(exc).strip().splitlines()[0]
+        raise FormatError(path, f"invalid {name} state: {what}") from None
+    est.history_ = history
     est._fitted = True
     return est
 

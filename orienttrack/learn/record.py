@@ -20,7 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import quaternion as Q
+from .._files import parse_json, read_npz
 from .._validation import as_finite_array
+from ..errors import FormatError
 
 __all__ = ["EstimatorInputs", "GridFeatures"]
 
@@ -35,7 +37,7 @@ def _features(x, name: str, ndim: int = 2) -> np.ndarray:
 
 
 def _quats(x, name: str, ndim: int) -> np.ndarray:
-    arr = Q.as_quaternion(x, name)
+    arr, _ = Q.checked_with_norm2(x, name)  # validated, not renormalised (kept as given)
     if arr.ndim != ndim:
         want = {2: "(n, 4)", 3: "(n, H, 4)"}[ndim]
         raise ValueError(f"{name} must have shape {want}, got shape {arr.shape}")
@@ -167,13 +169,30 @@ class EstimatorInputs:
 
     @classmethod
     def from_npz(cls, path) -> EstimatorInputs:
-        """Read a record written by :meth:`to_npz` (or any ``.npz`` with these entry names)."""
-        with np.load(Path(path), allow_pickle=False) as npz:
-            names = {f.name for f in fields(cls)}
-            unknown = set(npz.files) - names
-            if unknown:
-                raise ValueError(f"unknown entries {sorted(unknown)} in {Path(path).name}; expected {sorted(names)}")
-            return cls(**{k: npz[k] for k in npz.files})
+        """Read a record written by :meth:`to_npz` (or any ``.npz`` with these entry names).
+
+        The arrays are validated as by the constructor and kept exactly (quaternions are
+        not renormalised), so ``from_npz(r.to_npz(p))`` reproduces ``r`` bit for bit.
+
+        Raises
+        ------
+        FormatError
+            If the file is not a readable ``.npz`` archive, has unknown or missing entries,
+            or holds arrays the constructor refuses.
+        """
+        path = Path(path)
+        arrays = read_npz(path)
+        names = {f.name for f in fields(cls)}
+        unknown = set(arrays) - names
+        if unknown:
+            raise FormatError(path, f"unknown entries {sorted(unknown)}; expected some of {sorted(names)}")
+        missing = {"features", "point"} - set(arrays)
+        if missing:
+            raise FormatError(path, f"missing entries {sorted(missing)}")
+        try:
+            return cls(**arrays)
+        except (TypeError, ValueError) as exc:
+            raise FormatError(path, str(exc)) from None
 
     def __repr__(self) -> str:
         present = [f.name for f in fields(self) if getattr(self, f.name) is not None]
@@ -242,12 +261,28 @@ class GridFeatures:
 
     @classmethod
     def from_npz(cls, path) -> GridFeatures:
-        """Read a record written by :meth:`to_npz`."""
+        """Read a record written by :meth:`to_npz`.
+
+        Raises
+        ------
+        FormatError
+            If the file is not a readable ``.npz`` archive, lacks an entry or holds arrays
+            the constructors refuse.
+        """
         from ..grids import Grid
 
-        with np.load(Path(path), allow_pickle=False) as npz:
-            meta = json.loads(str(npz["meta"]))
-            return cls(Grid(npz["vertices"], meta["name"], meta["level"]), npz["features"])
+        path = Path(path)
+        arrays = read_npz(path)
+        missing = {"meta", "vertices", "features"} - set(arrays)
+        if missing:
+            raise FormatError(path, f"missing entries {sorted(missing)}")
+        meta = parse_json(arrays["meta"], path, "'meta'")
+        if not isinstance(meta, dict) or "name" not in meta or "level" not in meta:
+            raise FormatError(path, "'meta' must hold the grid's 'name' and 'level'")
+        try:
+            return cls(Grid(arrays["vertices"], meta["name"], meta["level"]), arrays["features"])
+        except (TypeError, ValueError) as exc:
+            raise FormatError(path, str(exc)) from None
 
     def __repr__(self) -> str:
         return f"GridFeatures({self._grid!r}, F={self.n_features})"

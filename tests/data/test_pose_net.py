@@ -141,3 +141,27 @@ def test_bad_input():
         train_pose_net(ds, epochs=0)
     with pytest.raises(FileNotFoundError):
         load_pose_net("/nonexistent/net")
+
+
+def test_corrupt_pose_net_files_raise_format_error(tmp_path):
+    from orienttrack import FormatError
+
+    pt, js = PoseNet(width=8, n_conv=2, feature_dim=16, n_hypotheses=2).save(tmp_path / "net")
+    good = pt.read_bytes()
+    pt.write_bytes(b"")  # EOFError from torch.load before
+    with pytest.raises(FormatError, match="net.pt: not a readable torch file"):
+        load_pose_net(pt)
+    pt.write_bytes(good[: len(good) // 2])
+    with pytest.raises(FormatError, match="net.pt"):
+        load_pose_net(pt)
+    pt.write_bytes(good)
+    js_text = js.read_text()
+    js.write_text("{")
+    with pytest.raises(FormatError, match="net.json: metadata is not valid JSON"):
+        load_pose_net(pt)
+    js.write_text('{"metadata": {}}')  # KeyError before
+    with pytest.raises(FormatError, match="no 'config'"):
+        load_pose_net(pt)
+    js.write_text(js_text.replace('"width": 8', '"width": 16'))
+    with pytest.raises(FormatError, match="does not fit the configuration"):
+        load_pose_net(pt)

@@ -1,5 +1,6 @@
 """The shared estimator machinery: early stopping, budgets, progress, persistence, lazy imports."""
 
+import pickle
 import subprocess
 import sys
 
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from orienttrack import learn
+from orienttrack import FormatError, learn
 from orienttrack.learn.base import Estimator, load_estimator
 from orienttrack.learn.bingham_regression import IsotropicBinghamRegression
 from orienttrack.learn.record import EstimatorInputs
@@ -86,7 +87,7 @@ def test_clipped_mean_log_likelihood(frames):
 
 def test_load_rejects_foreign_files(tmp_path):
     torch.save({"a": torch.zeros(1)}, tmp_path / "x.pt")
-    with pytest.raises(ValueError, match="not an orienttrack estimator"):
+    with pytest.raises(FormatError, match="x.pt: not an orienttrack estimator"):
         load_estimator(tmp_path / "x.pt")
     with pytest.raises(RuntimeError, match="not fitted"):
         IsotropicBinghamRegression().save(tmp_path / "y.pt")
@@ -115,3 +116,31 @@ def test_import_orienttrack_does_not_import_torch_or_learn():
     assert "LearnedComparisonHistogram" in dir(learn)
     with pytest.raises(AttributeError, match="no attribute"):
         learn.NotAThing  # noqa: B018
+
+
+class _Payload:
+    def __reduce__(self):  # would run on unpickling
+        return (open, ("/nonexistent/should-never-be-created", "w"))
+
+
+def test_corrupt_estimator_files_raise_format_error(frames, tmp_path):
+    good = IsotropicBinghamRegression(hidden=(4,)).fit(*frames, epochs=1, progress=False).save(tmp_path / "good.pt")
+    data = good.read_bytes()
+    payload = torch.load(good, weights_only=True)
+    (tmp_path / "empty.pt").write_bytes(b"")  # EOFError before the fix
+    (tmp_path / "cut.pt").write_bytes(data[: len(data) // 2])
+    (tmp_path / "hostile.pt").write_bytes(pickle.dumps(_Payload(), protocol=2))
+    torch.save({k: v for k, v in payload.items() if k != "config"}, tmp_path / "nokey.pt")  # KeyError before
+    torch.save({**payload, "class": "Nosuch"}, tmp_path / "class.pt")
+    torch.save({**payload, "config": "{"}, tmp_path / "json.pt")
+    torch.save({**payload, "state": {}}, tmp_path / "state.pt")
+    for name, match in [("empty.pt", "not a readable torch file"), ("cut.pt", "not a readable torch file"),
+                        ("hostile.pt", "not a readable torch file"), ("nokey.pt", "missing entries"),
+                        ("class.pt", "unknown estimator class"), ("json.pt", "not valid JSON"),
+                        ("state.pt", "invalid IsotropicBinghamRegression state")]:
+        with pytest.raises(FormatError, match=match) as info:
+            load_estimator(tmp_path / name)
+        assert name in str(info.value)
+    with pytest.raises(FileNotFoundError):
+        load_estimator(tmp_path / "absent.pt")
+    assert isinstance(load_estimator(good), IsotropicBinghamRegression)

@@ -102,3 +102,42 @@ def test_grid_features(tmp_path):
         GridFeatures(g, f[:-1])
     with pytest.raises(TypeError, match="Grid"):
         GridFeatures(g.vertices, f)
+
+
+def test_npz_round_trip_keeps_quaternions_exactly(tmp_path):
+    # quaternions unit to 1e-7, not to rounding: the docstring promises they are not renormalised
+    rec = _record(20, rng=5)
+    r = np.random.default_rng(6)
+    scaled = {name: getattr(rec, name) * (1.0 + 1e-7 * r.uniform(-1, 1, getattr(rec, name).shape[:-1] + (1,)))
+              for name in ("point", "hypotheses", "truth", "dropout_samples")}
+    off = EstimatorInputs(features=rec.features, confidences=rec.confidences, **scaled)
+    for name, arr in scaled.items():
+        assert getattr(off, name).tobytes() == arr.tobytes()
+    back = EstimatorInputs.from_npz(off.to_npz(tmp_path / "r.npz"))
+    for name in ("features", "point", "hypotheses", "confidences", "truth", "dropout_samples"):
+        assert getattr(back, name).tobytes() == getattr(off, name).tobytes(), name
+
+
+def test_corrupt_record_files_raise_format_error(tmp_path):
+    from orienttrack import FormatError
+
+    path = _record().to_npz(tmp_path / "r.npz")
+    data = path.read_bytes()
+    (tmp_path / "cut.npz").write_bytes(data[: len(data) // 3])
+    (tmp_path / "empty.npz").write_bytes(b"")
+    np.savez(tmp_path / "nopoint.npz", features=np.zeros((2, 3)))
+    np.savez(tmp_path / "odd.npz", features=np.zeros((2, 3)), point=np.zeros((2, 4)), extra=np.ones(1))
+    np.savez(tmp_path / "bad.npz", features=np.zeros((2, 3)), point=np.zeros((2, 4)))
+    for name, match in [("cut.npz", "not a readable"), ("empty.npz", "not a readable"),
+                        ("nopoint.npz", "missing entries"), ("odd.npz", "unknown entries"),
+                        ("bad.npz", "unit quaternions")]:
+        with pytest.raises(FormatError, match=match) as info:
+            EstimatorInputs.from_npz(tmp_path / name)
+        assert name in str(info.value)
+    g = so3_grid(0)
+    gf = GridFeatures(g, np.zeros((len(g), 2))).to_npz(tmp_path / "gf.npz")
+    (tmp_path / "gfcut.npz").write_bytes(gf.read_bytes()[:100])
+    np.savez(tmp_path / "gfmeta.npz", vertices=g.vertices, features=np.zeros((len(g), 2)), meta=np.array("{"))
+    for name, match in [("gfcut.npz", "not a readable"), ("gfmeta.npz", "not valid JSON"), ("nopoint.npz", "missing")]:
+        with pytest.raises(FormatError, match=match):
+            GridFeatures.from_npz(tmp_path / name)
