@@ -37,11 +37,10 @@ from .components import get_method, require
 from .figures import heatmap_figure
 from .pipeline import Progress, torch_threads
 from .report import Report
+from .tracking_settings import _track_size, _TrackSize
 from .tracking import (
     KNOWN_MOTION_FILTERS,
     METRICS_TEXT,
-    _track_size,
-    _TrackSize,
     method_text,
     prepare_estimator,
     render_video,

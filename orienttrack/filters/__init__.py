@@ -12,6 +12,8 @@ outlier_weight=None)``, ``belief`` and ``run(measurements, deltas=None)``.
   :class:`ConstantVelocity` (angular-velocity state), :class:`Gyro` (measured rate with noise
   and a bias state); :class:`MotionParticleFilter` carries their state per particle and
   :func:`run_with_steps` hands a :class:`StepEstimator`'s steps to the other filters;
+* :func:`fit_settings` -- a filter's settings (likelihood power, noise, belief inflation)
+  chosen on validation sequences by held-out log-likelihood, comparing calibration methods;
 * :func:`fuse_views` -- multi-view fusion of calibrated cameras;
 * :class:`GtsamSmoother` -- batch factor-graph smoother over ``Rot3`` (imports gtsam
   when first accessed, never at ``import orienttrack.filters``);
@@ -26,6 +28,7 @@ from .fusion import fuse_views
 from .histogram_filter import HistogramFilter
 from .motion import ConstantVelocity, Gyro, MotionModel, RandomWalk, StepEstimator, run_with_steps
 from .motion_particle_filter import MotionParticleFilter
+from .settings import FittedSettings, ValidationSequence, fit_settings, integrated_autocorrelation, tempered
 from .particle_filter import ParticleFilter
 from .simulate import SimulatedSequence, simulate_sequence
 
@@ -41,6 +44,11 @@ __all__ = [
     "Gyro",
     "StepEstimator",
     "run_with_steps",
+    "fit_settings",
+    "FittedSettings",
+    "ValidationSequence",
+    "integrated_autocorrelation",
+    "tempered",
     "GtsamSmoother",
     "fuse_views",
     "simulate_sequence",

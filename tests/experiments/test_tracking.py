@@ -65,7 +65,6 @@ def test_track_video_checks_lengths():
 
 def test_temper_raises_likelihoods_to_a_power():
     from orienttrack.distributions.bingham import Bingham
-    from orienttrack.distributions.uniform import Uniform
     from orienttrack.grids import so3_grid
 
     q = quat.random(6, rng=3)
@@ -82,8 +81,10 @@ def test_temper_raises_likelihoods_to_a_power():
     np.testing.assert_allclose(th.log_prob(v) - th.log_prob(v[0]), 0.5 * (h.log_prob(v) - h.log_prob(v[0])),
                                atol=1e-9)
     assert T.temper(iso, 1.0) is iso
-    with pytest.raises(TypeError, match="temper supports Bingham and GridHistogram"):
-        T.temper(Uniform(), 0.5)
+    with pytest.raises(TypeError, match="tempered supports Bingham, GridHistogram"):
+        T.temper(object(), 0.5)
+    with pytest.raises(ValueError, match=r"power must be in \(0, 1\]"):
+        T.temper(iso, 1.5)
     with pytest.raises(ValueError, match="likelihood_power must be in"):
         T.TrackingSettings(likelihood_power=0.0)
 

@@ -1,0 +1,338 @@
+"""Fitting a filter's settings on validation sequences by held-out log-likelihood.
+
+A filter fusing a learned estimator's per-frame distributions has a few settings that no
+formula gives: how much a frame's likelihood counts (the power ``a`` of ``p(z | q)**a``), how
+wide the process noise is, how fast a velocity or bias estimate moves. And because a learned
+estimator's errors on consecutive frames of a video are correlated (the same view looks the
+same), multiplying the frames' likelihoods as if independent makes the belief over-confident.
+:func:`fit_settings` chooses the settings on **validation sequences** (never the evaluated
+ones) by the mean log-likelihood of the truth, a proper score: it rewards a belief that is
+both accurate and honestly spread. Three ways to calibrate are compared (``methods``):
+
+* ``"power"`` -- a flat likelihood power searched with the other settings; the belief is
+  reported as the filter holds it;
+* ``"inflation"`` -- the same search, then the reported belief is inflated,
+  ``b(q)**lam / Z`` with ``lam`` in ``inflations`` chosen by log-likelihood (an output
+  correction that does not change the filter's state or its point estimate);
+* ``"autocorrelation"`` -- the power is not searched but set from the measured correlation
+  of the per-frame errors, ``a = 1 / tau`` with ``tau = 1 + 2 sum_k rho_k`` the integrated
+  autocorrelation time of the per-frame modes' errors (:func:`integrated_autocorrelation`;
+  ``tau`` correlated frames carry about the information of one), then the inflation as above.
+
+With two or more sequences the last ``held_out`` are kept aside: each method is fitted on
+the others and scored on them, the method with the best held-out log-likelihood wins, and it
+is refitted on all sequences. With one sequence ``"inflation"`` is used.
+
+:func:`tempered` is the inflation (and the likelihood power) for every belief kind the
+filters produce.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import quaternion as Q
+
+__all__ = ["FittedSettings", "ValidationSequence", "fit_settings", "integrated_autocorrelation", "tempered",
+           "METHODS"]
+
+#: Calibration methods of :func:`fit_settings`.
+METHODS = ("power", "inflation", "autocorrelation")
+
+#: Default output powers searched by the inflation step.
+INFLATIONS = (0.15, 0.25, 0.35, 0.5, 0.7, 0.85, 1.0)
+
+
+def tempered(distribution, power: float):
+    """``p(q)**power``, renormalised: a likelihood counted ``power`` times, or an inflated belief.
+
+    Uses the distribution's own ``tempered`` method when it has one; otherwise, for the
+    kinds the filters and estimators produce:
+
+    * Bingham: concentrations ``power * Z`` (exact); an isotropic Bingham keeps its mean
+      with ``power * kappa``;
+    * GridHistogram: vertex values ``p_i ** power`` on the same grid (the vertex values are
+      tempered, not the interpolant between them);
+    * Particles: every particle moved away from the weighted mean rotation by
+      ``1 / sqrt(power)`` in tangent space and the kernel concentration times ``power``
+      (exact for a Gaussian cloud, whose covariance tempering scales by ``1 / power``);
+    * Mixture: each component tempered, weights kept (the components of a symmetrised belief
+      do not overlap, where this is exact).
+
+    Parameters
+    ----------
+    distribution : Distribution
+    power : float
+        ``> 0``; ``1`` returns ``distribution`` itself.
+
+    Raises
+    ------
+    ValueError
+        For a power that is not positive and finite.
+    TypeError
+        For another kind of distribution.
+    """
+    p = float(power)
+    if not (math.isfinite(p) and p > 0):
+        raise ValueError(f"power must be a positive finite number, got {power!r}")
+    if p == 1.0:
+        return distribution
+    own = getattr(distribution, "tempered", None)
+    if callable(own):
+        return own(p)
+    from ..distributions.bingham import Bingham, IsotropicBingham
+    from ..distributions.histogram import GridHistogram
+    from ..distributions.mixture import Mixture
+    from ..distributions.particles import Particles
+
+    if isinstance(distribution, IsotropicBingham):
+        return IsotropicBingham(distribution.mean, p * distribution.kappa)
+    if isinstance(distribution, Bingham):
+        return Bingham(distribution.M, p * np.asarray(distribution.Z))
+    if isinstance(distribution, GridHistogram):
+        v = np.asarray(distribution.values, dtype=np.float64)
+        out = GridHistogram(distribution.grid, np.exp(p * (np.log(np.maximum(v, 1e-300)) - np.log(v.max()))),
+                            k=distribution.k)
+        return out.rotate(left=distribution.left, right=distribution.right)
+    if isinstance(distribution, Particles):
+        q, w = distribution.quats, distribution.weights
+        mean = Q.average(q, w)
+        v = Q.to_rotvec(Q.canonical(Q.multiply(Q.conjugate(mean), q)))
+        moved = Q.multiply(mean, Q.from_rotvec(v / math.sqrt(p)))
+        return Particles(moved, w, bandwidth=max(p * distribution.bandwidth, 1e-6))
+    if isinstance(distribution, Mixture):
+        return Mixture([tempered(c, p) for c in distribution.components], distribution.weights)
+    raise TypeError(f"tempered supports Bingham, GridHistogram, Particles and Mixture, "
+                    f"got {type(distribution).__name__}")
+
+
+def integrated_autocorrelation(errors, max_lag: int = 20) -> float:
+    """Integrated autocorrelation time ``tau = 1 + 2 sum_k rho_k`` of vector errors.
+
+    Parameters
+    ----------
+    errors : array_like of shape (T, 3) or sequence of such arrays
+        Per-frame error vectors (e.g. body-frame rotation vectors of ``truth⁻¹ ⊗ mode``), of
+        one or several sequences.
+    max_lag : int
+        Largest lag summed; the sum also stops at the first lag whose correlation is not
+        positive (the usual truncation of the noisy tail).
+
+    Returns
+    -------
+    float
+        ``tau >= 1``: about the number of consecutive frames that carry the information of
+        one independent frame. ``rho_k = sum_t <e_t, e_{t+k}> / sum_t |e_t|^2`` pooled over the
+        sequences.
+    """
+    seqs = [np.asarray(e, dtype=float) for e in (errors if isinstance(errors, (list, tuple)) else [errors])]
+    for e in seqs:
+        if e.ndim != 2 or e.shape[1] != 3:
+            raise ValueError(f"errors must have shape (T, 3), got {e.shape}")
+    if int(max_lag) < 1:
+        raise ValueError(f"max_lag must be >= 1, got {max_lag!r}")
+    den = sum(float(np.sum(e * e)) for e in seqs)
+    if not den > 0:
+        return 1.0
+    tau = 1.0
+    for k in range(1, int(max_lag) + 1):
+        num = sum(float(np.sum(e[:-k] * e[k:])) for e in seqs if len(e) > k)
+        n = sum(len(e) - k for e in seqs if len(e) > k)
+        n0 = sum(len(e) for e in seqs)
+        if n == 0:
+            break
+        rho = (num / n) / (den / n0)
+        if rho <= 0:
+            break
+        tau += 2.0 * rho
+    return tau
+
+
+@dataclass(frozen=True)
+class ValidationSequence:
+    """One validation sequence: per-frame measurements and the truth, plus the motion inputs.
+
+    Attributes
+    ----------
+    measurements : list of Distributions or None
+        Per-frame likelihoods (``T`` entries).
+    truth : numpy.ndarray of shape (T, 4)
+    rates : numpy.ndarray of shape (T - 1, 3), optional
+        Measured body rates (a gyro).
+    deltas : numpy.ndarray of shape (T - 1, 4), optional
+        True frame-to-frame rotations.
+    symmetry : FiniteSymmetry, optional
+        The object's symmetry (for the errors of :func:`integrated_autocorrelation`).
+    """
+
+    measurements: list
+    truth: np.ndarray
+    rates: np.ndarray | None = None
+    deltas: np.ndarray | None = None
+    symmetry: object = None
+
+
+@dataclass(frozen=True)
+class FittedSettings:
+    """The outcome of :func:`fit_settings`.
+
+    Attributes
+    ----------
+    params : dict
+        The chosen candidate (``power`` included).
+    inflation : float
+        Output power ``lam`` applied to the reported beliefs (1: none).
+    method : str
+        The calibration method kept (one of :data:`METHODS`).
+    score : float
+        Mean log-likelihood of the truth on all sequences with these settings.
+    held_out : dict
+        ``method -> mean held-out log-likelihood`` (empty with one sequence).
+    tau : float or None
+        The integrated autocorrelation time of the per-frame errors (``"autocorrelation"``).
+    """
+
+    params: dict
+    inflation: float
+    method: str
+    score: float
+    held_out: dict = field(default_factory=dict)
+    tau: float | None = None
+
+    def as_dict(self) -> dict:
+        """JSON-friendly form."""
+        return {"params": {k: float(v) for k, v in self.params.items()}, "inflation": float(self.inflation),
+                "method": self.method, "score": float(self.score),
+                "held_out": {k: float(v) for k, v in self.held_out.items()},
+                "tau": None if self.tau is None else float(self.tau)}
+
+
+def _log_likelihoods(beliefs, seq: ValidationSequence, inflations) -> np.ndarray:
+    """Summed log-likelihood of the truth for each output power in ``inflations``, shape (L,)."""
+    from ..metrics import log_likelihood
+
+    out = []
+    for lam in inflations:
+        b = beliefs if lam == 1.0 else [tempered(x, lam) for x in beliefs]
+        out.append(float(np.sum(log_likelihood(b, seq.truth))))
+    return np.array(out)
+
+
+def _errors(seq: ValidationSequence) -> np.ndarray:
+    from ..metrics import modes
+
+    m = modes([z for z in seq.measurements if z is not None])
+    t = np.asarray(seq.truth)[[z is not None for z in seq.measurements]]
+    g = getattr(getattr(seq.symmetry, "symmetry", seq.symmetry), "elements", None)
+    if g is not None and len(g) > 1:
+        eq = Q.multiply(m[:, None, :], np.asarray(g)[None])
+        m = eq[np.arange(len(m)), np.argmax(np.abs(np.sum(eq * t[:, None, :], axis=-1)), axis=1)]
+    return Q.to_rotvec(Q.canonical(Q.multiply(Q.conjugate(t), m)))
+
+
+def _candidates(grid: dict) -> list:
+    keys = list(grid)
+    return [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
+
+
+def _fit(sequences, grid, method, inflations, scored, frames):
+    """Fit one method on ``sequences`` (indices into the memo); returns (params, inflation, score, tau)."""
+    tau = None
+    if method == "autocorrelation":
+        tau = integrated_autocorrelation([_errors(s) for s in sequences])
+        grid = {**grid, "power": (min(1.0, 1.0 / tau),)}
+    lams = inflations if method != "power" else (1.0,)
+    best = None
+    for params in _candidates(grid):
+        total = sum(scored(params, i) for i in range(len(sequences)))
+        for j, lam in enumerate(inflations):
+            if lam not in lams:
+                continue
+            s = total[j] / frames
+            if best is None or s > best[2]:
+                best = (params, lam, s)
+    return best + (tau,)
+
+
+def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFLATIONS,
+                 held_out: int = 1) -> FittedSettings:
+    """Choose a filter's settings on validation sequences by held-out log-likelihood.
+
+    Parameters
+    ----------
+    run : callable
+        ``run(sequence, **params) -> list of T beliefs``: the filter over one
+        :class:`ValidationSequence` with one candidate's settings (``params`` always holds a
+        ``power``, the likelihood power, which ``run`` applies to the measurements, e.g. with
+        :func:`tempered`).
+    sequences : sequence of ValidationSequence
+        Validation sequences (never the evaluated ones).
+    grid : dict
+        ``name -> candidate values``; must contain ``"power"`` (values in ``(0, 1]``). Every
+        combination is tried.
+    methods : sequence of str
+        Calibration methods compared (see the module notes), a subset of :data:`METHODS`.
+    inflations : sequence of float
+        Output powers searched by ``"inflation"`` and ``"autocorrelation"``, each in ``(0, 1]``.
+    held_out : int
+        Sequences kept aside to choose the method (when there are more than ``held_out``).
+
+    Returns
+    -------
+    FittedSettings
+
+    Raises
+    ------
+    ValueError
+        For no sequences, a grid without ``"power"``, an unknown method or bad inflations.
+    """
+    sequences = list(sequences)
+    if not sequences:
+        raise ValueError("sequences must hold at least one ValidationSequence")
+    for s in sequences:
+        if not isinstance(s, ValidationSequence):
+            raise TypeError(f"sequences must be ValidationSequence objects, got {type(s).__name__}")
+    if not isinstance(grid, dict) or "power" not in grid or not all(len(tuple(v)) for v in grid.values()):
+        raise ValueError(f"grid must be a dict of non-empty candidate lists including 'power', got {grid!r}")
+    if not all(0.0 < float(a) <= 1.0 for a in grid["power"]):
+        raise ValueError(f"grid['power'] values must lie in (0, 1], got {grid['power']!r}")
+    methods = tuple(methods)
+    if not methods or any(m not in METHODS for m in methods):
+        raise ValueError(f"methods must be a non-empty subset of {METHODS}, got {methods!r}")
+    inflations = tuple(float(x) for x in inflations)
+    if not inflations or not all(0.0 < x <= 1.0 for x in inflations):
+        raise ValueError(f"inflations must be non-empty values in (0, 1], got {inflations!r}")
+    if not isinstance(held_out, int) or held_out < 1:
+        raise ValueError(f"held_out must be an int >= 1, got {held_out!r}")
+    grid = {k: tuple(v) for k, v in grid.items()}
+    lams = tuple(sorted(set(inflations) | {1.0}))
+    memo: dict = {}
+
+    def scorer(seqs, offset):
+        def get(params, i):
+            key = (tuple(sorted((k, float(v)) for k, v in params.items())), offset + i)
+            if key not in memo:
+                memo[key] = _log_likelihoods(list(run(seqs[i], **params)), seqs[i], lams)
+            return memo[key]
+        return get
+
+    def n_frames(seqs):
+        return sum(len(s.truth) for s in seqs)
+
+    scores = {}
+    if len(sequences) > held_out and len(methods) > 1:
+        fit_part, check = sequences[:-held_out], sequences[-held_out:]
+        n_fit = len(fit_part)
+        for method in methods:
+            params, inflation, _, _ = _fit(fit_part, grid, method, lams, scorer(fit_part, 0), n_frames(fit_part))
+            j = lams.index(inflation)
+            scores[method] = sum(scorer(check, n_fit)(params, i)[j] for i in range(len(check))) / n_frames(check)
+        method = max(methods, key=lambda m: scores[m])
+    else:
+        method = "inflation" if "inflation" in methods else methods[0]
+    params, inflation, score, tau = _fit(sequences, grid, method, lams, scorer(sequences, 0), n_frames(sequences))
+    return FittedSettings(params, inflation, method, score, scores, tau)

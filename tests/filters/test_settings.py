@@ -1,0 +1,120 @@
+"""fit_settings, tempered and the integrated autocorrelation time."""
+
+import math
+
+import numpy as np
+import pytest
+
+from orienttrack import quaternion as Q
+from orienttrack.distributions import Bingham, IsotropicBingham, Mixture, Particles
+from orienttrack.filters import ValidationSequence, fit_settings, integrated_autocorrelation, tempered
+from orienttrack.filters.motion import sigma_to_kappa
+from orienttrack.grids import so3_grid
+
+
+def test_integrated_autocorrelation_of_an_ar1_sequence():
+    # AR(1) with coefficient r: tau = (1 + r) / (1 - r)
+    gen = np.random.default_rng(0)
+    r, n = 0.6, 40_000
+    e = np.empty((n, 3))
+    e[0] = gen.standard_normal(3)
+    for t in range(1, n):
+        e[t] = r * e[t - 1] + math.sqrt(1 - r * r) * gen.standard_normal(3)
+    assert integrated_autocorrelation(e, max_lag=40) == pytest.approx((1 + r) / (1 - r), rel=0.05)
+    assert integrated_autocorrelation(gen.standard_normal((5000, 3))) == pytest.approx(1.0, abs=0.1)
+    with pytest.raises(ValueError, match="errors must have shape"):
+        integrated_autocorrelation(np.zeros((4, 2)))
+
+
+def test_tempered_scales_the_log_density():
+    q = Q.random(8, rng=1)
+    for d in (IsotropicBingham(Q.random(rng=2), 30.0),
+              Bingham(Q.left_matrix(Q.random(rng=3)), [0.0, -5.0, -20.0, -40.0]),
+              IsotropicBingham(Q.random(rng=4), 10.0).to_histogram(so3_grid(1))):
+        t = tempered(d, 0.4)
+        v = d.vertices[:8] if hasattr(d, "vertices") else q
+        np.testing.assert_allclose(t.log_prob(v) - t.log_prob(v[0]), 0.4 * (d.log_prob(v) - d.log_prob(v[0])),
+                                   atol=1e-9)
+    with pytest.raises(ValueError, match="power must be a positive finite number"):
+        tempered(IsotropicBingham(Q.identity(), 1.0), 0.0)
+    with pytest.raises(TypeError, match="tempered supports"):
+        tempered(np.ones(4), 0.5)
+
+
+def test_tempered_particles_inflate_a_gaussian_cloud():
+    sigma = 0.05
+    q = Q.multiply(Q.random(rng=5), Q.from_rotvec(sigma * np.random.default_rng(6).standard_normal((20_000, 3))))
+    p = Particles(q)
+    t = tempered(p, 0.25)  # variance x 4: the spread doubles
+    mean = Q.average(t.quats, t.weights)
+    v = Q.to_rotvec(Q.canonical(Q.multiply(Q.conjugate(mean), t.quats)))
+    np.testing.assert_allclose(v.std(axis=0), 2 * sigma, rtol=0.03)
+    mix = tempered(Mixture([IsotropicBingham(Q.identity(), 20.0), IsotropicBingham(Q.random(rng=1), 20.0)]), 0.5)
+    assert [c.kappa for c in mix.components] == [10.0, 10.0]
+
+
+def _sequences(n_seq, frames=40, sigma_deg=8.0, rho=0.8, seed=0):
+    """Static truth, measurements whose errors follow an AR(1) (correlated over frames)."""
+    gen = np.random.default_rng(seed)
+    s = math.radians(sigma_deg)
+    out = []
+    for _ in range(n_seq):
+        truth = np.tile(Q.random(rng=gen), (frames, 1))
+        e = np.empty((frames, 3))
+        e[0] = gen.standard_normal(3)
+        for t in range(1, frames):
+            e[t] = rho * e[t - 1] + math.sqrt(1 - rho * rho) * gen.standard_normal(3)
+        z = Q.multiply(truth, Q.from_rotvec(s * e))
+        out.append(ValidationSequence([IsotropicBingham(m, sigma_to_kappa(s)) for m in z], truth))
+    return out
+
+
+def _average(seq, power, noise):
+    """A static Bingham 'filter': the product of the first t tempered measurements (closed form)."""
+    beliefs, acc = [], np.zeros((4, 4))
+    for z in seq.measurements:
+        acc = acc + power * z.kappa * np.outer(z.mean, z.mean) * noise
+        w, v = np.linalg.eigh(acc)
+        beliefs.append(Bingham(v, w - w.max()))
+    return beliefs
+
+
+def test_fit_settings_counts_correlated_frames_less():
+    seqs = _sequences(4)
+    fit = fit_settings(_average, seqs, {"power": (0.05, 0.2, 1.0), "noise": (1.0,)})
+    # independent frames would want power 1; correlated ones (tau = 9) much less
+    assert fit.params["power"] < 1.0 or fit.inflation < 1.0
+    assert set(fit.held_out) == {"power", "inflation", "autocorrelation"}
+    assert fit.method == max(fit.held_out, key=fit.held_out.get)
+    # the chosen settings score at least as well as the uncorrected ones on fresh sequences
+    fresh = _sequences(3, seed=9)
+    from orienttrack.metrics import log_likelihood
+
+    def score(power, inflation):
+        return np.mean([log_likelihood([tempered(b, inflation) for b in _average(s, power, 1.0)], s.truth)
+                        for s in fresh])
+
+    assert score(fit.params["power"], fit.inflation) > score(1.0, 1.0)
+
+
+def test_fit_settings_autocorrelation_sets_the_power_from_tau():
+    seqs = _sequences(2)
+    fit = fit_settings(_average, seqs, {"power": (1.0,), "noise": (1.0,)}, methods=("autocorrelation",))
+    assert fit.method == "autocorrelation" and fit.tau > 2.0
+    assert fit.params["power"] == pytest.approx(1.0 / fit.tau)
+
+
+def test_fit_settings_bad_input():
+    seqs = _sequences(1, frames=5)
+    with pytest.raises(ValueError, match="sequences must hold at least one"):
+        fit_settings(_average, [], {"power": (1.0,)})
+    with pytest.raises(ValueError, match="including 'power'"):
+        fit_settings(_average, seqs, {"noise": (1.0,)})
+    with pytest.raises(ValueError, match=r"grid\['power'\] values must lie in"):
+        fit_settings(_average, seqs, {"power": (2.0,)})
+    with pytest.raises(ValueError, match="methods must be a non-empty subset"):
+        fit_settings(_average, seqs, {"power": (1.0,)}, methods=("magic",))
+    with pytest.raises(ValueError, match="inflations must be non-empty"):
+        fit_settings(_average, seqs, {"power": (1.0,)}, inflations=(0.0,))
+    with pytest.raises(TypeError, match="ValidationSequence"):
+        fit_settings(_average, [object()], {"power": (1.0,)})
