@@ -196,7 +196,8 @@ def as_normalized_weights(weights, name: str, n: int) -> np.ndarray:
     top = float(w.max()) if n else 0.0
     if not top > 0:
         raise ValueError(f"{name} must have a positive sum (not all zero)")
-    total = float(w.sum())
+    with np.errstate(over="ignore"):
+        total = float(w.sum())
     if not math.isfinite(total):
         w = w / top
         total = float(w.sum())

@@ -191,3 +191,77 @@ def test_normalize_errors_and_values():
 def test_rng_type_checked():
     with pytest.raises(TypeError, match="rng"):
         Q.random(3, rng="seed")
+
+
+# ------------------------------------------------------------- input gaps
+_ENTRY_POINTS = {
+    "as_quaternion": lambda q: Q.as_quaternion(q),
+    "normalize": lambda q: Q.normalize(q),
+    "multiply": lambda q: Q.multiply(q, Q.identity()),
+    "multiply (second)": lambda q: Q.multiply(Q.identity(), q),
+    "conjugate": lambda q: Q.conjugate(q),
+    "canonical": lambda q: Q.canonical(q),
+    "angle": lambda q: Q.angle(q, Q.identity()),
+    "to_matrix": lambda q: Q.to_matrix(q),
+    "to_rotvec": lambda q: Q.to_rotvec(q),
+    "to_axis_angle": lambda q: Q.to_axis_angle(q),
+    "rotate_vectors": lambda q: Q.rotate_vectors(q, [1.0, 0.0, 0.0]),
+    "left_matrix": lambda q: Q.left_matrix(q),
+    "right_matrix": lambda q: Q.right_matrix(q),
+    "to_scipy": lambda q: Q.to_scipy(q),
+    "average": lambda q: Q.average(np.stack([q, q])),
+    "slerp": lambda q: Q.slerp(q, Q.identity(), 0.5),
+    "from_rotvec": lambda q: Q.from_rotvec(q[1:]),
+    "exp": lambda q: Q.exp(q[1:]),
+    "from_matrix": lambda q: Q.from_matrix(np.eye(3).astype(q.dtype)),
+    "from_axis_angle": lambda q: Q.from_axis_angle(np.array([1, 0, 0]).astype(q.dtype), 0.5),
+    "from_axis_angle (angle)": lambda q: Q.from_axis_angle([1.0, 0.0, 0.0], q[:1]),
+    "slerp (t)": lambda q: Q.slerp(Q.identity(), Q.identity(), q[:1]),
+    "average (weights)": lambda q: Q.average(Q.identity((2,)), q[:2]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_ENTRY_POINTS))
+@pytest.mark.parametrize("dtype", [complex, bool, object, str])
+def test_non_real_input_is_refused_not_truncated(name, dtype):
+    # numpy would silently drop the imaginary part (or read True as 1.0)
+    q = np.array([1.0, 0.0, 0.0, 0.0]).astype(dtype)
+    with pytest.raises(TypeError, match="must be a numeric array"):
+        _ENTRY_POINTS[name](q)
+
+
+def test_random_sizes_are_validated():
+    assert Q.random(0, rng=1).shape == (0, 4)
+    assert Q.random((2, 3), rng=1).shape == (2, 3, 4)
+    assert Q.random(np.int64(2), rng=1).shape == (2, 4)
+    for bad in [1.5, "3", True, [1.5], 2 + 0j]:
+        with pytest.raises(TypeError, match=r"n(\[0\])? must be"):
+            Q.random(bad)
+    with pytest.raises(ValueError, match="n must be an integer >= 0, got -1"):
+        Q.random(-1)
+    with pytest.raises(ValueError, match=r"n\[1\] must be an integer >= 0"):
+        Q.random((2, -1))
+
+
+def test_average_of_nothing_is_refused():
+    with pytest.raises(ValueError, match="at least one rotation"):
+        Q.average(np.zeros((0, 4)))
+    with pytest.raises(ValueError, match="weights must have shape"):
+        Q.average(Q.random(3, rng=1), weights=np.ones(2))
+    # weights whose sum overflows still average correctly
+    q = Q.random(2, rng=2)
+    np.testing.assert_allclose(Q.average(q, [1e308, 1e308]), Q.average(q), atol=1e-12)
+
+
+def test_normalize_does_not_overflow_or_underflow():
+    np.testing.assert_allclose(Q.normalize([1e300, 1e300, 0, 0]), [2**-0.5, 2**-0.5, 0, 0], rtol=1e-15)
+    np.testing.assert_allclose(Q.normalize([0, -1e-310, 0, 0]), [0, -1, 0, 0])
+    with pytest.raises(ValueError, match="zero-norm"):
+        Q.normalize([0.0, 0.0, 0.0, 0.0])
+
+
+def test_as_quaternion_is_idempotent():
+    q = Q.normalize(np.random.default_rng(4).normal(size=(2000, 4)))
+    once = Q.as_quaternion(q)
+    assert Q.as_quaternion(once).tobytes() == once.tobytes()
+    assert Q.canonical(Q.canonical(q)).tobytes() == Q.canonical(q).tobytes()

@@ -29,6 +29,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .. import quaternion as Q
+from .._validation import as_real_number
 from ..grids import Grid
 from .bingham import IsotropicBingham
 
@@ -61,9 +62,7 @@ def mean_squared_angle(kappa: float) -> float:
         on ``[0, pi]`` (Gauss-Legendre quadrature on the part of the range that carries the
         mass; ``pi²/3 + 1/2`` for ``kappa = 0``).
     """
-    kappa = float(kappa)
-    if not (math.isfinite(kappa) and kappa >= 0.0):
-        raise ValueError(f"kappa must be finite and >= 0, got {kappa!r}")
+    kappa = as_real_number(kappa, "kappa", minimum=0.0)
     top = math.pi if kappa < 100.0 else min(math.pi, 2.0 * math.asin(min(1.0, math.sqrt(60.0 / kappa))))
     x, w = np.polynomial.legendre.leggauss(200)
     theta = 0.5 * top * (x + 1.0)
@@ -107,8 +106,8 @@ def kernel_mean_squared_angle(grid: Grid, kappa: float) -> float:
     -------
     float
     """
+    kappa = as_real_number(kappa, "kappa", minimum=0.0)
     s2, theta2 = _stencils(grid)
-    kappa = float(kappa)
     cut = -math.log(_TOL) / kappa if kappa > 0 else math.inf
     width = max(int(np.searchsorted(row, cut, side="right")) for row in s2)
     s2, theta2 = s2[:, :width], theta2[:, :width]

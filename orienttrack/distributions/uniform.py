@@ -6,7 +6,7 @@ import numpy as np
 
 from .. import quaternion as Q
 from .._validation import as_nonnegative_int
-from .base import LOG_UNIFORM_DENSITY, Distribution, register
+from .base import LOG_UNIFORM_DENSITY, Distribution, as_rotation_or_identity, register
 
 __all__ = ["Uniform"]
 
@@ -33,6 +33,9 @@ class Uniform(Distribution):
         return Q.identity()
 
     def rotate(self, left=None, right=None) -> "Uniform":
+        # the uniform distribution is invariant, but the arguments are still validated
+        as_rotation_or_identity(left, "left")
+        as_rotation_or_identity(right, "right")
         return self
 
     def compose(self, other: Distribution) -> "Uniform":

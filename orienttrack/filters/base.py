@@ -37,7 +37,7 @@ FRAMES = ("body", "world")
 
 def check_frame(frame) -> str:
     """Return ``frame`` if it is ``"body"`` or ``"world"``; raise ``ValueError`` otherwise."""
-    if frame not in FRAMES:
+    if not isinstance(frame, str) or frame not in FRAMES:
         raise ValueError(f"frame must be 'body' or 'world', got {frame!r}")
     return frame
 

@@ -34,6 +34,7 @@ import math
 import numpy as np
 
 from .. import quaternion as Q
+from .._validation import as_positive_int, as_real_number
 from ..distributions.base import Distribution
 from ..distributions.bingham import Bingham, IsotropicBingham
 from ..distributions.uniform import Uniform
@@ -111,8 +112,8 @@ class GtsamSmoother:
     noise : Bingham, optional
         Motion noise ``w`` of ``x_{t+1} = x_t ⊗ delta_t ⊗ w`` (body frame), via its tangent
         covariance; its mode, if not the identity, is folded into ``delta_t``. ``None``
-        requires every step to be given a noise at :meth:`smooth` time... no: ``None``
-        means a nearly rigid link (variance 1e-12).
+        means a nearly rigid link (variance 1e-12), which gtsam usually cannot solve to
+        marginals: then :meth:`solve` raises a ``ValueError`` asking for a motion noise.
     robust : {None, "huber", "cauchy"}
         M-estimator wrapped around each frame's prior factor.
     robust_scale : float
@@ -135,13 +136,13 @@ class GtsamSmoother:
             raise ValueError(f"robust must be None, 'huber' or 'cauchy', got {robust!r}")
         if robust_scale is None:
             robust_scale = 1.345 if robust == "huber" else 2.0
-        if not (isinstance(robust_scale, (int, float)) and robust_scale > 0):
-            raise ValueError(f"robust_scale must be a positive number, got {robust_scale!r}")
-        if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
-            raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+        robust_scale = as_real_number(robust_scale, "robust_scale", minimum=0.0, strict=True)
+        max_iterations = as_positive_int(max_iterations, "max_iterations")
+        if not isinstance(full, (bool, np.bool_)):
+            raise TypeError(f"full must be a bool, got {full!r}")
         self.noise = noise
         self.robust = robust
-        self.robust_scale = float(robust_scale)
+        self.robust_scale = robust_scale
         self.full = bool(full)
         self.max_iterations = max_iterations
         self.estimates: np.ndarray | None = None
@@ -261,9 +262,17 @@ class GtsamSmoother:
         params = gtsam.LevenbergMarquardtParams()
         params.setMaxIterations(self.max_iterations)
         graph = build(robust=self.robust is not None)
-        result = gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
+        try:
+            result = gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
+            marginals = gtsam.Marginals(graph, result)
+        except RuntimeError as exc:
+            if "Indeterminate" not in str(exc):
+                raise
+            hint = ("noise=None ties the frames rigidly (variance 1e-12); give a motion noise, e.g. "
+                    "noise=IsotropicBingham(identity, kappa)" if self.noise is None else
+                    "the measurements and motion noise leave the system too poorly conditioned")
+            raise ValueError(f"the smoothing problem is numerically indeterminate: {hint}") from None
         self.error = float(graph.error(result))
-        marginals = gtsam.Marginals(graph, result)
         xyzw = np.array([result.atRot3(t).toQuaternion().coeffs() for t in range(T)])
         self.estimates = Q.canonical(xyzw[:, [3, 0, 1, 2]] / np.linalg.norm(xyzw, axis=1, keepdims=True))
         self.covariances = np.array([marginals.marginalCovariance(t) for t in range(T)])

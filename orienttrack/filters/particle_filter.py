@@ -53,7 +53,7 @@ import numpy as np
 
 from .. import quaternion as Q
 from ..grids import _pool as _threads
-from .._validation import as_finite_array, as_positive_int, as_rng
+from .._validation import as_finite_array, as_positive_int, as_real_number, as_rng
 from ..distributions.base import Distribution
 from ..distributions.bingham import IsotropicBingham
 from ..distributions.particles import Particles
@@ -413,13 +413,10 @@ class ParticleFilter(Filter):
         if resampler not in RESAMPLERS:
             raise ValueError(f"resampler must be one of {sorted(RESAMPLERS)}, got {resampler!r}")
         self.resampler = resampler
-        if not (isinstance(ess_threshold, (int, float)) and 0.0 <= ess_threshold <= 1.0):
-            raise ValueError(f"ess_threshold must be a number in [0, 1], got {ess_threshold!r}")
-        self.ess_threshold = float(ess_threshold)
-        if not (isinstance(roughening, (int, float)) and math.isfinite(roughening) and roughening >= 0):
-            raise ValueError(f"roughening must be a finite number >= 0, got {roughening!r}")
-        self.roughening = float(roughening)
-        self.bandwidth = bandwidth
+        self.ess_threshold = as_real_number(ess_threshold, "ess_threshold", minimum=0.0, maximum=1.0)
+        self.roughening = as_real_number(roughening, "roughening", minimum=0.0)
+        self.bandwidth = (None if bandwidth is None
+                          else as_real_number(bandwidth, "bandwidth", minimum=0.0, strict=True))
         self.rng = as_rng(rng)
         self.n_resamples = 0
         if prior is None:

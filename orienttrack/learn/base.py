@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 from .._files import load_torch, parse_json
+from .._validation import as_positive_int, as_real_number
 from ..errors import FormatError
 from .record import EstimatorInputs
 
@@ -266,16 +267,10 @@ class TorchEstimator(Estimator):
 
     def __init__(self, lr: float = 1e-3, weight_decay: float = 0.0, batch_size: int = 64, patience: int = 10):
         super().__init__()
-        if not lr > 0:
-            raise ValueError(f"lr must be positive, got {lr}")
-        if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
-            raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
-        if isinstance(patience, bool) or not isinstance(patience, (int, np.integer)) or patience < 1:
-            raise ValueError(f"patience must be a positive integer, got {patience!r}")
-        self.lr = float(lr)
-        self.weight_decay = float(weight_decay)
-        self.batch_size = int(batch_size)
-        self.patience = int(patience)
+        self.lr = as_real_number(lr, "lr", minimum=0.0, strict=True)
+        self.weight_decay = as_real_number(weight_decay, "weight_decay", minimum=0.0)
+        self.batch_size = as_positive_int(batch_size, "batch_size")
+        self.patience = as_positive_int(patience, "patience")
         self.net: torch.nn.Module | None = None
         self._feat_mean = None
         self._feat_std = None

@@ -28,6 +28,7 @@ import torch
 from scipy.special import logsumexp
 from scipy.stats import qmc
 
+from .._validation import as_real_number
 from ..distributions.base import LOG_UNIFORM_DENSITY
 from ..distributions.bingham import Bingham, IsotropicBingham
 from ..distributions.mixture import Mixture
@@ -179,11 +180,9 @@ class FixedIsotropicBingham(_SharedKappaEstimator):
         super().__init__()
         self.log10_range = (float(log10_range[0]), float(log10_range[1]))
         self.search_m = int(search_m)
-        self.kappa = None if kappa is None else float(kappa)
+        self.kappa = None if kappa is None else as_real_number(kappa, "kappa", minimum=0.0)
         self._fixed_kappa = self.kappa is not None
-        if self.kappa is not None:
-            if not (math.isfinite(self.kappa) and self.kappa >= 0):
-                raise ValueError(f"kappa must be finite and >= 0, got {kappa}")
+        if self._fixed_kappa:
             self._fitted = True
 
     def _config(self):

@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from .. import quaternion as Q
-from .._validation import as_positive_int, as_rng
+from .._validation import as_positive_int, as_real_number, as_rng
 from .record import EstimatorInputs, GridFeatures
 
 __all__ = ["SyntheticFeatures", "sample_isotropic_bingham"]
@@ -127,17 +127,15 @@ class SyntheticFeatures:
                  kappa_hard: float = 10.0, symmetry=None, feature_noise: float = 0.0, n_hypotheses: int = 4,
                  n_dropout: int = 50, dropout_factor: float = 4.0, seed: int = 0, n_continuous: int = 36):
         self.n_features = as_positive_int(n_features, "n_features")
-        if not (bandwidth > 0 and kappa_easy >= 0 and kappa_hard >= 0 and feature_noise >= 0 and dropout_factor > 0):
-            raise ValueError("bandwidth and dropout_factor must be positive; kappas and feature_noise >= 0")
-        self.bandwidth = float(bandwidth)
-        self.kappa_easy = float(kappa_easy)
-        self.kappa_hard = float(kappa_hard)
+        self.bandwidth = as_real_number(bandwidth, "bandwidth", minimum=0.0, strict=True)
+        self.kappa_easy = as_real_number(kappa_easy, "kappa_easy", minimum=0.0)
+        self.kappa_hard = as_real_number(kappa_hard, "kappa_hard", minimum=0.0)
         self.elements = _symmetry_elements(symmetry, as_positive_int(n_continuous, "n_continuous"))
         self.symmetry = symmetry
-        self.feature_noise = float(feature_noise)
+        self.feature_noise = as_real_number(feature_noise, "feature_noise", minimum=0.0)
         self.n_hypotheses = as_positive_int(n_hypotheses, "n_hypotheses")
         self.n_dropout = as_positive_int(n_dropout, "n_dropout")
-        self.dropout_factor = float(dropout_factor)
+        self.dropout_factor = as_real_number(dropout_factor, "dropout_factor", minimum=0.0, strict=True)
         r = np.random.default_rng(seed)
         self._W = r.normal(0.0, self.bandwidth, (self.n_features, 9))
         self._b = r.uniform(0.0, 2 * math.pi, self.n_features)

@@ -231,3 +231,46 @@ def test_from_dict_errors_are_format_errors():
                 {"kind": "bingham", "state": {"M": {"__array__": [["a"]], "dtype": "object"}, "Z": [0, 0, 0, 0]}}]:
         with pytest.raises(FormatError, match="dict"):
             from_dict(bad)
+
+
+# ------------------------------------------------------- shared behaviour
+def _one_of_each():
+    ib = IsotropicBingham(Q.from_rotvec([0.1, 0.2, 0.3]), 20.0)
+    return [
+        Uniform(),
+        Bingham(np.eye(4), [-5.0, -2.0, -1.0, 0.0]),
+        ib,
+        Mixture([ib, Uniform()], [0.7, 0.3]),
+        GridHistogram.from_distribution(ib, so3_grid(1)),
+        Particles(ib.sample(50, rng=1)),
+    ]
+
+
+@pytest.mark.parametrize("dist", _one_of_each(), ids=lambda d: type(d).__name__)
+def test_sample_zero_is_empty_and_bad_counts_are_refused(dist):
+    out = dist.sample(0, rng=1)
+    assert out.shape == (0, 4) and out.dtype == np.float64
+    for bad, err in [(-1, ValueError), (1.5, TypeError), ("3", TypeError), (True, TypeError), (None, TypeError)]:
+        with pytest.raises(err, match="n"):
+            dist.sample(bad, rng=1)
+
+
+def test_weights_whose_sum_overflows_normalise_correctly():
+    q = Q.random(2, rng=5)
+    p = Particles(q, [1e308, 1e308])
+    np.testing.assert_array_equal(p.weights, [0.5, 0.5])
+    assert np.all(np.isfinite(p.log_prob(q)))
+    ib = [IsotropicBingham(x, 10.0) for x in q]
+    m = Mixture(ib, [1e308, 1e308])
+    np.testing.assert_array_equal(m.weights, [0.5, 0.5])
+    assert np.all(np.isfinite(m.log_prob(q)))
+    g = so3_grid(0)
+    h = GridHistogram(g, np.full(len(g), 1e308))
+    np.testing.assert_allclose(h.probabilities, 1.0 / len(g), rtol=1e-15)
+
+
+@pytest.mark.parametrize("kappa, err", [("5", TypeError), (True, TypeError), (1j, TypeError), (None, TypeError),
+                                        (np.nan, ValueError), (np.inf, ValueError), (-1.0, ValueError)])
+def test_isotropic_bingham_kappa_must_be_a_real_number(kappa, err):
+    with pytest.raises(err, match="kappa must be"):
+        IsotropicBingham(Q.identity(), kappa)

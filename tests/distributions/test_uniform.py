@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from orienttrack import quaternion as Q
 from orienttrack.distributions.base import LOG_UNIFORM_DENSITY, UNIFORM_DENSITY
@@ -28,3 +29,14 @@ def test_uniform_samples_and_algebra(tmp_path):
     from orienttrack.distributions.base import load
 
     assert load(u.save(tmp_path / "u.npz")) == u
+
+
+def test_rotate_validates_its_arguments_although_the_result_is_unchanged():
+    u = Uniform()
+    with pytest.raises(ValueError, match="left must be finite"):
+        u.rotate(left=[np.nan] * 4, right="abc")
+    with pytest.raises(TypeError, match="right must be a numeric array"):
+        u.rotate(right="abc")
+    with pytest.raises(ValueError, match="left must be a single rotation"):
+        u.rotate(left=np.tile([1.0, 0, 0, 0], (2, 1)))
+    assert u.rotate([0.0, 1.0, 0.0, 0.0]) == u

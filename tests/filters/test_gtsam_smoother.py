@@ -120,3 +120,25 @@ def test_bad_input():
         sm.smooth([IsotropicBingham(Q.identity(), 1.0)], initial=np.tile(Q.identity(), (2, 1)))
     with pytest.raises(TypeError, match=r"measurements\[0\] \(str\)|measurements\[0\] must be a Distribution"):
         sm.smooth(["z"])
+
+
+def test_no_noise_and_a_missing_frame_gives_a_clear_error():
+    ib = IsotropicBingham(Q.identity(), 100.0)
+    with pytest.raises(ValueError, match="numerically indeterminate: noise=None"):
+        GtsamSmoother().smooth([ib, None, ib])
+    # with a motion noise the same gap is bridged
+    out = GtsamSmoother(noise=IsotropicBingham(Q.identity(), 1e4)).smooth([ib, None, ib])
+    assert len(out) == 3
+
+
+@pytest.mark.parametrize("kwargs, err, match", [
+    ({"robust_scale": np.inf}, ValueError, "robust_scale must be a finite number"),
+    ({"robust_scale": -1.0}, ValueError, "robust_scale must be > 0"),
+    ({"robust_scale": "2"}, TypeError, "robust_scale must be a real number"),
+    ({"robust_scale": True}, TypeError, "robust_scale must be a real number"),
+    ({"max_iterations": 2.5}, TypeError, "max_iterations must be a positive integer"),
+    ({"full": "yes"}, TypeError, "full must be a bool"),
+])
+def test_bad_settings(kwargs, err, match):
+    with pytest.raises(err, match=match):
+        GtsamSmoother(**kwargs)

@@ -155,10 +155,18 @@ def test_missing_frame_is_a_pure_predict():
 def test_bad_input():
     with pytest.raises(ValueError, match="resampler must be one of"):
         ParticleFilter(resampler="best")
-    with pytest.raises(ValueError, match="ess_threshold must be a number in"):
+    with pytest.raises(ValueError, match="ess_threshold must be <= 1"):
         ParticleFilter(ess_threshold=2)
-    with pytest.raises(ValueError, match="roughening must be a finite number"):
+    with pytest.raises(ValueError, match="roughening must be >= 0"):
         ParticleFilter(roughening=-1)
+    for bad, err in [(-1, ValueError), (0, ValueError), (np.nan, ValueError), (np.inf, ValueError),
+                     ("5", TypeError), (True, TypeError), (1j, TypeError)]:
+        with pytest.raises(err, match="bandwidth must be"):
+            ParticleFilter(bandwidth=bad)
+        with pytest.raises(err, match="roughening must be"):
+            ParticleFilter(roughening=bad if bad not in (0,) else -1)
+    with pytest.raises(TypeError, match="ess_threshold must be a real number"):
+        ParticleFilter(ess_threshold=True)
     with pytest.raises(ValueError, match="n_particles must be a positive integer"):
         ParticleFilter(n_particles=0)
     with pytest.raises(TypeError, match="rng must be None"):

@@ -144,3 +144,17 @@ def test_corrupt_estimator_files_raise_format_error(frames, tmp_path):
     with pytest.raises(FileNotFoundError):
         load_estimator(tmp_path / "absent.pt")
     assert isinstance(load_estimator(good), IsotropicBinghamRegression)
+
+
+@pytest.mark.parametrize("kwargs, err, match", [
+    ({"weight_decay": -1.0}, ValueError, "weight_decay must be >= 0"),
+    ({"weight_decay": float("nan")}, ValueError, "weight_decay must be a finite number"),
+    ({"weight_decay": "0"}, TypeError, "weight_decay must be a real number"),
+    ({"lr": 0.0}, ValueError, "lr must be > 0"),
+    ({"lr": True}, TypeError, "lr must be a real number"),
+    ({"batch_size": True}, TypeError, "batch_size must be a positive integer"),
+    ({"patience": 0}, ValueError, "patience must be a positive integer"),
+])
+def test_training_settings_are_validated(kwargs, err, match):
+    with pytest.raises(err, match=match):
+        IsotropicBinghamRegression(**kwargs)
