@@ -16,26 +16,50 @@ import argparse
 import importlib
 import sys
 
+from ._cli_args import (
+    Parser,
+    UsageError,
+    add_validator,
+    check_cache_writable,
+    int_at_least,
+    names_of,
+    output_folder,
+    report_usage_error,
+    run_validators,
+)
+
 __all__ = ["build_parser", "main"]
 
+_positive_int = int_at_least(1)
+_seed = int_at_least(0, 2**63 - 1)
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
+
+def _object_names():
+    from .data.objects import OBJECTS
+
+    return OBJECTS
+
+
+def _method_names():
+    from .experiments.components import PAPER_METHODS
+
+    return [m.key for m in PAPER_METHODS]
+
+
+def _filter_names():
+    from .experiments.components import FILTERS
+
+    return [f.key for f in FILTERS]
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seed", type=int, default=0, help="random seed of data, training and evaluation (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="random seed of data, training and evaluation (default 0)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on standard error")
     p.add_argument("--no-cache", action="store_true",
                    help="regenerate data and retrain the base estimator instead of reusing cached ones")
     p.add_argument("--threads", type=_positive_int, default=1,
                    help="torch threads (default 1: fastest when the cores are shared with other work)")
+    add_validator(p, check_cache_writable)
 
 
 def _cmd_demo(args) -> int:
@@ -87,17 +111,19 @@ def _mount_data_commands(sub) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``orienttrack`` command."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="orienttrack",
         description="Probabilistic orientation estimation and tracking on SO(3).",
     )
     sub = parser.add_subparsers(dest="command", metavar="command")
+    objects = names_of(_object_names)
 
     p = sub.add_parser("demo", help="render, estimate and track a symmetric and a non-symmetric object",
                        description="Render short videos of a non-symmetric (box) and a symmetric (block) "
                                    "object, estimate per-frame orientation distributions with learned "
                                    "estimators, track them with the filters, print a table and write figures.")
-    p.add_argument("--out", default="orienttrack-demo", help="output folder (default ./orienttrack-demo)")
+    p.add_argument("--out", type=output_folder, default="orienttrack-demo",
+                   help="output folder (default ./orienttrack-demo)")
     p.add_argument("--frames", type=_positive_int, default=None, help="frames per video (default 60; 8 with --tiny)")
     p.add_argument("--tiny", action="store_true", help="a seconds-long smoke run with tiny data and models")
     _add_common(p)
@@ -110,8 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
     size = p.add_mutually_exclusive_group()
     size.add_argument("--quick", action="store_true", help="the quick profile (under 10 minutes on 2 cores)")
     size.add_argument("--tiny", action="store_true", help="a smoke run of the pipeline (numbers are meaningless)")
-    p.add_argument("--out", default=None, help="report folder (default ./orienttrack-report[-quick])")
-    p.add_argument("--objects", nargs="+", default=None, metavar="NAME",
+    p.add_argument("--out", type=output_folder, default=None, help="report folder (default ./orienttrack-report[-quick])")
+    p.add_argument("--objects", nargs="+", default=None, metavar="NAME", choices=objects,
                    help="objects to evaluate (default: the profile's non-symmetric and symmetric objects)")
     _add_common(p)
     p.set_defaults(func=_cmd_reproduce)
@@ -119,13 +145,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("track", help="run the filters over one rendered video",
                        description="Per-frame distributions of a learned estimator fused by each filter over "
                                    "a rendered video: per-frame vs filtered error, log-likelihood, calibration.")
-    p.add_argument("--object", default="box", help="object name (default box)")
+    p.add_argument("--object", default="box", choices=objects, metavar="NAME", help="object name (default box)")
     p.add_argument("--frames", type=_positive_int, default=None, help="video length (default 100)")
-    p.add_argument("--method", default=None,
-                   help="per-frame estimator: bingham_regression or comparison (default: by the object's symmetry)")
-    p.add_argument("--filters", nargs="+", default=None, metavar="NAME",
+    p.add_argument("--method", default=None, choices=names_of(_method_names), metavar="NAME",
+                   help="per-frame estimator, e.g. bingham_regression or comparison (default: by the object's symmetry)")
+    p.add_argument("--filters", nargs="+", default=None, metavar="NAME", choices=names_of(_filter_names),
                    help="filters to run: bingham histogram particle (default all)")
-    p.add_argument("--out", default=None, help="output folder (default ./orienttrack-track-<object>)")
+    p.add_argument("--out", type=output_folder, default=None, help="output folder (default ./orienttrack-track-<object>)")
     p.add_argument("--tiny", action="store_true", help="a seconds-long smoke run")
     _add_common(p)
     p.set_defaults(func=_cmd_track)
@@ -145,20 +171,33 @@ def main(argv=None) -> int:
     Returns
     -------
     int
-        Exit status: 0 on success, 2 on a usage error or a missing part of the library.
+        Exit status: 0 on success; 2 on a usage error (one line on standard error, before any
+        work is done) or a missing part of the library; 1 when the work itself fails on a
+        file or folder (one line naming it).
     """
+    from .errors import FormatError
     from .experiments.components import MissingComponentError
 
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2, already printed)
+        return int(exc.code or 0)
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 2
+    prog = f"orienttrack {args.command}"
+    try:
+        run_validators(args)
+    except UsageError as exc:
+        return report_usage_error(prog, str(exc))
     try:
         return int(args.func(args) or 0)
     except MissingComponentError as exc:
-        print(f"orienttrack: error: {exc}", file=sys.stderr)
-        return 2
+        return report_usage_error("orienttrack", str(exc))
+    except (FormatError, OSError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("orienttrack: interrupted", file=sys.stderr)
         return 130

@@ -76,3 +76,107 @@ def test_tiny_track_command(tmp_path, monkeypatch, capsys):
     assert cli.main(["track", "--object", "block", "--tiny", "--out", str(out), "--quiet"]) == 0
     assert "| block | comparison |" in capsys.readouterr().out
     assert (out / "figures" / "tracking-block.png").exists()
+
+
+# ------------------------------------------------------------ bad arguments
+_BAD_ARGUMENTS = [
+    # track
+    (["track", "--object", "nosuch"], "--object: invalid choice: 'nosuch'"),
+    (["track", "--method", "nosuch"], "--method: invalid choice: 'nosuch'"),
+    (["track", "--filters", "nosuch"], "--filters: invalid choice: 'nosuch'"),
+    (["track", "--filters", "bingham", "nosuch"], "--filters: invalid choice: 'nosuch'"),
+    (["track", "--frames", "0"], "--frames: expected an integer >= 1, got 0"),
+    (["track", "--frames", "-3"], "--frames: expected an integer >= 1"),
+    (["track", "--frames", "ten"], "--frames: expected an integer, got 'ten'"),
+    (["track", "--seed", "-1"], "--seed: expected an integer from 0"),
+    (["track", "--seed", "1.5"], "--seed: expected an integer"),
+    (["track", "--threads", "0"], "--threads: expected an integer >= 1"),
+    (["track", "--out", "{file}"], "exists and is not a folder"),
+    (["track", "--out", "{file}/sub"], "is not a folder"),
+    (["track", "--tiny", "--bogus"], "unrecognized arguments: --bogus"),
+    # demo
+    (["demo", "--frames", "0"], "--frames: expected an integer >= 1"),
+    (["demo", "--frames", "abc"], "--frames: expected an integer"),
+    (["demo", "--out", "{file}"], "exists and is not a folder"),
+    (["demo", "--seed", "-1"], "--seed"),
+    (["demo", "--threads", "x"], "--threads"),
+    # reproduce
+    (["reproduce", "--objects", "nosuch"], "--objects: invalid choice: 'nosuch'"),
+    (["reproduce", "--objects", "box", "nosuch"], "--objects: invalid choice: 'nosuch'"),
+    (["reproduce", "--quick", "--tiny"], "not allowed with argument"),
+    (["reproduce", "--out", "{file}"], "exists and is not a folder"),
+    (["reproduce", "--seed", "x"], "--seed"),
+    (["reproduce", "--threads", "-1"], "--threads"),
+    # data
+    (["data", "generate", "nosuch"], "unknown object 'nosuch'"),
+    (["data", "generate", "mug", "--n", "-5"], "--n: expected an integer >= 1, got -5"),
+    (["data", "generate", "mug", "--n", "0"], "--n: expected an integer >= 1"),
+    (["data", "generate", "mug", "--size", "0"], "--size: expected an integer from 8 to 2048, got 0"),
+    (["data", "generate", "mug", "--size", "7"], "--size"),
+    (["data", "generate", "mug", "--size", "100000"], "--size"),
+    (["data", "generate", "mug", "--grid-level", "99"], "--grid-level: expected an integer from 0 to 6"),
+    (["data", "generate", "mug", "--grid-level", "-1"], "--grid-level"),
+    (["data", "generate", "mug", "--kind", "grid", "--grid-level", "6"], "--grid-level must be from 0 to 5 for the so3"),
+    (["data", "generate", "mug", "--orientations", "stratified", "--grid-level", "6"], "from 0 to 5 for the so3"),
+    (["data", "generate", "mug", "--grid", "nosuch"], "--grid: invalid choice"),
+    (["data", "generate", "mug", "--kind", "nosuch"], "--kind: invalid choice"),
+    (["data", "generate", "mug", "--frames", "0"], "--frames"),
+    (["data", "generate", "mug", "--occlusions", "-1"], "--occlusions: expected an integer >= 0"),
+    (["data", "generate", "mug", "--orientations", "nosuch"], "--orientations: invalid choice"),
+    (["data", "generate", "mug", "--backend", "nosuch"], "--backend: invalid choice"),
+    (["data", "generate", "mug", "--seed", "-1"], "--seed"),
+    (["data", "generate"], "the following arguments are required: object"),
+    (["data", "clear", "--kind", "nosuch"], "--kind: invalid choice"),
+    (["data", "clear", "--object", "nosuch"], "--object: invalid choice"),
+    (["data"], "the following arguments are required"),
+    (["nosuch"], "invalid choice: 'nosuch'"),
+]
+
+
+@pytest.fixture
+def no_work(monkeypatch, tmp_path):
+    """Make every command's work fail loudly, so a test shows nothing started."""
+    from orienttrack import data
+    from orienttrack.experiments import demo, reproduce, tracking
+
+    def started(*args, **kwargs):
+        raise AssertionError("work started before the arguments were validated")
+
+    for module, name in [(demo, "run_demo"), (reproduce, "run_reproduce"), (tracking, "run_track"),
+                         (data, "make_dataset"), (data, "make_video"), (data, "render_grid")]:
+        monkeypatch.setattr(module, name, started)
+    monkeypatch.setenv("ORIENTTRACK_CACHE", str(tmp_path / "cache"))
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    return blocker
+
+
+@pytest.mark.parametrize("argv, message", _BAD_ARGUMENTS, ids=lambda a: " ".join(a) if isinstance(a, list) else "")
+def test_bad_arguments_give_one_line_and_exit_2_before_any_work(no_work, capsys, argv, message):
+    argv = [a.replace("{file}", str(no_work)) for a in argv]
+    assert cli.main(argv) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert "Traceback" not in err and len(err.splitlines()) == 1, err
+    assert "error:" in err and message in err, err
+
+
+@pytest.mark.parametrize("argv", [["track", "--tiny"], ["demo", "--tiny"], ["reproduce", "--tiny"],
+                                  ["data", "generate", "mug", "--n", "2"]])
+def test_unwritable_cache_is_a_usage_error(no_work, capsys, monkeypatch, argv):
+    monkeypatch.setenv("ORIENTTRACK_CACHE", str(no_work / "sub"))
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "cannot write the data cache (ORIENTTRACK_CACHE=" in err, err
+    if argv[0] != "data":  # --no-cache needs no cache folder: the work starts
+        with pytest.raises(AssertionError, match="work started"):
+            cli.main(argv + ["--no-cache"])
+
+
+def test_bad_arguments_through_python_dash_m(tmp_path):
+    env = {**__import__("os").environ, "ORIENTTRACK_CACHE": str(tmp_path / "c")}
+    for argv in (["track", "--filters", "nosuch"], ["data", "generate", "mug", "--n", "-5"]):
+        out = subprocess.run([sys.executable, "-m", "orienttrack", *argv], capture_output=True, text=True,
+                             timeout=120, env=env)
+        assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr
+        assert "Traceback" not in out.stderr

@@ -10,18 +10,49 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .._cli_args import (
+    Parser,
+    UsageError,
+    add_validator,
+    check_cache_writable,
+    int_at_least,
+    names_of,
+    report_usage_error,
+    run_validators,
+)
+
 __all__ = ["add_data_commands", "main"]
+
+#: Largest level of each grid family (what :func:`orienttrack.grids.so3_grid` and
+#: :func:`~orienttrack.grids.healpix_so3_grid` accept).
+_GRID_LEVELS = {"so3": 5, "healpix": 6}
+#: Image sides the renderer accepts, in pixels.
+_MIN_SIZE, _MAX_SIZE = 8, 2048
+
+
+def _object_names():
+    from .objects import OBJECTS
+
+    return OBJECTS
+
+
+def _check_generate(args) -> None:
+    """Validator of ``data generate``: object names and the grid level for the chosen grid."""
+    known = names_of(_object_names) or []
+    unknown = [n for n in args.object if n != "all" and n not in known]
+    if unknown:
+        raise UsageError(f"unknown object {unknown[0]!r}; known: {', '.join(known)} or all")
+    top = _GRID_LEVELS[args.grid]
+    uses_grid = args.kind == "grid" or (args.kind == "dataset" and args.orientations == "stratified")
+    if uses_grid and args.grid_level > top:
+        raise UsageError(f"--grid-level must be from 0 to {top} for the {args.grid} grid, got {args.grid_level}")
 
 
 def _generate(args) -> int:
     from . import cache, make_dataset, make_video, render_grid
     from .objects import OBJECTS
 
-    names = list(OBJECTS) if args.object == ["all"] else args.object
-    for name in names:
-        if name not in OBJECTS:
-            print(f"error: unknown object {name!r}; known: {', '.join(OBJECTS)}", file=sys.stderr)
-            return 2
+    names = list(OBJECTS) if "all" in args.object else args.object
     progress = not args.no_progress
     for name in names:
         if args.kind == "dataset":
@@ -100,18 +131,22 @@ def add_data_commands(subparsers) -> argparse.ArgumentParser:
     g = sub.add_parser("generate", help="render and cache datasets, grid renders or videos")
     g.add_argument("object", nargs="+", help="object names, or 'all'")
     g.add_argument("--kind", choices=("dataset", "grid", "video"), default="dataset")
-    g.add_argument("--n", type=int, default=1000, help="images in a dataset (default 1000)")
-    g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--size", type=int, default=64, help="image side in pixels (default 64)")
+    g.add_argument("--n", type=int_at_least(1), default=1000, help="images in a dataset (default 1000)")
+    g.add_argument("--seed", type=int_at_least(0, 2**63 - 1), default=0)
+    g.add_argument("--size", type=int_at_least(_MIN_SIZE, _MAX_SIZE), default=64,
+                   help=f"image side in pixels, {_MIN_SIZE} to {_MAX_SIZE} (default 64)")
     g.add_argument("--orientations", choices=("uniform", "stratified"), default="uniform")
-    g.add_argument("--grid", choices=("so3", "healpix"), default="so3")
-    g.add_argument("--grid-level", type=int, default=1)
-    g.add_argument("--frames", type=int, default=100, help="frames in a video (default 100)")
-    g.add_argument("--occlusions", type=int, default=1, help="occlusion events in a video")
+    g.add_argument("--grid", choices=tuple(_GRID_LEVELS), default="so3")
+    g.add_argument("--grid-level", type=int_at_least(0, max(_GRID_LEVELS.values())), default=1,
+                   help="grid level (so3: 0-5, healpix: 0-6; default 1)")
+    g.add_argument("--frames", type=int_at_least(1), default=100, help="frames in a video (default 100)")
+    g.add_argument("--occlusions", type=int_at_least(0), default=1, help="occlusion events in a video")
     g.add_argument("--clean", action="store_true", help="plain background, no clutter/occlusion/noise")
     g.add_argument("--backend", choices=("auto", "gl", "numpy"), default="auto")
     g.add_argument("--no-progress", action="store_true")
     g.set_defaults(func=_generate)
+    add_validator(g, _check_generate)
+    add_validator(g, check_cache_writable)
 
     i = sub.add_parser("info", help="show the cache contents (or the objects)")
     i.add_argument("--objects", action="store_true", help="list the registered objects instead")
@@ -119,7 +154,7 @@ def add_data_commands(subparsers) -> argparse.ArgumentParser:
 
     c = sub.add_parser("clear", help="delete cache entries")
     c.add_argument("--kind", choices=("dataset", "grid", "video"))
-    c.add_argument("--object")
+    c.add_argument("--object", choices=names_of(_object_names), metavar="NAME")
     c.add_argument("--yes", action="store_true", help="really delete")
     c.set_defaults(func=_clear)
     return p
@@ -127,11 +162,17 @@ def add_data_commands(subparsers) -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Run ``data ...`` commands standalone (``python -m orienttrack.data.cli data info``)."""
-    parser = argparse.ArgumentParser(prog="orienttrack")
+    parser = Parser(prog="orienttrack")
     sub = parser.add_subparsers(dest="command")
     sub.required = True
     add_data_commands(sub)
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+        run_validators(args)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    except UsageError as exc:
+        return report_usage_error("orienttrack data", str(exc))
     return int(args.func(args))
 
 
