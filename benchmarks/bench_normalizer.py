@@ -29,9 +29,13 @@ os.environ.setdefault("PYRECEST_BACKEND", "numpy")
 import mpmath as mp  # noqa: E402
 import numpy as np  # noqa: E402
 
+from orienttrack.distributions import normalizer as _normalizer  # noqa: E402
 from orienttrack.distributions.bingham_sampling import sample_bingham  # noqa: E402
-from orienttrack.distributions.concentration_fit import fit_bingham_concentrations  # noqa: E402
-from orienttrack.distributions.normalizer import bingham_log_normalizer, bingham_moments  # noqa: E402
+from orienttrack.distributions.normalizer import (  # noqa: E402
+    bingham_log_normalizer,
+    bingham_moments,
+    fit_bingham_concentrations,
+)
 
 try:
     from pyrecest.distributions import BinghamDistribution
@@ -141,6 +145,11 @@ def main():
     z1 = np.array([-30.0, -10.0, -2.0, 0.0])
     t_ours = median_time(lambda: bingham_log_normalizer(z1), 15, 200)
 
+    def cold():  # the first call in a bucket of Z builds its quadrature rule
+        _normalizer._one_rule.cache_clear()
+        bingham_log_normalizer(z1)
+
+    t_cold = median_time(cold, 15, 50)
     t_ours_m = median_time(lambda: bingham_moments(z1), 15, 200)
     Zbatch = np.concatenate([np.zeros((100_000, 1)), -(10.0 ** rng.uniform(-2, 5, size=(100_000, 3)))], axis=1)
     t_batch = median_time(lambda: bingham_log_normalizer(Zbatch), 5)
@@ -152,6 +161,8 @@ def main():
         zt = tuple(np.sort(z1))
         t_pr = median_time(lambda: _pr_F_dF(zt), 15, 5)
         print(f"| log F, one Z | {fmt_t(t_ours)} | {fmt_t(t_pr)} (F and dF together, uncached) | {t_pr / t_ours:.0f}x |")
+        print(f"| log F, one Z, its quadrature rule not cached (first call in a bucket of Z) | {fmt_t(t_cold)} | "
+              f"{fmt_t(t_pr)} | {t_pr / t_cold:.0f}x |")
         print(f"| log F and moments, one Z | {fmt_t(t_ours_m)} | {fmt_t(t_pr)} | {t_pr / t_ours_m:.0f}x |")
         # one call per Z over the accuracy spread (those pyrecest can evaluate), medians over Z
         spread = [z for z, v in zip(cases, pr) if np.isfinite(v)]

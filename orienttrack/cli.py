@@ -32,6 +32,8 @@ __all__ = ["build_parser", "main"]
 
 _positive_int = int_at_least(1)
 _seed = int_at_least(0, 2**63 - 1)
+_video_count = int_at_least(1, 100)
+_frame_count = int_at_least(2)
 
 
 def _object_names():
@@ -82,9 +84,9 @@ def _cmd_reproduce(args) -> int:
 def _cmd_track(args) -> int:
     from .experiments import tracking
 
-    tracking.run_track(obj=args.object, frames=args.frames, out=args.out, method=args.method,
+    tracking.run_track(obj=args.object, videos=args.videos, frames=args.frames, out=args.out, method=args.method,
                        filters=args.filters, tiny=args.tiny, seed=args.seed, progress=not args.quiet,
-                       cache=not args.no_cache, threads=args.threads)
+                       cache=not args.no_cache, threads=args.threads, validation_videos=args.validation_videos)
     return 0
 
 
@@ -142,11 +144,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_cmd_reproduce)
 
-    p = sub.add_parser("track", help="run the filters over one rendered video",
-                       description="Per-frame distributions of a learned estimator fused by each filter over "
-                                   "a rendered video: per-frame vs filtered error, log-likelihood, calibration.")
+    p = sub.add_parser("track", help="run the filters over many held-out rendered videos",
+                       description="Per-frame distributions of a learned estimator fused by each filter (no "
+                                   "motion knowledge, a simulated gyro, the true motion) over N held-out rendered "
+                                   "videos, settings fitted on validation videos; writes results.json with the "
+                                   "mean and standard error over videos of every metric.")
     p.add_argument("--object", default="box", choices=objects, metavar="NAME", help="object name (default box)")
-    p.add_argument("--frames", type=_positive_int, default=None, help="video length (default 100)")
+    p.add_argument("--videos", type=_video_count, default=3,
+                   help="held-out videos evaluated (default 3, at most 100)")
+    p.add_argument("--validation-videos", type=_video_count, default=3,
+                   help="validation videos the settings are fitted on (default 3, at most 100)")
+    p.add_argument("--frames", type=_frame_count, default=None, help="frames per video (default 100; 8 with --tiny)")
     p.add_argument("--method", default=None, choices=names_of(_method_names), metavar="NAME",
                    help="per-frame estimator, e.g. bingham_regression or comparison (default: by the object's symmetry)")
     p.add_argument("--filters", nargs="+", default=None, metavar="NAME", choices=names_of(_filter_names),

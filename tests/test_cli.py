@@ -50,13 +50,13 @@ def test_tiny_demo_writes_outputs_and_prints_the_table(tmp_path, monkeypatch, ca
     out = tmp_path / "demo"
     assert cli.main(["demo", "--tiny", "--frames", "5", "--out", str(out), "--quiet"]) == 0
     printed = capsys.readouterr().out
-    assert "| object | estimate | mean err (deg)" in printed
-    assert "| box | bingham_regression |" in printed and "| block | comparison |" in printed
-    for name in ("heatmap-box.png", "heatmap-block.png", "tracking-box.png", "tracking-block.png"):
+    assert "| object | estimate | causal | motion | mean err (deg)" in printed
+    assert "| box | per-frame |" in printed and "| block | per-frame |" in printed
+    for name in ("beliefs-box.png", "beliefs-block.png", "tracking-box.png", "tracking-block.png"):
         assert (out / "figures" / name).stat().st_size > 0
     res = json.loads((out / "results.json").read_text())
     assert res["tiny"] and res["frames"] == 5
-    assert set(res["objects"]["block"]["summary"]) >= {"per-frame", "bingham", "histogram", "particle"}
+    assert [r["name"] for r in res["objects"]["block"]["rows"]][:2] == ["per-frame", "histogram"]
     assert "Tiny run" in (out / "report.md").read_text()
 
 
@@ -66,16 +66,23 @@ def test_full_demo_runs(tmp_path, monkeypatch):
     res = cli.main(["demo", "--out", str(tmp_path / "demo"), "--quiet"])
     assert res == 0
     data = json.loads((tmp_path / "demo" / "results.json").read_text())
-    assert data["frames"] == 60 and not data["tiny"]
+    assert data["frames"] == 60 and not data["tiny"] and data["videos"] >= 3
 
 
-@pytest.mark.slow
-def test_tiny_track_command(tmp_path, monkeypatch, capsys):
+def test_tiny_track_command_writes_the_rows(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("ORIENTTRACK_CACHE", str(tmp_path / "cache"))
     out = tmp_path / "track"
-    assert cli.main(["track", "--object", "block", "--tiny", "--out", str(out), "--quiet"]) == 0
-    assert "| block | comparison |" in capsys.readouterr().out
-    assert (out / "figures" / "tracking-block.png").exists()
+    assert cli.main(["track", "--object", "box", "--tiny", "--videos", "2", "--validation-videos", "2",
+                     "--frames", "5", "--filters", "bingham", "--seed", "3", "--out", str(out), "--quiet"]) == 0
+    assert "| box | per-frame |" in capsys.readouterr().out
+    res = json.loads((out / "results.json").read_text())
+    assert [r["name"] for r in res["rows"]] == ["per-frame", "bingham", "bingham gyro", "bingham true"]
+    keys = {"name", "causal", "motion"} | {m for m in ("mean_error_deg", "median_error_deg", "mean_log_likelihood",
+                                                         "hdr_50", "hdr_90", "lag_frames")}
+    for r in res["rows"]:
+        assert keys <= set(r) and all(k + "_se" in r for k in keys - {"name", "causal", "motion"})
+    assert res["videos"] == 2 and res["frames"] == 5 and res["seed"] == 3
+    assert (out / "figures" / "beliefs-box.png").exists() and (out / "figures" / "tracking-box.png").exists()
 
 
 # ------------------------------------------------------------ bad arguments
@@ -85,8 +92,11 @@ _BAD_ARGUMENTS = [
     (["track", "--method", "nosuch"], "--method: invalid choice: 'nosuch'"),
     (["track", "--filters", "nosuch"], "--filters: invalid choice: 'nosuch'"),
     (["track", "--filters", "bingham", "nosuch"], "--filters: invalid choice: 'nosuch'"),
-    (["track", "--frames", "0"], "--frames: expected an integer >= 1, got 0"),
-    (["track", "--frames", "-3"], "--frames: expected an integer >= 1"),
+    (["track", "--frames", "1"], "--frames: expected an integer >= 2, got 1"),
+    (["track", "--frames", "-3"], "--frames: expected an integer >= 2"),
+    (["track", "--videos", "0"], "--videos: expected an integer from 1 to 100, got 0"),
+    (["track", "--videos", "101"], "--videos: expected an integer from 1 to 100, got 101"),
+    (["track", "--validation-videos", "x"], "--validation-videos: expected an integer, got 'x'"),
     (["track", "--frames", "ten"], "--frames: expected an integer, got 'ten'"),
     (["track", "--seed", "-1"], "--seed: expected an integer from 0"),
     (["track", "--seed", "1.5"], "--seed: expected an integer"),

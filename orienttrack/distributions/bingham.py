@@ -6,17 +6,18 @@ import math
 import warnings
 
 import numpy as np
+from scipy.linalg.lapack import dsyevd
 
 from .. import quaternion as Q
 from .._validation import as_finite_array, as_real_array, as_real_number
 from .base import Distribution, as_rotation_or_identity, register
 from .bingham_sampling import sample_bingham
-from .concentration_fit import (
-    fit_bingham_concentrations,
+from .normalizer import (
+    bingham_log_normalizer,
+    bingham_moments,
+    fit_descending_one,
     fit_isotropic_concentration,
-    isotropic_concentration_from_small_moment,
 )
-from .normalizer import MAX_SPREAD, bingham_log_normalizer, bingham_moments
 
 __all__ = ["AmbiguousModeWarning", "Bingham", "IsotropicBingham", "compose_scatter", "scatter_matrix"]
 
@@ -65,8 +66,6 @@ def scatter_matrix(q, weights=None) -> np.ndarray:
     q = Q.as_quaternion(q, "samples")
     if q.ndim != 2:
         raise ValueError(f"samples must have shape (n, 4), got {q.shape}")
-    if len(q) == 0:
-        raise ValueError("samples must hold at least one quaternion, got shape (0, 4)")
     if weights is None:
         w = np.full(len(q), 1.0 / len(q))
     else:
@@ -263,19 +262,15 @@ class Bingham(Distribution):
 
         With another Bingham: the exact scatter matrix of the product refitted as a Bingham
         by maximum likelihood (second-moment matching; the product of two Binghams is not a
-        Bingham in general), its concentrations capped at
-        :data:`~orienttrack.distributions.concentration_fit.MAX_CONCENTRATION` (1e6). Two
-        isotropic Binghams give the isotropic Bingham with the exact moment orthogonal to its
-        mean, ``t = t_a + t_b - 4 t_a t_b``, fitted exactly for concentrations up to
-        ``MAX_SPREAD`` (1e300). Other kinds are handled by the partner (mixtures
-        componentwise, histograms on their grid).
+        Bingham in general). Two isotropic Binghams give an isotropic Bingham. Other kinds
+        are handled by the partner (mixtures componentwise, histograms on their grid).
         """
-        if isinstance(self, IsotropicBingham) and isinstance(other, IsotropicBingham):
-            ta, tb = self._small_moment(), other._small_moment()
-            kappa = isotropic_concentration_from_small_moment(ta + tb - 4.0 * ta * tb, MAX_SPREAD)
-            return IsotropicBingham(Q.multiply(self.mean, other.mean), float(kappa))
         if isinstance(other, Bingham):
-            return Bingham.from_scatter(compose_scatter(self.scatter(), other.scatter()))
+            S = compose_scatter(self.scatter(), other.scatter())
+            if isinstance(self, IsotropicBingham) and isinstance(other, IsotropicBingham):
+                mean = Q.multiply(self.mean, other.mean)
+                return IsotropicBingham.from_scatter(S, mode=mean)
+            return Bingham.from_scatter(S)
         composer = getattr(other, "_compose_left", None)
         if composer is not None:
             return composer(self)
@@ -309,12 +304,15 @@ class Bingham(Distribution):
             Symmetric positive semi-definite with trace 1 (within 1e-6).
         """
         S = _check_scatter(scatter, psd=False)
-        evals, evecs = np.linalg.eigh(S)  # ascending
-        if evals[0] < -1e-8:
+        evals, evecs = _eigh(S)
+        e0, e1, e2, e3 = evals.tolist()  # ascending
+        if e0 < -1e-8:
             raise ValueError("scatter must be positive semi-definite")
-        evals = np.maximum(evals, 0.0)  # rounding below 0
-        Z = fit_bingham_concentrations(evals / evals.sum())
-        if Z[0] <= Z[1] <= Z[2] <= Z[3] == 0.0:  # ascending moments give ascending Z (the MLE is monotone)
+        e0, e1, e2 = (e if e > 0.0 else 0.0 for e in (e0, e1, e2))  # rounding below 0
+        total = e0 + e1 + e2 + e3
+        z3, z2, z1, z0 = fit_descending_one([e3 / total, e2 / total, e1 / total, e0 / total])
+        Z = np.array([z0, z1, z2, z3])
+        if z0 <= z1 <= z2 <= z3 == 0.0:  # ascending moments give ascending Z (the MLE is monotone)
             return Bingham._from_sorted(evecs, Z)
         return Bingham(evecs, Z)
 
@@ -381,6 +379,16 @@ class Bingham(Distribution):
         return f"Bingham(mode={np.round(Q.canonical(self._M[:, -1]), 4).tolist()}, Z={np.round(self._Z, 4).tolist()})"
 
 
+def _eigh(S: np.ndarray):
+    """Eigenvalues (ascending) and eigenvectors (columns) of a symmetric 4 x 4 matrix: LAPACK's
+    ``dsyevd`` called directly (``numpy.linalg.eigh`` spends most of its time on argument
+    handling at this size)."""
+    w, v, info = dsyevd(S, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"eigenvalue decomposition did not converge (dsyevd info {info})")
+    return w, v
+
+
 def _check_scatter(scatter, psd: bool = True) -> np.ndarray:
     """Validated symmetric scatter (4, 4); ``psd=False`` leaves the eigenvalue check to the caller."""
     try:
@@ -415,9 +423,8 @@ class IsotropicBingham(Bingham):
     mean : array_like of shape (4,) or Rotation
         The mode (either sign; stored canonical).
     kappa : float
-        Concentration in ``[0, 1e300]`` (the range where the normaliser is exact); ``0`` is
-        uniform. Near the mode the rotation-vector error is approximately Gaussian with
-        variance ``2 / kappa`` per axis (radians^2).
+        Concentration ``>= 0``; ``0`` is uniform. Near the mode the rotation-vector error is
+        approximately Gaussian with variance ``2 / kappa`` per axis (radians^2).
 
     Notes
     -----
@@ -429,7 +436,7 @@ class IsotropicBingham(Bingham):
 
     def __init__(self, mean, kappa):
         mean = Q.canonical(as_rotation_or_identity(mean, "mean"))
-        kappa = as_real_number(kappa, "kappa", minimum=0.0, maximum=MAX_SPREAD)
+        kappa = as_real_number(kappa, "kappa", minimum=0.0)
         self._mean = mean
         self._kappa = kappa
         # columns of L(mean) are mean ⊗ e_i: an orthonormal frame whose first column is mean;
@@ -451,11 +458,6 @@ class IsotropicBingham(Bingham):
 
     def mode(self) -> np.ndarray:
         return self._mean.copy()
-
-    def _small_moment(self) -> float:
-        """``E[(e·q)²]`` for any unit ``e`` orthogonal to the mean (relative to itself however
-        concentrated)."""
-        return float(self.moments()[0])
 
     def tangent_std(self) -> float:
         """Approximate per-axis standard deviation (radians) of the rotation-vector error, ``sqrt(2/kappa)``."""

@@ -57,6 +57,12 @@ class TrackingSettings:
         Values of ``likelihood_power`` searched by :func:`choose_by_validation`, each in ``(0, 1]``.
     noise_scale_candidates : tuple of float
         Values of ``noise_scale`` searched by :func:`choose_by_validation`, each positive.
+    inflation_candidates : tuple of float
+        Output powers of the belief inflation searched by :func:`orienttrack.filters.fit_settings`
+        for the multi-video rows (:mod:`.tracking_rows`), each in ``(0, 1]``.
+    row_candidates : int or None
+        Keep only the first ``row_candidates`` values of each setting of a row's candidate grid
+        (``None``: the whole grid; 1 makes a smoke run fast).
 
     Notes
     -----
@@ -72,6 +78,8 @@ class TrackingSettings:
     likelihood_power: float = 1.0
     power_candidates: tuple = (0.1, 0.3, 1.0)
     noise_scale_candidates: tuple = (0.5, 1.0, 2.0, 4.0, 8.0)
+    inflation_candidates: tuple = (0.3, 0.5, 0.75, 1.0)
+    row_candidates: int | None = None
 
     def __post_init__(self):
         if not 0.0 < float(self.likelihood_power) <= 1.0:
@@ -81,6 +89,11 @@ class TrackingSettings:
         if not self.noise_scale_candidates or not all(float(c) > 0.0 for c in self.noise_scale_candidates):
             raise ValueError("noise_scale_candidates must be non-empty positive values, "
                              f"got {self.noise_scale_candidates!r}")
+        if self.row_candidates is not None and not (isinstance(self.row_candidates, int) and self.row_candidates >= 1):
+            raise ValueError(f"row_candidates must be None or an int >= 1, got {self.row_candidates!r}")
+        if not self.inflation_candidates or not all(0.0 < float(a) <= 1.0 for a in self.inflation_candidates):
+            raise ValueError(f"inflation_candidates must be non-empty values in (0, 1], got "
+                             f"{self.inflation_candidates!r}")
 
 
 def temper(distribution, power: float):
@@ -155,7 +168,8 @@ def _track_size(tiny: bool, seed: int) -> _TrackSize:
                                                 feature_dim=32, seed=seed),
                           n_fit=64, fit_budget_s=1.0, frames=8,
                           settings=TrackingSettings(histogram_level=1, n_particles=300, hdr_samples=50,
-                                                    power_candidates=(0.3, 1.0), noise_scale_candidates=(1.0, 4.0)),
+                                                    power_candidates=(0.3, 1.0), noise_scale_candidates=(1.0, 4.0),
+                                                    inflation_candidates=(0.5, 1.0), row_candidates=1),
                           fit_epochs=2, validation_frames=8)
     return _TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=50.0, epochs=30, width=16,
                                             feature_dim=128, seed=seed, scene="simple"),

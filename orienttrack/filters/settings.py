@@ -19,9 +19,10 @@ both accurate and honestly spread. Three ways to calibrate are compared (``metho
   autocorrelation time of the per-frame modes' errors (:func:`integrated_autocorrelation`;
   ``tau`` correlated frames carry about the information of one), then the inflation as above.
 
-With two or more sequences the last ``held_out`` are kept aside: each method is fitted on
-the others and scored on them, the method with the best held-out log-likelihood wins, and it
-is refitted on all sequences. With one sequence ``"inflation"`` is used.
+With two or more sequences the methods are compared by leave-one-out: each sequence is
+scored with the settings a method fits on the others, the method with the best held-out mean
+log-likelihood wins, and it is refitted on all sequences. With one sequence ``"inflation"``
+is used.
 
 :func:`tempered` is the inflation (and the likelihood power) for every belief kind the
 filters produce.
@@ -191,7 +192,7 @@ class FittedSettings:
     score : float
         Mean log-likelihood of the truth on all sequences with these settings.
     held_out : dict
-        ``method -> mean held-out log-likelihood`` (empty with one sequence).
+        ``method -> mean leave-one-out log-likelihood`` (empty with one sequence).
     tau : float or None
         The integrated autocorrelation time of the per-frame errors (``"autocorrelation"``).
     """
@@ -259,7 +260,7 @@ def _fit(sequences, grid, method, inflations, scored, frames):
 
 
 def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFLATIONS,
-                 held_out: int = 1) -> FittedSettings:
+                 ) -> FittedSettings:
     """Choose a filter's settings on validation sequences by held-out log-likelihood.
 
     Parameters
@@ -278,8 +279,6 @@ def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFL
         Calibration methods compared (see the module notes), a subset of :data:`METHODS`.
     inflations : sequence of float
         Output powers searched by ``"inflation"`` and ``"autocorrelation"``, each in ``(0, 1]``.
-    held_out : int
-        Sequences kept aside to choose the method (when there are more than ``held_out``).
 
     Returns
     -------
@@ -306,8 +305,6 @@ def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFL
     inflations = tuple(float(x) for x in inflations)
     if not inflations or not all(0.0 < x <= 1.0 for x in inflations):
         raise ValueError(f"inflations must be non-empty values in (0, 1], got {inflations!r}")
-    if not isinstance(held_out, int) or held_out < 1:
-        raise ValueError(f"held_out must be an int >= 1, got {held_out!r}")
     grid = {k: tuple(v) for k, v in grid.items()}
     lams = tuple(sorted(set(inflations) | {1.0}))
     memo: dict = {}
@@ -324,13 +321,19 @@ def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFL
         return sum(len(s.truth) for s in seqs)
 
     scores = {}
-    if len(sequences) > held_out and len(methods) > 1:
-        fit_part, check = sequences[:-held_out], sequences[-held_out:]
-        n_fit = len(fit_part)
+    if len(sequences) > 1 and len(methods) > 1:
+        # leave one out: each sequence scored with the settings fitted on the others (the
+        # runs are memoised per candidate and sequence, so this costs no extra filter runs)
+        get = scorer(sequences, 0)
         for method in methods:
-            params, inflation, _, _ = _fit(fit_part, grid, method, lams, scorer(fit_part, 0), n_frames(fit_part))
-            j = lams.index(inflation)
-            scores[method] = sum(scorer(check, n_fit)(params, i)[j] for i in range(len(check))) / n_frames(check)
+            total = 0.0
+            for i in range(len(sequences)):
+                keep = [j for j in range(len(sequences)) if j != i]
+                part = [sequences[j] for j in keep]
+                params, inflation, _, _ = _fit(part, grid, method, lams, lambda p, k: get(p, keep[k]),
+                                               n_frames(part))
+                total += get(params, i)[lams.index(inflation)]
+            scores[method] = total / n_frames(sequences)
         method = max(methods, key=lambda m: scores[m])
     else:
         method = "inflation" if "inflation" in methods else methods[0]
