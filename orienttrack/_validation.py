@@ -15,6 +15,7 @@ import numbers
 import numpy as np
 
 __all__ = [
+    "MAX_COUNT",
     "as_rng",
     "as_real_array",
     "as_finite_array",
@@ -27,6 +28,9 @@ __all__ = [
 
 # numpy dtype kinds that are real numbers: signed / unsigned integers and floats
 _REAL_KINDS = "iuf"
+#: Largest count (of samples, particles, ...) the integer checks accept: beyond it the
+#: arrays would not fit in memory, and numpy would fail with its own errors.
+MAX_COUNT = 10**9
 
 
 def as_rng(rng=None) -> np.random.Generator:
@@ -114,11 +118,13 @@ def as_finite_array(x, name: str, *, last_dim: int | None = None, ndim_min: int 
 def _check_integer(n, name: str, what: str) -> int:
     if isinstance(n, (bool, np.bool_)) or not isinstance(n, (numbers.Integral, np.integer)):
         raise TypeError(f"{name} must be {what}, got {n!r} ({type(n).__name__})")
+    if n > MAX_COUNT:
+        raise ValueError(f"{name} must be at most {MAX_COUNT:.0e}, got {n}")
     return int(n)
 
 
 def as_positive_int(n, name: str) -> int:
-    """Check that ``n`` is a positive integer (not a bool) and return it as ``int``."""
+    """Check that ``n`` is an integer in ``[1, MAX_COUNT]`` (not a bool) and return it as ``int``."""
     n = _check_integer(n, name, "a positive integer")
     if n <= 0:
         raise ValueError(f"{name} must be a positive integer, got {n}")
@@ -126,7 +132,7 @@ def as_positive_int(n, name: str) -> int:
 
 
 def as_nonnegative_int(n, name: str) -> int:
-    """Check that ``n`` is an integer ``>= 0`` (not a bool) and return it as ``int``."""
+    """Check that ``n`` is an integer in ``[0, MAX_COUNT]`` (not a bool) and return it as ``int``."""
     n = _check_integer(n, name, "an integer >= 0")
     if n < 0:
         raise ValueError(f"{name} must be an integer >= 0, got {n}")
@@ -134,13 +140,16 @@ def as_nonnegative_int(n, name: str) -> int:
 
 
 def as_shape(shape, name: str) -> tuple[int, ...]:
-    """A batch shape from ``None`` (``()``), an integer ``>= 0`` or a sequence of them."""
+    """A batch shape from ``None`` (``()``), an integer ``>= 0`` or a tuple of them."""
     if shape is None:
         return ()
     if isinstance(shape, (numbers.Integral, np.integer)) and not isinstance(shape, (bool, np.bool_)):
         return (as_nonnegative_int(shape, name),)
-    if isinstance(shape, (tuple, list)):
-        return tuple(as_nonnegative_int(s, f"{name}[{i}]") for i, s in enumerate(shape))
+    if isinstance(shape, tuple):
+        out = tuple(as_nonnegative_int(s, f"{name}[{i}]") for i, s in enumerate(shape))
+        if math.prod(out) > MAX_COUNT:
+            raise ValueError(f"{name} must describe at most {MAX_COUNT:.0e} items, got shape {out}")
+        return out
     raise TypeError(f"{name} must be None, an integer >= 0 or a tuple of them, got {shape!r}")
 
 

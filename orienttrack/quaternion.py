@@ -338,9 +338,12 @@ def from_axis_angle(axis, angle) -> np.ndarray:
         ``pi`` keep their meaning along a path.
     """
     axis = as_finite_array(axis, "axis", last_dim=3)
-    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
-    if np.any(norm < 1e-300):
+    # scaled by the largest entry first, so the norm neither overflows nor underflows
+    top = np.max(np.abs(axis), axis=-1, keepdims=True)
+    if np.any(top == 0.0):
         raise ValueError("axis must be non-zero")
+    axis = axis / top
+    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
     angle = as_finite_array(angle, "angle")[..., None]
     half = 0.5 * angle
     vec = np.sin(half) * (axis / norm)
@@ -363,7 +366,10 @@ def from_rotvec(rotvec) -> np.ndarray:
     The exponential map ``exp(v) = (cos(|v|/2), sin(|v|/2) v/|v|)``; accurate near zero.
     """
     v = as_finite_array(rotvec, "rotvec", last_dim=3)
-    theta = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(over="ignore"):
+        theta = np.linalg.norm(v, axis=-1, keepdims=True)
+    if not np.all(np.isfinite(theta)):
+        raise ValueError("rotvec must have a finite norm (an angle below about 1e308 radians)")
     half = 0.5 * theta
     # sin(t/2)/t with a series below 1e-4 rad
     small = theta < 1e-4

@@ -265,3 +265,10 @@ def test_as_quaternion_is_idempotent():
     once = Q.as_quaternion(q)
     assert Q.as_quaternion(once).tobytes() == once.tobytes()
     assert Q.canonical(Q.canonical(q)).tobytes() == Q.canonical(q).tobytes()
+
+
+def test_huge_axes_and_rotation_vectors():
+    np.testing.assert_allclose(Q.from_axis_angle([1e308, 0, 0], np.pi), [0, 1, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(Q.from_axis_angle([0, 1e-320, 0], np.pi), [0, 0, 1, 0], atol=1e-15)
+    with pytest.raises(ValueError, match="rotvec must have a finite norm"):
+        Q.from_rotvec([1e308, 1e308, 0])  # was NaN

@@ -120,6 +120,8 @@ class Distribution(ABC):
         """Distribution of ``q_a ⊗ q_b`` for independent ``q_a ~ self``, ``q_b ~ other``."""
         from .uniform import Uniform
 
+        if not isinstance(other, Distribution):
+            raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
         if isinstance(other, Uniform):
             return Uniform()
         raise TypeError(

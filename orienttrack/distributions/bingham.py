@@ -9,7 +9,7 @@ import numpy as np
 from scipy.linalg.lapack import dsyevd
 
 from .. import quaternion as Q
-from .._validation import as_finite_array, as_real_array, as_real_number
+from .._validation import as_finite_array, as_real_array, as_real_number, as_shape
 from .base import Distribution, as_rotation_or_identity, register
 from .bingham_sampling import sample_bingham
 from .normalizer import (
@@ -228,7 +228,9 @@ class Bingham(Distribution):
         return np.exp(out, out=out) if isinstance(out, np.ndarray) and out.ndim else np.exp(out)
 
     def sample(self, n, rng=None) -> np.ndarray:
-        return sample_bingham(self._M, self._Z, n, rng=rng)
+        if n is None:
+            raise TypeError("n must be an integer >= 0 (or a tuple of them), got None")
+        return sample_bingham(self._M, self._Z, as_shape(n, "n"), rng=rng)
 
     def mode(self) -> np.ndarray:
         """The last principal axis (canonical sign).
@@ -420,8 +422,8 @@ class IsotropicBingham(Bingham):
 
     Parameters
     ----------
-    mean : array_like of shape (4,) or Rotation
-        The mode (either sign; stored canonical).
+    mean : array_like of shape (4,), Rotation or None
+        The mode (either sign; stored canonical); ``None`` is the identity.
     kappa : float
         Concentration ``>= 0``; ``0`` is uniform. Near the mode the rotation-vector error is
         approximately Gaussian with variance ``2 / kappa`` per axis (radians^2).

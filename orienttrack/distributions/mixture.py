@@ -38,6 +38,8 @@ class Mixture(Distribution):
     kind = "mixture"
 
     def __init__(self, components, weights=None):
+        if isinstance(components, (str, bytes, Distribution)) or not hasattr(components, "__iter__"):
+            raise TypeError(f"components must be a sequence of Distributions, got {type(components).__name__}")
         comps = list(components)
         if not comps:
             raise ValueError("components must contain at least one distribution")

@@ -53,6 +53,7 @@ import math
 import numpy as np
 
 from .. import quaternion as Q
+from .._validation import as_positive_int, as_real_array, as_real_number
 from ..distributions.base import Distribution
 from ..distributions.bingham import Bingham
 from ..distributions.mixture import Mixture
@@ -404,26 +405,23 @@ class BinghamFilter(Filter):
         super().__init__(noise=noise, outlier_weight=outlier_weight, frame=frame)
         if noise is not None:
             self._check_noise_kind(noise)
-        if not (isinstance(spread, (int, float)) and 0.0 < spread < 1.0):
+        self.spread = as_real_number(spread, "spread", minimum=0.0, strict=True)
+        if not self.spread < 1.0:
             raise ValueError(f"spread must be a number in (0, 1), got {spread!r}")
-        self.spread = float(spread)
-        if (isinstance(max_progressive_steps, bool) or not isinstance(max_progressive_steps, (int, np.integer))
-                or max_progressive_steps < 1):
-            raise ValueError(f"max_progressive_steps must be a positive integer, got {max_progressive_steps!r}")
-        self.max_progressive_steps = int(max_progressive_steps)
+        self.max_progressive_steps = as_positive_int(max_progressive_steps, "max_progressive_steps")
         if prior is None:
             prior = Uniform()
         if isinstance(prior, Distribution):
             if n_tracks is None:
                 n_tracks, self._batched = 1, False
             else:
-                if isinstance(n_tracks, bool) or not isinstance(n_tracks, (int, np.integer)) or n_tracks < 1:
-                    raise ValueError(f"n_tracks must be a positive integer, got {n_tracks!r}")
-                n_tracks, self._batched = int(n_tracks), True
+                n_tracks, self._batched = as_positive_int(n_tracks, "n_tracks"), True
             M, Z = self._prior_arrays(prior, "prior")
             self._M = np.repeat(M[None], n_tracks, axis=0)
             self._Z = np.repeat(Z[None], n_tracks, axis=0)
         else:
+            if isinstance(prior, (str, bytes, type)) or not hasattr(prior, "__iter__"):
+                raise TypeError(f"prior must be a Distribution or a sequence of them, got {type(prior).__name__}")
             priors = list(prior)
             if not priors:
                 raise ValueError("prior must be a distribution or a non-empty sequence of them")
@@ -438,8 +436,8 @@ class BinghamFilter(Filter):
     @classmethod
     def from_arrays(cls, M, Z, **kwargs) -> "BinghamFilter":
         """A batched filter whose ``B`` priors are given as arrays ``M`` (B, 4, 4), ``Z`` (B, 4)."""
-        M = np.asarray(M, dtype=float)
-        Z = np.asarray(Z, dtype=float)
+        M = as_real_array(M, "M")
+        Z = as_real_array(Z, "Z")
         if M.ndim != 3 or M.shape[1:] != (4, 4) or Z.shape != (M.shape[0], 4):
             raise ValueError(f"M must have shape (B, 4, 4) and Z shape (B, 4), got {M.shape} and {Z.shape}")
         if not (np.all(np.isfinite(M)) and np.all(np.isfinite(Z))):

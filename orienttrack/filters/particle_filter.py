@@ -410,7 +410,7 @@ class ParticleFilter(Filter):
                  roughening: float = 0.2, bandwidth=None, rng=None):
         super().__init__(noise=noise, outlier_weight=outlier_weight, frame=frame)
         self.n_particles = as_positive_int(n_particles, "n_particles")
-        if resampler not in RESAMPLERS:
+        if not isinstance(resampler, str) or resampler not in RESAMPLERS:
             raise ValueError(f"resampler must be one of {sorted(RESAMPLERS)}, got {resampler!r}")
         self.resampler = resampler
         self.ess_threshold = as_real_number(ess_threshold, "ess_threshold", minimum=0.0, maximum=1.0)
