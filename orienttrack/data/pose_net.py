@@ -202,6 +202,20 @@ def symmetry_loss(q_pred: torch.Tensor, q_true: torch.Tensor, symmetry) -> torch
 # ----------------------------------------------------------------------------- model
 
 
+class _ResidualBlock(nn.Module):
+    """``x + BN(conv(ReLU(BN(conv(x)))))`` followed by a ReLU (3x3 convolutions, same width)."""
+
+    def __init__(self, channels: int, batch_norm: bool):
+        super().__init__()
+        self.conv1 = nn.Conv2d(channels, channels, 3, padding=1, bias=not batch_norm)
+        self.bn1 = nn.BatchNorm2d(channels) if batch_norm else nn.Identity()
+        self.conv2 = nn.Conv2d(channels, channels, 3, padding=1, bias=not batch_norm)
+        self.bn2 = nn.BatchNorm2d(channels) if batch_norm else nn.Identity()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return F.relu(x + self.bn2(self.conv2(F.relu(self.bn1(self.conv1(x))))))
+
+
 class PoseNet(nn.Module):
     """Convolutional orientation regressor with features, dropout and a hypotheses head.
 
@@ -223,6 +237,9 @@ class PoseNet(nn.Module):
         Either way the outputs are also returned as unit quaternions.
     batch_norm : bool
         Batch normalisation after each convolution.
+    residual : bool
+        Follow every stride-2 stage with a residual block of two 3x3 convolutions (a small
+        ResNet; about twice the compute, markedly lower errors at the same image size).
 
     Notes
     -----
@@ -231,7 +248,7 @@ class PoseNet(nn.Module):
     """
 
     def __init__(self, width: int = 32, n_conv: int = 4, feature_dim: int = 256, n_hypotheses: int = 8,
-                 dropout: float = 0.2, rotation: str = "6d", batch_norm: bool = True):
+                 dropout: float = 0.2, rotation: str = "6d", batch_norm: bool = True, residual: bool = False):
         super().__init__()
         for name, val in (("width", width), ("n_conv", n_conv), ("feature_dim", feature_dim),
                           ("n_hypotheses", n_hypotheses)):
@@ -243,7 +260,7 @@ class PoseNet(nn.Module):
             raise ValueError(f"rotation must be '6d' or 'quaternion', got {rotation!r}")
         self.config = {"width": width, "n_conv": n_conv, "feature_dim": feature_dim,
                        "n_hypotheses": n_hypotheses, "dropout": dropout, "rotation": rotation,
-                       "batch_norm": bool(batch_norm)}
+                       "batch_norm": bool(batch_norm), "residual": bool(residual)}
         dim = 6 if rotation == "6d" else 4
         layers, c_in = [], 3
         for i in range(n_conv):
@@ -252,6 +269,8 @@ class PoseNet(nn.Module):
             if batch_norm:
                 layers.append(nn.BatchNorm2d(c_out))
             layers.append(nn.ReLU(inplace=True))
+            if residual:
+                layers.append(_ResidualBlock(c_out, batch_norm))
             c_in = c_out
         self.conv = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(4))
         self.fc = nn.Linear(c_in * 16, feature_dim)
@@ -285,7 +304,7 @@ class PoseNet(nn.Module):
 
     @torch.no_grad()
     def predict(self, images, mc_dropout: int = 0, batch_size: int = 256, seed: int = 0,
-                num_threads: int | None = None) -> dict:
+                num_threads: int | None = None, device=None) -> dict:
         """Predict on uint8 images (n, S, S, 3).
 
         Parameters
@@ -298,6 +317,9 @@ class PoseNet(nn.Module):
             Seed of the MC-dropout masks.
         num_threads : int, optional
             Intra-op threads for this call (default: torch's setting).
+        device : str or torch.device, optional
+            Where to run (default: where the network's weights are; the CPU unless moved).
+            The network is moved there for the call and back afterwards.
 
         Returns
         -------
@@ -309,6 +331,9 @@ class PoseNet(nn.Module):
         if not isinstance(mc_dropout, int) or mc_dropout < 0:
             raise ValueError(f"mc_dropout must be an int >= 0, got {mc_dropout!r}")
         was_training = self.training
+        home = next(self.parameters()).device
+        dev = home if device is None else _device(device)
+        self.to(dev)
         self.eval()
         outs = {k: [] for k in ("quaternion", "features", "hypotheses", "confidences")}
         mc = []
@@ -317,7 +342,7 @@ class PoseNet(nn.Module):
             with torch.random.fork_rng(devices=[]), torch_threads(num_threads):
                 torch.manual_seed(seed)
                 for s in range(0, len(arr), batch_size):
-                    x = images_to_tensor(arr[s:s + batch_size])
+                    x = images_to_tensor(arr[s:s + batch_size]).to(dev)
                     f = self.features(x)
                     self.dropout.eval()
                     o = self._heads(f)
@@ -329,11 +354,12 @@ class PoseNet(nn.Module):
                         self.dropout.eval()
         finally:
             self.train(was_training)
-        res = {k: torch.cat(v).numpy().astype(np.float64) for k, v in outs.items()}
+            self.to(home)
+        res = {k: torch.cat(v).cpu().numpy().astype(np.float64) for k, v in outs.items()}
         res["quaternion"] = _canon(res["quaternion"])
         res["hypotheses"] = _canon(res["hypotheses"])
         if mc_dropout:
-            res["mc_quaternions"] = _canon(torch.cat(mc).numpy().astype(np.float64))
+            res["mc_quaternions"] = _canon(torch.cat(mc).cpu().numpy().astype(np.float64))
         return res
 
     def _heads(self, f: torch.Tensor) -> dict:
@@ -360,6 +386,45 @@ class PoseNet(nn.Module):
         torch.save(self.state_dict(), pt)
         js.write_text(json.dumps({"config": self.config, "metadata": self.metadata}, indent=1))
         return pt, js
+
+
+def _device(device) -> torch.device:
+    """``device`` as a torch.device (``None``: the CPU); a missing CUDA fails clearly."""
+    if device is None:
+        return torch.device("cpu")
+    if not isinstance(device, (str, torch.device)):
+        raise TypeError(f"device must be None, a str or a torch.device, got {type(device).__name__}")
+    try:
+        dev = torch.device(device)
+    except RuntimeError as exc:
+        raise ValueError(f"device must name a torch device such as 'cpu' or 'cuda', got {device!r}") from exc
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device {device!r} was asked for but CUDA is not available in this torch installation")
+    return dev
+
+
+def _augment(x: torch.Tensor, gen: torch.Generator, shift: int = 2) -> torch.Tensor:
+    """Photometric and small-shift augmentation of a batch (n, 3, S, S) in ``[-0.5, 0.5]``.
+
+    Per image: contrast x U(0.75, 1.25), brightness + U(-0.1, 0.1), per-channel gain
+    x U(0.9, 1.1), and a translation by up to ``shift`` pixels (edge pixels repeated). A
+    translation of a pixel or two barely changes the orientation seen through the camera,
+    so the labels are kept.
+    """
+    n = x.shape[0]
+    dev = x.device
+
+    def u(lo, hi, *shape):
+        return (lo + (hi - lo) * torch.rand(shape, generator=gen)).to(dev)
+
+    x = x * u(0.75, 1.25, n, 1, 1, 1) * u(0.9, 1.1, n, 3, 1, 1) + u(-0.1, 0.1, n, 1, 1, 1)
+    if shift > 0:
+        S = x.shape[-1]
+        pad = F.pad(x, (shift, shift, shift, shift), mode="replicate")
+        dx = torch.randint(0, 2 * shift + 1, (n,), generator=gen).tolist()
+        dy = torch.randint(0, 2 * shift + 1, (n,), generator=gen).tolist()
+        x = torch.stack([pad[i, :, dy[i]:dy[i] + S, dx[i]:dx[i] + S] for i in range(n)])
+    return x.clamp_(-0.5, 0.5)
 
 
 def _canon(q: np.ndarray) -> np.ndarray:
@@ -405,7 +470,8 @@ def _hypothesis_loss(out: dict, q_true: torch.Tensor, spec: dict, relax: float =
 
 def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None, seed: int = 0,
                    progress: bool = True, *, batch_size: int = 64, lr: float = 2e-3, weight_decay: float = 1e-4,
-                   net: PoseNet | None = None, num_threads: int | None = None, **net_kwargs) -> PoseNet:
+                   net: PoseNet | None = None, num_threads: int | None = None, patience: int | None = None,
+                   val_fraction: float = 0.1, augment: bool = False, device=None, **net_kwargs) -> PoseNet:
     """Train a :class:`PoseNet` on a :class:`~orienttrack.data.PoseDataset`.
 
     Parameters
@@ -413,13 +479,15 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
     dataset : PoseDataset
         Images and ground-truth rotations of one object (its symmetry defines the loss).
     epochs : int
-        Maximum number of passes over the data.
+        Maximum number of passes over the data. The learning rate follows a cosine from
+        ``lr`` to 0 over these epochs.
     time_budget_s : float, optional
-        Wall-clock budget in seconds; training stops after the batch that exceeds it.
-        The learning rate follows a cosine from ``lr`` to 0 over ``max(step fraction,
-        time fraction)``, so a budget-limited run still anneals.
+        Explicit opt-in wall-clock budget in seconds (default none); training stops after
+        the batch that exceeds it, and the cosine runs over ``max(step fraction, time
+        fraction)``, so a budget-limited run still anneals.
     seed : int
-        Seed of the initialisation, batch order and dropout masks.
+        Seed of the initialisation, batch order, augmentation, validation split and
+        dropout masks.
     progress : bool
         Show a progress bar.
     batch_size, lr, weight_decay
@@ -430,14 +498,27 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
         Intra-op threads while training (default: torch's setting, restored afterwards).
         On a machine whose cores are busy with other work, one thread can be many times
         faster than several (measured: 646 vs 57 images/s on 2 loaded cores).
+    patience : int, optional
+        Stop on convergence: a seeded ``val_fraction`` of the images is held out, the mean
+        symmetric loss of the point estimate on it is measured after every epoch, training
+        stops after ``patience`` epochs without a lower one, and the best epoch's weights
+        are restored. ``None`` (default): train on every image for ``epochs`` epochs.
+    val_fraction : float
+        Held-out fraction with ``patience`` (at least one image).
+    augment : bool
+        Photometric and small-shift augmentation of the training batches (:func:`_augment`).
+    device : str or torch.device, optional
+        Where to train (default the CPU); the returned network is on the CPU.
     **net_kwargs
         Passed to :class:`PoseNet` for a new network.
 
     Returns
     -------
     PoseNet
-        In eval mode; ``metadata`` holds the object, image size, symmetry, the loss per
-        epoch (``history``), the number of epochs and steps run and ``train_time_s``.
+        On the CPU, in eval mode; ``metadata`` holds the object, image size, symmetry, the
+        loss per epoch (``history``; with ``patience`` also ``val_history``), the number of
+        epochs and steps run, ``stopped_by`` (``"patience"``, ``"epochs"`` or ``"budget"``),
+        ``best_epoch`` and ``train_time_s``.
     """
     from .objects import get_object
 
@@ -445,19 +526,36 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
         raise ValueError(f"epochs must be an int >= 1, got {epochs!r}")
     if time_budget_s is not None and not time_budget_s > 0:
         raise ValueError(f"time_budget_s must be > 0 seconds, got {time_budget_s!r}")
+    if patience is not None and (isinstance(patience, bool) or not isinstance(patience, int) or patience < 1):
+        raise ValueError(f"patience must be a positive int or None, got {patience!r}")
+    if not 0.0 < float(val_fraction) < 1.0:
+        raise ValueError(f"val_fraction must lie in (0, 1), got {val_fraction!r}")
+    dev = _device(device)
     obj = get_object(dataset.object_name)
     spec = _symmetry_spec(obj.symmetry)
     images = torch.from_numpy(np.ascontiguousarray(dataset.images))
     q_true = torch.from_numpy(np.asarray(dataset.quaternions, dtype=np.float32))
+    val_images = val_q = None
+    if patience is not None:
+        n_all = len(images)
+        if n_all < 2:
+            raise ValueError("patience needs at least 2 training images to hold out a validation split")
+        n_val = min(n_all - 1, max(1, int(round(float(val_fraction) * n_all))))
+        order = np.random.default_rng(int(seed)).permutation(n_all)
+        vi, ti = torch.from_numpy(np.sort(order[:n_val])), torch.from_numpy(np.sort(order[n_val:]))
+        val_images, val_q = images[vi], q_true[vi].to(dev)
+        images, q_true = images[ti], q_true[ti]
     n = len(images)
     steps_per_epoch = max(1, math.ceil(n / batch_size))
     total = epochs * steps_per_epoch
-    history, step, ep = [], 0, 0
+    history, val_history, step, ep = [], [], 0, 0
+    stopped_by, best_epoch, best_val, best_state, stale = "epochs", -1, math.inf, None, 0
     t0 = time.perf_counter()
     with torch.random.fork_rng(devices=[]), torch_threads(num_threads):
         torch.manual_seed(seed)
         if net is None:
             net = PoseNet(**net_kwargs)
+        net.to(dev)
         gen = torch.Generator().manual_seed(seed)
         opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
         net.train()
@@ -468,12 +566,15 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
             bar = tqdm(total=total, desc=f"train {obj.name}", unit="batch")
         stop = False
         for ep in range(epochs):
+            net.train()
             perm = torch.randperm(n, generator=gen)
             run, cnt = 0.0, 0
             for s in range(0, n, batch_size):
                 idx = perm[s:s + batch_size]
-                x = images_to_tensor(images[idx])
-                y = q_true[idx]
+                x = images_to_tensor(images[idx]).to(dev)
+                if augment:
+                    x = _augment(x, gen)
+                y = q_true[idx].to(dev)
                 frac = step / total
                 if time_budget_s is not None:
                     frac = max(frac, (time.perf_counter() - t0) / time_budget_s)
@@ -496,16 +597,48 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
                     stop = True
                     break
             history.append(run / max(cnt, 1))
+            if val_images is not None:
+                v = _validation_loss(net, val_images, val_q, spec, dev)
+                val_history.append(v)
+                if v < best_val:
+                    best_val, best_epoch, stale = v, ep, 0
+                    best_state = {k: t.detach().clone() for k, t in net.state_dict().items()}
+                else:
+                    stale += 1
             if stop:
+                stopped_by = "budget"
+                break
+            if val_images is not None and stale >= patience:
+                stopped_by = "patience"
                 break
         if bar is not None:
             bar.close()
+        if best_state is not None:
+            net.load_state_dict(best_state)
+    net.to("cpu")
     net.eval()
     net.metadata = {"object": obj.name, "image_size": int(dataset.images.shape[1]), "symmetry": spec,
                     "history": history, "epochs_run": len(history), "steps": step, "n_train": n,
                     "train_time_s": time.perf_counter() - t0, "seed": int(seed), "lr": lr,
-                    "batch_size": batch_size, "num_threads": num_threads or torch.get_num_threads()}
+                    "batch_size": batch_size, "num_threads": num_threads or torch.get_num_threads(),
+                    "stopped_by": stopped_by, "best_epoch": best_epoch if val_images is not None else len(history) - 1,
+                    "augment": bool(augment)}
+    if val_images is not None:
+        net.metadata.update({"val_history": val_history, "n_val": int(len(val_images))})
     return net
+
+
+@torch.no_grad()
+def _validation_loss(net: PoseNet, images: torch.Tensor, q_true: torch.Tensor, spec: dict, dev,
+                     batch_size: int = 256) -> float:
+    """Mean symmetric loss of the point estimate (eval mode) on held-out images."""
+    net.eval()
+    total = 0.0
+    for s in range(0, len(images), batch_size):
+        out = net(images_to_tensor(images[s:s + batch_size]).to(dev))
+        total += float(rotation_loss(out["rotation"], q_true[s:s + batch_size], spec).sum())
+    net.train()
+    return total / len(images)
 
 
 def evaluate_pose_net(net: PoseNet, dataset, batch_size: int = 256) -> dict:

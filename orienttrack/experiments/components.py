@@ -84,11 +84,13 @@ class Method:
     path : str
         ``"module:Class"`` implementing it.
     neural : bool
-        Trained by gradient descent (gets a time budget).
+        Trained by gradient descent (stops on validation patience or a maximum of epochs).
     needs_grid_features : bool
         Takes the rendered-grid features (comparison methods).
     ours : bool
         One of the paper's two proposed methods.
+    addition : bool
+        Not in the paper: a variant added here, reported in its own column and marked so.
     """
 
     key: str
@@ -99,13 +101,15 @@ class Method:
     neural: bool = False
     needs_grid_features: bool = False
     ours: bool = False
+    addition: bool = False
 
     def load(self):
         """The estimator class (raises :class:`MissingComponentError` if absent)."""
         return require(self.path, f"the paper's {self.long_label} estimator")
 
 
-#: The paper's methods, in the column order of its appendix tables.
+#: The paper's methods, in the column order of its appendix tables, plus the additions marked
+#: ``addition=True`` (labels ending in ``*``) after the baseline they vary.
 PAPER_METHODS: tuple = (
     Method("uniform", "Uniform", "Uniform", "reference", "orienttrack.learn.baselines:UniformEstimator"),
     Method("confusion", "Conf", "Confusion Matrix", "histogram",
@@ -117,6 +121,8 @@ PAPER_METHODS: tuple = (
            ours=True),
     Method("cosine", "Cosine", "Cosine Distance", "histogram",
            "orienttrack.learn.baselines:CosineSimilarityHistogram", needs_grid_features=True),
+    Method("cosine_tempered", "Cosine T*", "Tempered Cosine*", "histogram",
+           "orienttrack.learn.baselines:TemperedCosineHistogram", needs_grid_features=True, addition=True),
     Method("fixed_bingham", "Fixed", "Fixed Bingham", "bingham", "orienttrack.learn.baselines:FixedIsotropicBingham"),
     Method("bingham_mixture", "Mix", "Bingham Mixture", "bingham",
            "orienttrack.learn.baselines:IsotropicBinghamMixture"),

@@ -89,12 +89,20 @@ class BaseEstimatorSettings:
         Training images (uniform random orientations, realistic scenes).
     image_size : int
         Image side, pixels.
-    time_budget_s : float
-        Training wall-clock budget, seconds.
+    time_budget_s : float, optional
+        Explicit opt-in training wall-clock budget, seconds (default none: training stops
+        on ``patience`` or ``epochs``).
     epochs : int
         Maximum epochs.
+    patience : int, optional
+        Stop after this many epochs without a lower loss on a held-out 10% of the training
+        images, restoring the best epoch (``None``: run ``epochs`` epochs on every image).
     width, feature_dim : int
         :class:`~orienttrack.data.pose_net.PoseNet` size.
+    residual : bool
+        A residual block after every stage (:class:`~orienttrack.data.pose_net.PoseNet`).
+    augment : bool
+        Photometric and small-shift augmentation while training.
     seed : int
         Seed of the data and the training.
     scene : {"realistic", "simple"}
@@ -106,12 +114,15 @@ class BaseEstimatorSettings:
 
     n_train: int = 2000
     image_size: int = 64
-    time_budget_s: float = 60.0
+    time_budget_s: float | None = None
     epochs: int = 60
     width: int = 16
     feature_dim: int = 128
     seed: int = 0
     scene: str = "realistic"
+    patience: int | None = 5
+    residual: bool = False
+    augment: bool = False
 
     def __post_init__(self):
         if self.scene not in SCENES:
@@ -146,7 +157,8 @@ def models_dir() -> Path:
     return cache.cache_dir().parent / "models"
 
 
-def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, progress: Progress | None = None):
+def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, progress: Progress | None = None,
+                   device=None):
     """Train (or load from the cache) the base pose estimator of one object.
 
     Parameters
@@ -157,12 +169,14 @@ def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, 
     cache : bool
         Reuse a network trained earlier with the same settings, and store a new one.
     progress : Progress, optional
+    device : str or torch.device, optional
+        Where to train (default the CPU); the network is returned on the CPU.
 
     Returns
     -------
     (PoseNet, dict)
-        The network (eval mode) and a dict with ``cached`` (bool), ``train_time_s`` and the
-        settings.
+        The network (eval mode) and a dict with ``cached`` (bool), ``train_time_s``,
+        ``epochs``, ``stopped_by`` and the settings.
     """
     log = progress or Progress(False)
     data = require("orienttrack.data", "the base pose estimator")
@@ -176,21 +190,30 @@ def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, 
             net = pose_net.load_pose_net(path)
             log(f"{obj}: loaded cached base estimator {path.name}")
             return net, {"cached": True, "train_time_s": float(net.metadata.get("train_time_s", float("nan"))),
-                         "path": str(path), **params}
+                         **_training_info(net), "path": str(path), **params}
         except (OSError, RuntimeError, ValueError, KeyError):
             log(f"{obj}: cached base estimator unreadable, retraining")
     log(f"{obj}: rendering {settings.n_train} training images ({settings.image_size} px)")
     ds = data.make_dataset(obj, settings.n_train, seed=settings.seed, size=settings.image_size, progress=False,
                            settings=scene_settings(settings.scene), cache=cache)
-    log(f"{obj}: training the base pose estimator (budget {settings.time_budget_s:.0f} s)")
+    stop = (f"budget {settings.time_budget_s:.0f} s" if settings.time_budget_s is not None else
+            f"patience {settings.patience}" if settings.patience is not None else "no early stop")
+    log(f"{obj}: training the base pose estimator (at most {settings.epochs} epochs, {stop})")
     t = time.perf_counter()
     net = pose_net.train_pose_net(ds, epochs=settings.epochs, time_budget_s=settings.time_budget_s,
                                   seed=settings.seed, progress=False, width=settings.width,
-                                  feature_dim=settings.feature_dim)
+                                  feature_dim=settings.feature_dim, patience=settings.patience,
+                                  residual=settings.residual, augment=settings.augment, device=device)
     elapsed = time.perf_counter() - t
     if cache:
         net.save(path)
-    return net, {"cached": False, "train_time_s": elapsed, "path": str(path), **params}
+    return net, {"cached": False, "train_time_s": elapsed, **_training_info(net), "path": str(path), **params}
+
+
+def _training_info(net) -> dict:
+    """``epochs`` and ``stopped_by`` of a trained base network (from its metadata)."""
+    meta = net.metadata
+    return {"epochs": int(meta.get("epochs_run", 0)), "stopped_by": str(meta.get("stopped_by", "epochs"))}
 
 
 def estimator_inputs(net, images, truth=None, *, mc_dropout: int = 0, seed: int = 0):
@@ -235,8 +258,8 @@ def grid_features(net, obj, level: int, size: int):
     return gf_cls(grid, feats)
 
 
-def fit_method(method: Method, train, val, *, grid_features_train=None, time_budget_s: float = 20.0,
-               epochs: int = 200, seed: int = 0):
+def fit_method(method: Method, train, val, *, grid_features_train=None, time_budget_s: float | None = None,
+               epochs: int = 200, seed: int = 0, options: dict | None = None):
     """Construct and fit one of the paper's estimators.
 
     Parameters
@@ -245,20 +268,28 @@ def fit_method(method: Method, train, val, *, grid_features_train=None, time_bud
     train, val : EstimatorInputs
         With ground truth.
     grid_features_train : GridFeatures, optional
-        Needed by the comparison methods (coarse training grid).
-    time_budget_s : float
-        Training budget of the neural estimators, seconds.
+        Needed by the comparison methods: the rendered features of the grid the loss sums
+        over (the paper's scheme: the full evaluation grid).
+    time_budget_s : float, optional
+        Explicit opt-in wall-clock budget of the neural estimators, seconds. Default none:
+        they stop on validation patience or after ``epochs``.
     epochs : int
         Maximum epochs of the neural estimators.
     seed : int
+    options : dict, optional
+        Extra constructor arguments of the estimator (``hidden``, ``device``, ...).
 
     Returns
     -------
     (Estimator, float)
-        The fitted estimator and the fitting time, seconds.
+        The fitted estimator and the fitting time, seconds; ``est.training_summary()``
+        says how it stopped.
     """
     cls = method.load()
-    est = cls(grid_features=grid_features_train) if method.needs_grid_features else cls()
+    kwargs = dict(options or {})
+    if method.needs_grid_features:
+        kwargs["grid_features"] = grid_features_train
+    est = cls(**kwargs)
     t = time.perf_counter()
     if method.neural:
         est.fit(train, val, epochs=epochs, time_budget_s=time_budget_s, seed=seed, progress=False)
@@ -310,8 +341,10 @@ class MethodResult:
         :attr:`Method.key`.
     evaluation : orienttrack.metrics.Evaluation
     summary : dict
-        :meth:`~orienttrack.metrics.Evaluation.summary` plus ``fit_time_s`` and
-        ``predict_time_s``.
+        :meth:`~orienttrack.metrics.Evaluation.summary` (clipped mean log-likelihood) plus
+        ``mean_log_likelihood_unclipped``, the fit's ``epochs`` and ``stopped_by``
+        (:meth:`~orienttrack.learn.base.Estimator.training_summary`; ``"closed_form"`` for
+        methods without training), ``fit_time_s`` and ``predict_time_s``.
     filtering : list of FilterRow
         Confidence filtering of the base estimator's point estimate.
     """
@@ -354,6 +387,8 @@ def evaluate_method(method: Method, estimator, test, obj, *, grid_features_eval=
     ev = metrics.evaluate(dists, test.truth, symmetry=obj, point=test.point, hdr_samples=hdr_samples, rng=seed,
                           mode=fast_modes(dists))
     summary = ev.summary()
+    summary["mean_log_likelihood_unclipped"] = float(np.mean(metrics.log_likelihood(dists, test.truth, clip=None)))
+    summary.update(estimator.training_summary())
     summary["fit_time_s"] = float(fit_time_s)
     summary["predict_time_s"] = float(predict_time)
     point_err_deg = np.degrees(ev.point_error)

@@ -71,7 +71,7 @@ def markdown_table(headers, rows, fmt: str = "{:.2f}") -> str:
 
 
 def score_table(row_labels, col_labels, values, *, fmt: str = "{:.2f}", best: str | None = "max",
-                corner: str = "") -> str:
+                corner: str = "", errors=None) -> str:
     """A matrix of scores as markdown, best per row in **bold**, second best in *italics*.
 
     Parameters
@@ -86,6 +86,9 @@ def score_table(row_labels, col_labels, values, *, fmt: str = "{:.2f}", best: st
         Which end of a row is best; ``None`` marks nothing.
     corner : str
         Header of the label column.
+    errors : array_like of shape (R, C), optional
+        Standard errors printed after each score as ``± e`` (NaN: none); ranking uses the
+        scores only.
 
     Returns
     -------
@@ -94,11 +97,17 @@ def score_table(row_labels, col_labels, values, *, fmt: str = "{:.2f}", best: st
     v = np.asarray(values, dtype=np.float64)
     if v.shape != (len(row_labels), len(col_labels)):
         raise ValueError(f"values must have shape ({len(row_labels)}, {len(col_labels)}), got {v.shape}")
+    err = None if errors is None else np.asarray(errors, dtype=np.float64)
+    if err is not None and err.shape != v.shape:
+        raise ValueError(f"errors must have shape {v.shape}, got {err.shape}")
     if best not in ("max", "min", None):
         raise ValueError(f"best must be 'max', 'min' or None, got {best!r}")
     rows = []
-    for label, r in zip(row_labels, v):
+    for i, (label, r) in enumerate(zip(row_labels, v)):
         cells = [_cell(x, fmt) for x in r]
+        if err is not None:
+            cells = [c if not (np.isfinite(e) and np.isfinite(x)) else f"{c} ± {_cell(e, fmt)}"
+                     for c, x, e in zip(cells, r, err[i])]
         finite = np.nonzero(np.isfinite(r))[0]
         if best is not None and finite.size:
             key = -r[finite] if best == "max" else r[finite]

@@ -5,8 +5,11 @@ An estimator turns a base pose estimator's per-frame outputs (an
 frame. Every estimator has
 
 - ``fit(train, val=None, *, epochs, time_budget_s, seed, progress)`` on records with ground
-  truth, with early stopping on the validation log-likelihood (the training record's when
-  ``val`` is omitted) and the best epoch's weights restored;
+  truth, with early stopping on the validation log-likelihood and the best epoch's weights
+  restored; without ``val`` a seeded 20% of ``train`` is held out for it
+  (:func:`validation_split`), never the training frames themselves;
+- :meth:`~Estimator.training_summary`: how the fit ended, ``{"epochs", "stopped_by"}`` with
+  ``stopped_by`` one of :data:`STOPPED_BY`;
 - ``predict(batch)``: a list of :class:`~orienttrack.distributions.base.Distribution`, one
   per frame;
 - ``log_likelihood(batch)``: the vectorised log density of ``batch.truth`` under the
@@ -36,10 +39,19 @@ from .._validation import as_positive_int, as_real_number
 from ..errors import FormatError
 from .record import EstimatorInputs
 
-__all__ = ["LIKELIHOOD_CLIP", "Estimator", "TorchEstimator", "load_estimator", "register_estimator"]
+__all__ = ["LIKELIHOOD_CLIP", "STOPPED_BY", "VALIDATION_FRACTION", "Estimator", "TorchEstimator", "load_estimator",
+           "register_estimator", "validation_split", "resolve_device"]
 
 #: The paper clips likelihoods to at least this value when averaging log-likelihoods.
 LIKELIHOOD_CLIP = 1e-6
+
+#: Why a fit ended: patience on the validation log-likelihood ran out, the maximum number of
+#: epochs was reached, the explicit wall-clock budget was spent, or the fit is a closed form or
+#: a search with no epochs at all.
+STOPPED_BY = ("patience", "epochs", "budget", "closed_form")
+
+#: Fraction of ``train`` held out for validation when ``fit`` gets no ``val``.
+VALIDATION_FRACTION = 0.2
 
 _FORMAT = "orienttrack.learn.estimator"
 _VERSION = 1
@@ -65,6 +77,58 @@ def _check_record(batch, name: str, need_truth: bool = False) -> EstimatorInputs
     if need_truth:
         batch.require("truth", who=f"{name} (ground truth is needed here)")
     return batch
+
+
+def validation_split(record: EstimatorInputs, fraction: float = VALIDATION_FRACTION, seed: int = 0):
+    """Split a record into ``(train, val)``: a seeded random ``fraction`` of its frames is held out.
+
+    Used by every estimator's ``fit`` when no ``val`` is given, so that early stopping and any
+    search never select on the frames they were fitted on.
+
+    Parameters
+    ----------
+    record : EstimatorInputs
+        At least 2 frames.
+    fraction : float
+        In ``(0, 1)``; the validation part has ``max(1, round(fraction * n))`` frames.
+    seed : int
+        Seed of the random choice of frames.
+
+    Returns
+    -------
+    (EstimatorInputs, EstimatorInputs)
+        The remaining frames (in their original order) and the held-out ones.
+    """
+    record = _check_record(record, "record")
+    if not 0.0 < float(fraction) < 1.0:
+        raise ValueError(f"fraction must lie in (0, 1), got {fraction!r}")
+    n = len(record)
+    if n < 2:
+        raise ValueError(f"record needs at least 2 frames to hold out a validation split, got {n}")
+    n_val = min(n - 1, max(1, int(round(float(fraction) * n))))
+    perm = np.random.default_rng(int(seed)).permutation(n)
+    val_idx = np.sort(perm[:n_val])
+    train_idx = np.sort(perm[n_val:])
+    return record[train_idx], record[val_idx]
+
+
+def resolve_device(device) -> torch.device:
+    """``device`` (``None``, a string such as ``"cpu"`` / ``"cuda"`` / ``"cuda:1"``, or a torch.device) as a torch.device.
+
+    ``None`` means the CPU. A CUDA device is checked to exist, so a missing GPU fails at
+    construction with a clear error rather than inside training.
+    """
+    if device is None:
+        return torch.device("cpu")
+    if not isinstance(device, (str, torch.device)):
+        raise TypeError(f"device must be None, a str or a torch.device, got {type(device).__name__}")
+    try:
+        dev = torch.device(device)
+    except RuntimeError as exc:
+        raise ValueError(f"device must name a torch device such as 'cpu' or 'cuda', got {device!r}") from exc
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device {device!r} was asked for but CUDA is not available in this torch installation")
+    return dev
 
 
 def _check_fit_args(epochs, time_budget_s, seed):
@@ -114,13 +178,15 @@ class Estimator(ABC):
         Parameters
         ----------
         train, val : EstimatorInputs
-            Records with ground truth. ``val`` defaults to ``train``.
+            Records with ground truth. Without ``val``, :func:`validation_split` holds out a
+            seeded 20% of ``train`` (seeded by ``seed``) for validation and fits on the rest.
         epochs : int
             Maximum number of passes over ``train`` (network estimators).
         time_budget_s : float, optional
-            Wall-clock budget in seconds (network estimators), checked after every
-            optimiser step: training stops at the first step that ends past it, possibly
-            mid-epoch, so at least one step always runs (``0`` runs exactly one).
+            Explicit opt-in wall-clock budget in seconds (network estimators; default none:
+            training stops on patience or ``epochs`` only), checked after every optimiser
+            step: training stops at the first step that ends past it, possibly mid-epoch, so
+            at least one step always runs (``0`` runs exactly one).
         seed : int
             Seeds initialisation, shuffling, dropout and any random search.
         progress : bool
@@ -138,6 +204,15 @@ class Estimator(ABC):
     @abstractmethod
     def log_likelihood(self, batch: EstimatorInputs) -> np.ndarray:
         """Log density of ``batch.truth`` under each frame's prediction, shape (n,)."""
+
+    def training_summary(self) -> dict:
+        """How the last fit ended: ``{"epochs": int, "stopped_by": str}`` (:data:`STOPPED_BY`).
+
+        Estimators without training (closed forms, searches) report ``0`` epochs and
+        ``"closed_form"``; network estimators the epochs that ran and why they stopped.
+        """
+        self._check_fitted()
+        return {"epochs": 0, "stopped_by": "closed_form"}
 
     def mean_log_likelihood(self, batch: EstimatorInputs, clip: float | None = LIKELIHOOD_CLIP, **kwargs) -> float:
         """Mean of :meth:`log_likelihood` with likelihoods clipped below at ``clip`` (the paper's metric)."""
@@ -191,9 +266,12 @@ class Estimator(ABC):
         return path
 
     @classmethod
-    def load(cls, path) -> Estimator:
-        """Read an estimator written by :meth:`save` (of this class or, from the base class, any)."""
-        est = load_estimator(path)
+    def load(cls, path, device=None) -> Estimator:
+        """Read an estimator written by :meth:`save` (of this class or, from the base class, any).
+
+        ``device``: where a network estimator's weights go (default the CPU).
+        """
+        est = load_estimator(path, device=device)
         if cls is not Estimator and not isinstance(est, cls):
             raise TypeError(f"{path} holds a {type(est).__name__}, not a {cls.__name__}")
         return est
@@ -203,10 +281,12 @@ class Estimator(ABC):
         return f"{type(self).__name__}({args})"
 
 
-def load_estimator(path) -> Estimator:
+def load_estimator(path, device=None) -> Estimator:
     """Read any estimator written by :meth:`Estimator.save`.
 
     The file is read with ``torch.load(weights_only=True)`` (no arbitrary pickle).
+    ``device`` places a network estimator's weights (default the CPU); other estimators
+    ignore it.
 
     Raises
     ------
@@ -233,8 +313,11 @@ def load_estimator(path) -> Estimator:
     history = parse_json(payload.get("history", "[]"), path, "'history'")
     if not isinstance(config, dict) or not isinstance(payload["state"], dict):
         raise FormatError(path, "'config' and 'state' must be dicts")
+    dev = resolve_device(device)
     try:
         est = _REGISTRY[name](**config)
+        if isinstance(est, TorchEstimator):
+            est.device = dev
         est._set_state(dict(payload["state"]), meta)
     except (KeyError, IndexError, TypeError, ValueError, RuntimeError, AttributeError) as exc:
         what = f"missing entry {exc}" if isinstance(exc, KeyError) else str(exc).strip().splitlines()[0]
@@ -263,10 +346,16 @@ class TorchEstimator(Estimator):
         Frames per minibatch.
     patience : int
         Stop after this many epochs without a better validation log-likelihood.
+    device : str or torch.device, optional
+        Where the network trains and predicts (default the CPU; ``"cuda"`` for a GPU). Inputs
+        and outputs stay numpy arrays on the host; saved files hold CPU tensors, so a model
+        trained on a GPU loads anywhere (:func:`load_estimator` takes a ``device`` too).
     """
 
-    def __init__(self, lr: float = 1e-3, weight_decay: float = 0.0, batch_size: int = 64, patience: int = 10):
+    def __init__(self, lr: float = 1e-3, weight_decay: float = 0.0, batch_size: int = 64, patience: int = 10,
+                 device=None):
         super().__init__()
+        self.device = resolve_device(device)
         self.lr = as_real_number(lr, "lr", minimum=0.0, strict=True)
         self.weight_decay = as_real_number(weight_decay, "weight_decay", minimum=0.0)
         self.batch_size = as_positive_int(batch_size, "batch_size")
@@ -276,6 +365,7 @@ class TorchEstimator(Estimator):
         self._feat_std = None
 
     def _train_config(self) -> dict:
+        # the device is where this process runs the network, not part of the saved model
         return {"lr": self.lr, "weight_decay": self.weight_decay, "batch_size": self.batch_size,
                 "patience": self.patience}
 
@@ -310,8 +400,20 @@ class TorchEstimator(Estimator):
 
     # -------------------------------------------------------------- features
     def _standardize(self, features: np.ndarray, dtype=torch.float32) -> torch.Tensor:
+        """Standardised features as a tensor on :attr:`device`."""
         x = torch.tensor(np.asarray(features), dtype=torch.float64)
-        return ((x - self._feat_mean) / self._feat_std).to(dtype)
+        return ((x - self._feat_mean) / self._feat_std).to(dtype=dtype, device=self.device)
+
+    def _on_device(self, tensors: dict) -> dict:
+        """The per-frame tensors of :meth:`_tensors` moved to :attr:`device`."""
+        return {k: v.to(self.device) for k, v in tensors.items()}
+
+    def training_summary(self) -> dict:
+        """``{"epochs": epochs run, "stopped_by": "patience" | "epochs" | "budget", "best_epoch": int}``."""
+        self._check_fitted()
+        return {"epochs": int(getattr(self, "n_epochs_", len(self.history_))),
+                "stopped_by": getattr(self, "stop_reason_", "epochs"),
+                "best_epoch": int(getattr(self, "best_epoch_", -1))}
 
     def _set_feature_scaling(self, features: np.ndarray) -> None:
         x = torch.tensor(np.asarray(features), dtype=torch.float64)
@@ -337,13 +439,18 @@ class TorchEstimator(Estimator):
         ``train_nll`` (mean over the frames the epoch visited), ``val_log_likelihood`` and
         ``seconds`` since the start. :attr:`n_steps_` is the total number of optimiser
         steps, :attr:`n_epochs_` the number of epochs that ran (the last possibly partial)
-        and :attr:`stop_reason_` one of ``"epochs"``, ``"patience"``, ``"time_budget"``.
-        Without a budget, or before it runs out, the per-step check changes nothing: the
-        steps, their order and the result are those of an unbudgeted run.
+        and :attr:`stop_reason_` one of ``"epochs"``, ``"patience"``, ``"budget"``
+        (:meth:`training_summary`). Without a budget, or before it runs out, the per-step
+        check changes nothing: the steps, their order and the result are those of an
+        unbudgeted run. Without ``val`` a seeded 20% of ``train`` is held out
+        (:func:`validation_split`).
         """
         train = self._check_batch(train, "train", need_truth=True)
-        val = train if val is None else self._check_batch(val, "val", need_truth=True)
         _check_fit_args(epochs, time_budget_s, seed)
+        if val is None:
+            train, val = validation_split(train, seed=seed)
+        else:
+            val = self._check_batch(val, "val", need_truth=True)
         if val.n_features != train.n_features:
             raise ValueError(f"val has {val.n_features} features per frame but train has {train.n_features}")
         start = time.perf_counter()
@@ -351,10 +458,10 @@ class TorchEstimator(Estimator):
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(int(seed))
             self._set_feature_scaling(train.features)
-            self.net = self._build(train)
+            self.net = self._build(train).to(self.device)
             gen = torch.Generator().manual_seed(int(seed))
-            tr = self._tensors(train)
-            va = self._tensors(val)
+            tr = self._on_device(self._tensors(train))
+            va = self._on_device(self._tensors(val))
             opt = torch.optim.Adam(self.net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
             best_ll, best_state, best_epoch, stale = -math.inf, None, -1, 0
             bar = None
@@ -374,7 +481,7 @@ class TorchEstimator(Estimator):
                     perm = torch.randperm(n, generator=gen)
                     total, seen, steps = 0.0, 0, 0
                     for s in range(0, n, self.batch_size):
-                        idx = perm[s:s + self.batch_size]
+                        idx = perm[s:s + self.batch_size].to(self.device)
                         mb = {k: v[idx] for k, v in tr.items()}
                         loss = -self._frame_log_likelihood(mb).mean()
                         opt.zero_grad(set_to_none=True)
@@ -384,7 +491,7 @@ class TorchEstimator(Estimator):
                         seen += len(idx)
                         steps += 1
                         if out_of_time():
-                            stop_reason = "time_budget"
+                            stop_reason = "budget"
                             break
                     n_steps += steps
                     val_ll = self._evaluate(va)
@@ -399,13 +506,13 @@ class TorchEstimator(Estimator):
                     if bar is not None:
                         bar.update(1)
                         bar.set_postfix(train_nll=f"{rec['train_nll']:.3f}", val_ll=f"{val_ll:.3f}")
-                    if stop_reason == "time_budget":
+                    if stop_reason == "budget":
                         break
                     if stale >= self.patience:
                         stop_reason = "patience"
                         break
                     if out_of_time() and epoch + 1 < int(epochs):
-                        stop_reason = "time_budget"
+                        stop_reason = "budget"
                         break
             finally:
                 if bar is not None:
@@ -443,6 +550,8 @@ class TorchEstimator(Estimator):
         tensors["feature_mean"] = self._feat_mean
         tensors["feature_std"] = self._feat_std
         meta = self._build_meta()
+        if hasattr(self, "stop_reason_"):
+            meta["training"] = self.training_summary()
         return tensors, meta
 
     def _set_state(self, tensors, meta):
@@ -450,4 +559,8 @@ class TorchEstimator(Estimator):
         self._feat_std = tensors["feature_std"]
         self.net = self._rebuild(meta)
         self.net.load_state_dict({k[4:]: v for k, v in tensors.items() if k.startswith("net.")})
+        self.net.to(self.device)
         self.net.eval()
+        if "training" in meta:
+            t = meta["training"]
+            self.n_epochs_, self.stop_reason_, self.best_epoch_ = t["epochs"], t["stopped_by"], t["best_epoch"]

@@ -12,9 +12,10 @@
   with Laplace smoothing; the prediction is the row of the predicted cell.
 - :class:`DirectHistogramRegression`: an MLP from features to one sigmoid value per grid
   vertex, trained with the loss of equation (1).
-- :class:`CosineSimilarityHistogram`: cosine similarity of the frame's features to each
-  vertex's rendered features, turned into histogram values ``exp(cos / T)`` with a
-  temperature ``T`` fitted on validation.
+- :class:`CosineSimilarityHistogram`: the cosine similarity of the frame's features to each
+  vertex's rendered features as the histogram value (the paper's ``f = cos``).
+- :class:`TemperedCosineHistogram`: an addition, not in the paper: values ``exp(cos / T)``
+  with a temperature ``T`` fitted on validation.
 
 Full Bingham regression is :class:`~orienttrack.learn.bingham_regression.FullBinghamRegression`.
 """
@@ -40,6 +41,7 @@ from .base import (
     _grid_from_state,
     _grid_to_state,
     register_estimator,
+    validation_split,
 )
 from .comparison import _check_grid_features, histograms_from_log_values
 from .heads import HistogramNet
@@ -57,6 +59,7 @@ __all__ = [
     "FixedIsotropicBingham",
     "IsotropicBinghamMixture",
     "MCDropoutBingham",
+    "TemperedCosineHistogram",
     "UniformEstimator",
     "sobol_search",
 ]
@@ -103,13 +106,18 @@ def _iso_log_likelihood(truth, mean, kappa) -> np.ndarray:
 
 
 class _NonNeuralEstimator(Estimator):
-    """Estimators whose fit is a closed form or a search (``epochs`` and ``time_budget_s`` unused)."""
+    """Estimators whose fit is a closed form or a search (``epochs`` and ``time_budget_s`` unused).
+
+    Without ``val`` the search runs on a seeded 20% of ``train`` held out by
+    :func:`~orienttrack.learn.base.validation_split`, and the fit uses the rest.
+    """
 
     def _start_fit(self, train, val, epochs, time_budget_s, seed):
         train = self._check_batch(train, "train", need_truth=True)
-        val = train if val is None else self._check_batch(val, "val", need_truth=True)
         _check_fit_args(epochs, time_budget_s, seed)
-        return train, val
+        if val is None:
+            return validation_split(train, seed=seed)
+        return train, self._check_batch(val, "val", need_truth=True)
 
     def _config(self):
         return {}
@@ -344,8 +352,8 @@ class ConfusionMatrixHistogram(_NonNeuralEstimator):
         The discretisation (default ``so3_grid(2)``, 3,240 vertices; the matrix is ``N x N``).
     epsilon : float, optional
         Laplace smoothing constant. ``None`` (default) chooses it on the validation record
-        by a Sobol search over ``log10 epsilon`` in ``[-4, 2]`` (``1.0`` when no ``val`` is
-        given, since the training counts would favour no smoothing).
+        by a Sobol search over ``log10 epsilon`` in ``[-4, 2]`` (without ``val``, on the
+        held-out split of ``train``).
     k : int
         Interpolation neighbours.
     """
@@ -371,7 +379,6 @@ class ConfusionMatrixHistogram(_NonNeuralEstimator):
         return np.log(rows)
 
     def fit(self, train, val=None, *, epochs=1, time_budget_s=None, seed=0, progress=True):
-        has_val = val is not None
         train, val = self._start_fit(train, val, epochs, time_budget_s, seed)
         self.grid = _default_grid(self.grid)
         N = len(self.grid)
@@ -379,13 +386,10 @@ class ConfusionMatrixHistogram(_NonNeuralEstimator):
         np.add.at(counts, (self._cells(train.point), self._cells(train.truth)), 1.0)
         self.counts = counts
         if not self._fixed_epsilon:
-            if has_val:
-                self.epsilon, best = sobol_search(
-                    lambda e: float(np.mean(grid_log_likelihood(self.grid, self._log_rows(val, e), val.truth, self.k))),
-                    (-4.0, 2.0), 5, seed)
-                self.history_ = [{"epsilon": self.epsilon, "val_log_likelihood": best}]
-            else:
-                self.epsilon = 1.0
+            self.epsilon, best = sobol_search(
+                lambda e: float(np.mean(grid_log_likelihood(self.grid, self._log_rows(val, e), val.truth, self.k))),
+                (-4.0, 2.0), 5, seed)
+            self.history_ = [{"epsilon": self.epsilon, "val_log_likelihood": best}]
         self._fitted = True
         return self
 
@@ -429,13 +433,13 @@ class DirectHistogramRegression(TorchEstimator):
     dropout : float
     k : int
         Interpolation neighbours (the paper's ``K = 4``).
-    lr, weight_decay, batch_size, patience
+    lr, weight_decay, batch_size, patience, device
         See :class:`~orienttrack.learn.base.TorchEstimator`.
     """
 
     def __init__(self, grid=None, hidden: int = 256, dropout: float = 0.1, k: int = 4, lr: float = 1e-3,
-                 weight_decay: float = 0.0, batch_size: int = 64, patience: int = 10):
-        super().__init__(lr=lr, weight_decay=weight_decay, batch_size=batch_size, patience=patience)
+                 weight_decay: float = 0.0, batch_size: int = 64, patience: int = 10, device=None):
+        super().__init__(lr=lr, weight_decay=weight_decay, batch_size=batch_size, patience=patience, device=device)
         self.grid = grid if grid is None else _default_grid(grid)
         if isinstance(hidden, bool) or not isinstance(hidden, (int, np.integer)) or hidden < 1:
             raise ValueError(f"hidden must be a positive integer, got {hidden!r}")
@@ -472,7 +476,7 @@ class DirectHistogramRegression(TorchEstimator):
         batch = self._check_batch(batch)
         with torch.no_grad():
             logits = self.net(self._standardize(batch.features))
-        return torch.nn.functional.logsigmoid(logits.double()).numpy()
+        return torch.nn.functional.logsigmoid(logits.double()).cpu().numpy()
 
     def predict(self, batch):
         return histograms_from_log_values(self.grid, self.log_values(batch), self.k)
@@ -499,83 +503,43 @@ class DirectHistogramRegression(TorchEstimator):
 # -------------------------------------------------------- cosine feature similarity
 
 
-@register_estimator
-class CosineSimilarityHistogram(_NonNeuralEstimator):
-    """Cosine feature similarity histogram (the paper's ablation of the learned comparison).
+def _cosine(frame_features, vertex_features) -> np.ndarray:
+    """Cosine similarities (n, N) of frame features (n, F) to vertex features (N, F); 0 for zero vectors."""
+    a = np.asarray(frame_features, dtype=np.float64)
+    b = np.asarray(vertex_features, dtype=np.float64)
+    na = np.linalg.norm(a, axis=1, keepdims=True)
+    nb = np.linalg.norm(b, axis=1, keepdims=True)
+    a = a / np.where(na > 0, na, 1.0)
+    b = b / np.where(nb > 0, nb, 1.0)
+    return a @ b.T
 
-    The value at vertex ``j`` is ``exp(cos(phi, phi_j) / T)`` with
-    ``cos(a, b) = a·b / (|a| |b|)`` (0 where a feature vector is 0); the paper uses the
-    cosine itself, which can be negative, so a temperature ``T > 0`` maps it to a
-    positive histogram: ``T -> inf`` gives the uniform density. ``T`` maximises the
-    validation log-likelihood over a Sobol search in ``log10 T`` on the training grid.
 
-    Parameters
-    ----------
-    grid_features : GridFeatures, optional
-        Rendered-image features of the default grid (required by :meth:`fit`; any other grid
-        can be passed to :meth:`predict`).
-    temperature : float, optional
-        Fix ``T`` instead of fitting it.
-    log10_range : (float, float)
-        Search interval of ``log10 T``.
-    k : int
-        Interpolation neighbours.
-    """
+class _CosineBase(_NonNeuralEstimator):
+    """Shared parts of the cosine-similarity histograms: the grid features and the prediction."""
 
-    def __init__(self, grid_features: GridFeatures | None = None, temperature: float | None = None,
-                 log10_range=(-3.0, 1.0), k: int = 4):
+    def __init__(self, grid_features: GridFeatures | None = None, k: int = 4):
         super().__init__()
         if grid_features is not None:
             _check_grid_features(grid_features)
         self.grid_features = grid_features
-        if temperature is not None and not (math.isfinite(float(temperature)) and float(temperature) > 0):
-            raise ValueError(f"temperature must be positive, got {temperature}")
-        self.temperature = None if temperature is None else float(temperature)
-        self._fixed_temperature = self.temperature is not None
-        self.log10_range = (float(log10_range[0]), float(log10_range[1]))
         self.k = int(k)
-
-    def _config(self):
-        return {"temperature": self.temperature if self._fixed_temperature else None,
-                "log10_range": list(self.log10_range), "k": self.k}
 
     def _resolve(self, grid_features, frames=None):
         gf = self.grid_features if grid_features is None else _check_grid_features(grid_features)
         if gf is None:
-            raise ValueError("CosineSimilarityHistogram needs grid_features (GridFeatures)")
+            raise ValueError(f"{type(self).__name__} needs grid_features (GridFeatures)")
         if frames is not None and gf.n_features != frames.n_features:
             raise ValueError(f"grid_features have {gf.n_features} features but frames have {frames.n_features}")
         return gf
 
-    @staticmethod
-    def cosine(frame_features, vertex_features) -> np.ndarray:
-        """Cosine similarities (n, N) of frame features (n, F) to vertex features (N, F); 0 for zero vectors."""
-        a = np.asarray(frame_features, dtype=np.float64)
-        b = np.asarray(vertex_features, dtype=np.float64)
-        na = np.linalg.norm(a, axis=1, keepdims=True)
-        nb = np.linalg.norm(b, axis=1, keepdims=True)
-        a = a / np.where(na > 0, na, 1.0)
-        b = b / np.where(nb > 0, nb, 1.0)
-        return a @ b.T
-
-    def fit(self, train, val=None, *, epochs=1, time_budget_s=None, seed=0, progress=True):
-        train, val = self._start_fit(train, val, epochs, time_budget_s, seed)
-        gf = self._resolve(None, train)
-        if not self._fixed_temperature:
-            cos = self.cosine(val.features, gf.features)
-            self.temperature, best = sobol_search(
-                lambda T: float(np.mean(grid_log_likelihood(gf.grid, cos / T, val.truth, self.k))),
-                self.log10_range, 6, seed)
-            self.history_ = [{"temperature": self.temperature, "val_log_likelihood": best}]
-        self._fitted = True
-        return self
+    cosine = staticmethod(_cosine)
 
     def log_values(self, batch, grid_features: GridFeatures | None = None) -> np.ndarray:
-        """``cos(phi, phi_j) / T`` per frame and vertex, shape (n, N)."""
+        """Log histogram values per frame and vertex, shape (n, N)."""
         self._check_fitted()
         batch = self._check_batch(batch)
         gf = self._resolve(grid_features, batch)
-        return self.cosine(batch.features, gf.features) / self.temperature
+        return self._log_values_from_cosine(_cosine(batch.features, gf.features))
 
     def predict(self, batch, grid_features: GridFeatures | None = None):
         gf = self._resolve(grid_features)
@@ -586,14 +550,113 @@ class CosineSimilarityHistogram(_NonNeuralEstimator):
         gf = self._resolve(grid_features, batch)
         return grid_log_likelihood(gf.grid, self.log_values(batch, gf), batch.truth, self.k)
 
-    def _get_state(self):
-        tensors, meta = {}, {"temperature": self.temperature}
+    def _features_state(self, tensors, meta):
         if self.grid_features is not None:
             tensors["grid_features"] = torch.as_tensor(np.array(self.grid_features.features))
             _grid_to_state(self.grid_features.grid, "", tensors, meta)
         return tensors, meta
 
-    def _set_state(self, tensors, meta):
-        self.temperature = float(meta["temperature"])
+    def _restore_features(self, tensors, meta):
         if "grid_features" in tensors:
             self.grid_features = GridFeatures(_grid_from_state("", tensors, meta), tensors["grid_features"].numpy())
+
+
+@register_estimator
+class CosineSimilarityHistogram(_CosineBase):
+    """Cosine feature similarity histogram, the paper's ablation: ``f(phi_j, phi) = cos(phi, phi_j)``.
+
+    The value at vertex ``j`` is the cosine similarity ``phi·phi_j / (|phi| |phi_j|)`` itself
+    (0 where a feature vector is 0), normalised over the grid and interpolated like every
+    histogram here; nothing is fitted. The base estimator's features are post-ReLU, so the
+    cosines lie in ``[0, 1]``; for other features a negative cosine is a value of 0 (a density
+    of 0 there), and a frame whose cosines are all ``<= 0`` gets the uniform histogram (its
+    values are all 0, which carries no preference). The tempered variant
+    ``exp(cos / T)`` is :class:`TemperedCosineHistogram`.
+
+    Parameters
+    ----------
+    grid_features : GridFeatures, optional
+        Rendered-image features of the default grid (required by :meth:`fit`; any other grid
+        can be passed to :meth:`predict`).
+    k : int
+        Interpolation neighbours.
+    """
+
+    def _config(self):
+        return {"k": self.k}
+
+    def fit(self, train, val=None, *, epochs=1, time_budget_s=None, seed=0, progress=True):
+        train, val = self._start_fit(train, val, epochs, time_budget_s, seed)
+        self._resolve(None, train)
+        self._fitted = True
+        return self
+
+    @staticmethod
+    def _log_values_from_cosine(cos):
+        with np.errstate(divide="ignore"):
+            lv = np.log(np.maximum(cos, 0.0))
+        empty = ~np.isfinite(lv).any(axis=1)
+        lv[empty] = 0.0
+        return lv
+
+    def _get_state(self):
+        return self._features_state({}, {})
+
+    def _set_state(self, tensors, meta):
+        self._restore_features(tensors, meta)
+
+
+@register_estimator
+class TemperedCosineHistogram(_CosineBase):
+    """Tempered cosine similarity histogram (an addition, not in the paper): values ``exp(cos / T)``.
+
+    ``T > 0`` maximises the validation log-likelihood over a Sobol search in ``log10 T`` on
+    the grid of ``grid_features``; ``T -> inf`` gives the uniform density. The paper's
+    baseline is the untempered :class:`CosineSimilarityHistogram`.
+
+    Parameters
+    ----------
+    grid_features : GridFeatures, optional
+        Rendered-image features of the default grid (required by :meth:`fit`).
+    temperature : float, optional
+        Fix ``T`` instead of fitting it.
+    log10_range : (float, float)
+        Search interval of ``log10 T``.
+    k : int
+        Interpolation neighbours.
+    """
+
+    def __init__(self, grid_features: GridFeatures | None = None, temperature: float | None = None,
+                 log10_range=(-3.0, 1.0), k: int = 4):
+        super().__init__(grid_features, k)
+        if temperature is not None and not (math.isfinite(float(temperature)) and float(temperature) > 0):
+            raise ValueError(f"temperature must be positive, got {temperature}")
+        self.temperature = None if temperature is None else float(temperature)
+        self._fixed_temperature = self.temperature is not None
+        self.log10_range = (float(log10_range[0]), float(log10_range[1]))
+
+    def _config(self):
+        return {"temperature": self.temperature if self._fixed_temperature else None,
+                "log10_range": list(self.log10_range), "k": self.k}
+
+    def fit(self, train, val=None, *, epochs=1, time_budget_s=None, seed=0, progress=True):
+        train, val = self._start_fit(train, val, epochs, time_budget_s, seed)
+        gf = self._resolve(None, train)
+        if not self._fixed_temperature:
+            cos = _cosine(val.features, gf.features)
+            self.temperature, best = sobol_search(
+                lambda T: float(np.mean(grid_log_likelihood(gf.grid, cos / T, val.truth, self.k))),
+                self.log10_range, 6, seed)
+            self.history_ = [{"temperature": self.temperature, "val_log_likelihood": best}]
+        self._fitted = True
+        return self
+
+    def _log_values_from_cosine(self, cos):
+        return cos / self.temperature
+
+    def _get_state(self):
+        return self._features_state({}, {"temperature": self.temperature})
+
+    def _set_state(self, tensors, meta):
+        self.temperature = float(meta["temperature"])
+        self._restore_features(tensors, meta)

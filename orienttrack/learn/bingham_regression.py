@@ -47,8 +47,8 @@ class _PointCentredRegression(TorchEstimator):
     :meth:`_head_config` (their own constructor arguments).
     """
 
-    def __init__(self, hidden, lr, weight_decay, batch_size, patience):
-        super().__init__(lr=lr, weight_decay=weight_decay, batch_size=batch_size, patience=patience)
+    def __init__(self, hidden, lr, weight_decay, batch_size, patience, device=None):
+        super().__init__(lr=lr, weight_decay=weight_decay, batch_size=batch_size, patience=patience, device=device)
         self.hidden = _hidden_tuple(hidden)
         self._n_features = None
         self._scale = None
@@ -97,15 +97,15 @@ class IsotropicBinghamRegression(_PointCentredRegression):
         synthetic data with concentrations spanning 5 to 200, ``"exp"`` recovered them
         within about 5 %, ``"softplus"`` within about 15 % (it learns the largest ones
         slowly).
-    lr, weight_decay, batch_size, patience
+    lr, weight_decay, batch_size, patience, device
         See :class:`~orienttrack.learn.base.TorchEstimator`.
     """
 
     def __init__(self, hidden=_DEFAULT_HIDDEN, link: str = "softplus", lr: float = 1e-3, weight_decay: float = 0.0,
-                 batch_size: int = 64, patience: int = 10):
+                 batch_size: int = 64, patience: int = 10, device=None):
         if link not in ("softplus", "exp"):
             raise ValueError(f"link must be 'softplus' or 'exp', got {link!r}")
-        super().__init__(hidden, lr, weight_decay, batch_size, patience)
+        super().__init__(hidden, lr, weight_decay, batch_size, patience, device)
         self.link = link
 
     def _head_config(self):
@@ -126,7 +126,7 @@ class IsotropicBinghamRegression(_PointCentredRegression):
         self._check_fitted()
         batch = self._check_batch(batch)
         with torch.no_grad():
-            return self.net(self._standardize(batch.features)).double().numpy()
+            return self.net(self._standardize(batch.features)).double().cpu().numpy()
 
     def predict(self, batch):
         kappa = self.concentration(batch)
@@ -159,13 +159,13 @@ class FullBinghamRegression(_PointCentredRegression):
         Hidden widths; the paper's ``(640, 256, 128)``.
     centered : bool
         Keep the mode at the point estimate (the paper's baseline).
-    lr, weight_decay, batch_size, patience
+    lr, weight_decay, batch_size, patience, device
         See :class:`~orienttrack.learn.base.TorchEstimator`.
     """
 
     def __init__(self, hidden=_DEFAULT_HIDDEN, centered: bool = True, lr: float = 1e-3, weight_decay: float = 0.0,
-                 batch_size: int = 64, patience: int = 10):
-        super().__init__(hidden, lr, weight_decay, batch_size, patience)
+                 batch_size: int = 64, patience: int = 10, device=None):
+        super().__init__(hidden, lr, weight_decay, batch_size, patience, device)
         self.centered = bool(centered)
 
     def _head_config(self):
@@ -187,8 +187,9 @@ class FullBinghamRegression(_PointCentredRegression):
         batch = self._check_batch(batch)
         with torch.no_grad():
             raw = self.net(self._standardize(batch.features))
-            M, Z = self.net.parameters_from_raw(raw, torch.tensor(np.array(batch.point), dtype=torch.float64))
-        return M.numpy(), Z.numpy()
+            point = torch.tensor(np.array(batch.point), dtype=torch.float64, device=self.device)
+            M, Z = self.net.parameters_from_raw(raw, point)
+        return M.cpu().numpy(), Z.cpu().numpy()
 
     def predict(self, batch):
         M, Z = self.parameters(batch)

@@ -62,7 +62,7 @@ class LearnedComparisonHistogram(TorchEstimator):
         Dropout on the inputs and the first hidden layer.
     k : int
         Interpolation neighbours of the histogram and of the loss (the paper's ``K = 4``).
-    lr, weight_decay, batch_size, patience
+    lr, weight_decay, batch_size, patience, device
         See :class:`~orienttrack.learn.base.TorchEstimator`.
 
     Notes
@@ -75,8 +75,8 @@ class LearnedComparisonHistogram(TorchEstimator):
 
     def __init__(self, grid_features: GridFeatures | None = None, hidden: int = 256, dropout: float = 0.1,
                  k: int = 4, lr: float = 1e-3, weight_decay: float = 0.0, batch_size: int = 32,
-                 patience: int = 10):
-        super().__init__(lr=lr, weight_decay=weight_decay, batch_size=batch_size, patience=patience)
+                 patience: int = 10, device=None):
+        super().__init__(lr=lr, weight_decay=weight_decay, batch_size=batch_size, patience=patience, device=device)
         if grid_features is not None:
             _check_grid_features(grid_features)
         if isinstance(hidden, bool) or not isinstance(hidden, (int, np.integer)) or hidden < 1:
@@ -117,7 +117,7 @@ class LearnedComparisonHistogram(TorchEstimator):
 
     def _standardize_vertices(self, features) -> torch.Tensor:
         v = torch.tensor(np.asarray(features), dtype=torch.float64)
-        return ((v - self._vert_mean) / self._vert_std).float()
+        return ((v - self._vert_mean) / self._vert_std).to(dtype=torch.float32, device=self.device)
 
     def _tensors(self, batch, dtype=torch.float32):
         t = {"features": self._standardize(batch.features)}
@@ -167,7 +167,7 @@ class LearnedComparisonHistogram(TorchEstimator):
                 fh = self.net.frame_hidden(frames[s:s + fb])
                 chunk = max(1, _CHUNK_FLOATS // (fh.shape[0] * self.hidden))
                 logits = self.net.logits_from_hidden(fh, grid_h, chunk=chunk)
-                out[s:s + fb] = torch.nn.functional.logsigmoid(logits.double()).numpy()
+                out[s:s + fb] = torch.nn.functional.logsigmoid(logits.double()).cpu().numpy()
         return out
 
     def predict(self, batch, grid_features: GridFeatures | None = None) -> list:

@@ -66,7 +66,8 @@ def test_rotation_loss_equals_the_quaternion_loss(name):
     torch.testing.assert_close(a, b)
 
 
-@pytest.mark.parametrize("kw", [dict(rotation="quaternion"), dict(batch_norm=False)])
+@pytest.mark.parametrize("kw", [dict(rotation="quaternion"), dict(batch_norm=False), dict(residual=True),
+                                dict(residual=True, batch_norm=False)])
 def test_variants_forward(kw):
     net = PoseNet(width=4, feature_dim=8, **kw).eval()
     out = net(torch.zeros(2, 3, 32, 32))
@@ -170,3 +171,46 @@ def test_corrupt_pose_net_files_raise_format_error(tmp_path):
     js.write_text(js_text.replace('"width": 8', '"width": 16'))
     with pytest.raises(FormatError, match="does not fit the configuration"):
         load_pose_net(pt)
+
+
+def test_patience_holds_out_images_and_restores_the_best_epoch(tmp_path):
+    ds = make_dataset("box", 60, seed=0, size=32, clean=True, progress=False)
+    net = train_pose_net(ds, epochs=12, seed=1, progress=False, width=4, feature_dim=16, batch_size=16, lr=3e-3,
+                         patience=2, residual=True, device="cpu")
+    m = net.metadata
+    assert m["n_val"] == 6 and m["n_train"] == 54  # a seeded 10% held out
+    assert m["stopped_by"] in ("patience", "epochs") and len(m["val_history"]) == m["epochs_run"]
+    assert m["best_epoch"] == int(np.argmin(m["val_history"]))
+    if m["stopped_by"] == "patience":
+        assert m["epochs_run"] == m["best_epoch"] + 1 + 2
+    assert next(net.parameters()).device.type == "cpu"
+    net.save(tmp_path / "n")
+    back = load_pose_net(tmp_path / "n")
+    assert back.config["residual"] is True
+    np.testing.assert_array_equal(back.predict(ds.images[:4])["quaternion"], net.predict(ds.images[:4])["quaternion"])
+    with pytest.raises(ValueError, match="patience"):
+        train_pose_net(ds, epochs=1, patience=0, progress=False, width=4, feature_dim=8)
+    with pytest.raises(ValueError, match="val_fraction"):
+        train_pose_net(ds, epochs=1, patience=1, val_fraction=1.5, progress=False, width=4, feature_dim=8)
+
+
+def test_device_argument():
+    net = PoseNet(width=4, feature_dim=8)
+    out = net.predict(np.zeros((2, 32, 32, 3), np.uint8), device="cpu")
+    assert out["quaternion"].shape == (2, 4)
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="CUDA is not available"):
+            net.predict(np.zeros((2, 32, 32, 3), np.uint8), device="cuda")
+    with pytest.raises(TypeError, match="device"):
+        net.predict(np.zeros((2, 32, 32, 3), np.uint8), device=0)
+
+
+def test_augmentation_keeps_shape_and_range_and_is_seeded():
+    from orienttrack.data.pose_net import _augment
+
+    x = torch.rand(5, 3, 16, 16) - 0.5
+    a = _augment(x, torch.Generator().manual_seed(0))
+    b = _augment(x, torch.Generator().manual_seed(0))
+    assert a.shape == x.shape and a.min() >= -0.5 and a.max() <= 0.5
+    torch.testing.assert_close(a, b)
+    assert not torch.equal(a, x)

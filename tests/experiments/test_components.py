@@ -7,9 +7,12 @@ from orienttrack.experiments import components as C
 
 def test_paper_methods_match_the_paper_columns():
     assert [m.label for m in C.PAPER_METHODS] == [
-        "Uniform", "Conf", "Reg", "Comp", "Cosine", "Fixed", "Mix", "Dropout", "Reg Iso", "Reg Full"]
+        "Uniform", "Conf", "Reg", "Comp", "Cosine", "Cosine T*", "Fixed", "Mix", "Dropout", "Reg Iso", "Reg Full"]
     assert [m.key for m in C.PAPER_METHODS if m.ours] == ["comparison", "bingham_regression"]
-    assert len(set(C.method_names())) == 10
+    # the one addition is marked and labelled so; the paper's cosine row is the raw cosine
+    assert [m.key for m in C.PAPER_METHODS if m.addition] == ["cosine_tempered"]
+    assert C.get_method("cosine").path.endswith(":CosineSimilarityHistogram")
+    assert len(set(C.method_names())) == 11
     assert C.get_method("comparison").needs_grid_features
 
 

@@ -22,10 +22,11 @@ from orienttrack.learn.baselines import (
     FixedIsotropicBingham,
     IsotropicBinghamMixture,
     MCDropoutBingham,
+    TemperedCosineHistogram,
     UniformEstimator,
     sobol_search,
 )
-from orienttrack.learn.record import EstimatorInputs
+from orienttrack.learn.record import EstimatorInputs, GridFeatures
 from orienttrack.learn.synthetic import SyntheticFeatures
 from orienttrack.symmetry import cyclic
 
@@ -110,7 +111,8 @@ def test_confusion_matrix_counts_and_learns(plain):
     np.testing.assert_allclose(h.probabilities, row / row.sum(), rtol=1e-12)
     fixed = ConfusionMatrixHistogram(grid=GRID, epsilon=0.5).fit(train)
     assert fixed.epsilon == 0.5
-    assert ConfusionMatrixHistogram(grid=GRID).fit(train).epsilon == 1.0
+    held = ConfusionMatrixHistogram(grid=GRID).fit(train)  # epsilon searched on a held-out 20%
+    assert held.history_ and 1e-4 <= held.epsilon <= 1e2
 
 
 def test_direct_histogram_regression_learns(plain):
@@ -130,10 +132,31 @@ def test_direct_histogram_regression_learns(plain):
     np.testing.assert_allclose(est.log_likelihood(test[:3]), ll[:3], rtol=1e-4, atol=1e-4)
 
 
-def test_cosine_similarity_histogram(plain):
+def test_cosine_similarity_histogram_is_the_papers_raw_cosine(plain):
     syn, train, val, test = plain
     gf = syn.grid_features(GRID)
     est = CosineSimilarityHistogram(gf).fit(train, val)
+    # values are the cosine itself (computed by hand), negative cosines a value of 0
+    f, v = test.features[0], gf.features
+    cos = v @ f / (np.linalg.norm(v, axis=1) * np.linalg.norm(f))
+    lv = est.log_values(test[:1])[0]
+    pos = cos > 0
+    np.testing.assert_allclose(np.exp(lv[pos]), cos[pos], rtol=1e-12)
+    assert np.all(np.isneginf(lv[~pos]))
+    # the density is the normalised, interpolated histogram of those values
+    h = GridHistogram(GRID, np.maximum(cos, 0.0), k=4)
+    assert est.log_likelihood(test[:1])[0] == pytest.approx(float(h.log_prob(test.truth[0])), rel=1e-9)
+    # a frame whose cosines are all <= 0 gets the uniform histogram
+    neg = EstimatorInputs(features=-np.abs(gf.features[:1]) - 1.0, point=test.point[:1], truth=test.truth[:1])
+    nonneg_gf = GridFeatures(GRID, np.abs(gf.features) + 1e-3)
+    raw = CosineSimilarityHistogram(nonneg_gf).fit(train, val)
+    assert raw.log_likelihood(neg)[0] == pytest.approx(LOG_UNIFORM_DENSITY)
+
+
+def test_tempered_cosine_histogram(plain):
+    syn, train, val, test = plain
+    gf = syn.grid_features(GRID)
+    est = TemperedCosineHistogram(gf).fit(train, val)
     assert est.log_likelihood(test).mean() > LOG_UNIFORM_DENSITY + 1.0
     # values are exp(cos / T), the cosine computed by hand
     f, v = test.features[0], gf.features
@@ -142,7 +165,7 @@ def test_cosine_similarity_histogram(plain):
     # the fitted temperature beats a much hotter and a much colder one
     best = est.mean_log_likelihood(val, clip=None)
     for T in (est.temperature * 10, est.temperature / 10):
-        assert CosineSimilarityHistogram(gf, temperature=T).fit(train).mean_log_likelihood(val, clip=None) < best
+        assert TemperedCosineHistogram(gf, temperature=T).fit(train).mean_log_likelihood(val, clip=None) < best
     fine = syn.grid_features(so3_grid(2))
     assert est.log_likelihood(test, fine).mean() > LOG_UNIFORM_DENSITY + 1.0
     assert len(est.predict(test[:1], fine)[0]) == len(fine)
@@ -155,8 +178,9 @@ def test_cosine_similarity_histogram(plain):
     lambda syn: MCDropoutBingham(),
     lambda syn: ConfusionMatrixHistogram(grid=so3_grid(0)),
     lambda syn: CosineSimilarityHistogram(syn.grid_features(so3_grid(0))),
+    lambda syn: TemperedCosineHistogram(syn.grid_features(so3_grid(0))),
     lambda syn: DirectHistogramRegression(grid=so3_grid(0), hidden=8),
-], ids=["uniform", "fixed", "mixture", "dropout", "confusion", "cosine", "direct"])
+], ids=["uniform", "fixed", "mixture", "dropout", "confusion", "cosine", "cosine_tempered", "direct"])
 def test_save_load_round_trips_exactly(make, tmp_path):
     syn = SyntheticFeatures(n_features=4, n_dropout=6, seed=0)
     train, test = syn.frames(60, rng=0), syn.frames(10, rng=1)
@@ -197,7 +221,7 @@ def test_bad_inputs_raise():
     with pytest.raises(ValueError, match="epsilon"):
         ConfusionMatrixHistogram(epsilon=0.0)
     with pytest.raises(ValueError, match="temperature"):
-        CosineSimilarityHistogram(temperature=-1.0)
+        TemperedCosineHistogram(temperature=-1.0)
     with pytest.raises(ValueError, match="kappa"):
         FixedIsotropicBingham(kappa=-1.0)
     with pytest.raises(ValueError, match="features"):

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from orienttrack import FormatError, learn
-from orienttrack.learn.base import Estimator, load_estimator
+from orienttrack.learn.base import Estimator, load_estimator, resolve_device, validation_split
 from orienttrack.learn.bingham_regression import IsotropicBinghamRegression
 from orienttrack.learn.record import EstimatorInputs
 from orienttrack.learn.synthetic import SyntheticFeatures
@@ -43,7 +43,8 @@ def test_time_budget_is_checked_per_minibatch(frames):
     est = IsotropicBinghamRegression(hidden=(16,), batch_size=8, patience=10**6)
     est.fit(train, val, epochs=10**6, time_budget_s=0, progress=False)
     # a zero budget runs exactly one optimiser step, then scores the partial epoch
-    assert est.n_steps_ == 1 and est.n_epochs_ == 1 and est.stop_reason_ == "time_budget"
+    assert est.n_steps_ == 1 and est.n_epochs_ == 1 and est.stop_reason_ == "budget"
+    assert est.training_summary() == {"epochs": 1, "stopped_by": "budget", "best_epoch": 0}
     (rec,) = est.history_
     assert rec["steps"] == 1 and rec["complete"] is False and np.isfinite(rec["train_nll"])
     assert est.best_epoch_ == 0
@@ -60,6 +61,7 @@ def test_unreached_time_budget_changes_nothing(frames):
     assert plain.n_steps_ == len(plain.history_) * 13  # ceil(200 / 16) steps per full epoch
     assert all(r["complete"] and r["steps"] == 13 for r in plain.history_)
     assert plain.stop_reason_ in ("patience", "epochs")
+    assert plain.training_summary()["stopped_by"] == plain.stop_reason_
     np.testing.assert_array_equal(budgeted.log_likelihood(val), plain.log_likelihood(val))
 
 
@@ -158,3 +160,50 @@ def test_corrupt_estimator_files_raise_format_error(frames, tmp_path):
 def test_training_settings_are_validated(kwargs, err, match):
     with pytest.raises(err, match=match):
         IsotropicBinghamRegression(**kwargs)
+
+
+def test_fit_without_val_holds_out_a_seeded_split(frames):
+    train, _ = frames
+    kw = dict(hidden=(8,), lr=3e-2, patience=2)
+    own = IsotropicBinghamRegression(**kw).fit(train, epochs=30, seed=4, progress=False)
+    part, held = validation_split(train, seed=4)
+    assert len(held) == 40 and len(part) == 160
+    # the held-out frames are disjoint from the fitted ones and together they are the record
+    rows = {tuple(r) for r in part.truth} | {tuple(r) for r in held.truth}
+    assert len(rows) == 200 and not ({tuple(r) for r in part.truth} & {tuple(r) for r in held.truth})
+    explicit = IsotropicBinghamRegression(**kw).fit(part, held, epochs=30, seed=4, progress=False)
+    assert [r["val_log_likelihood"] for r in own.history_] == [r["val_log_likelihood"] for r in explicit.history_]
+    with pytest.raises(ValueError, match="fraction"):
+        validation_split(train, fraction=1.0)
+    with pytest.raises(ValueError, match="at least 2 frames"):
+        validation_split(train[:1])
+
+
+def test_patience_and_epochs_are_the_default_stops(frames):
+    train, val = frames
+    est = IsotropicBinghamRegression(hidden=(8,), lr=3e-2, patience=2).fit(train, val, epochs=200, progress=False)
+    assert est.training_summary()["stopped_by"] == "patience"
+    capped = IsotropicBinghamRegression(hidden=(8,), patience=50).fit(train, val, epochs=2, progress=False)
+    assert capped.training_summary() == {"epochs": 2, "stopped_by": "epochs", "best_epoch": capped.best_epoch_}
+    assert learn.FixedIsotropicBingham(search_m=3).fit(train, val).training_summary() == {
+        "epochs": 0, "stopped_by": "closed_form"}
+    assert set(learn.STOPPED_BY) == {"patience", "epochs", "budget", "closed_form"}
+
+
+def test_device_is_cpu_by_default_and_checked(frames, tmp_path):
+    train, val = frames
+    est = IsotropicBinghamRegression(hidden=(8,), device="cpu").fit(train, val, epochs=2, progress=False)
+    assert est.device == torch.device("cpu") and next(est.net.parameters()).device.type == "cpu"
+    assert isinstance(est.concentration(val), np.ndarray)
+    est.save(tmp_path / "e.pt")
+    back = load_estimator(tmp_path / "e.pt", device="cpu")
+    np.testing.assert_array_equal(back.concentration(val), est.concentration(val))
+    assert back.training_summary() == est.training_summary()
+    assert resolve_device(None) == torch.device("cpu")
+    with pytest.raises(TypeError, match="device"):
+        IsotropicBinghamRegression(device=3)
+    with pytest.raises(ValueError, match="device"):
+        IsotropicBinghamRegression(device="not-a-device")
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="CUDA is not available"):
+            IsotropicBinghamRegression(device="cuda")
