@@ -23,7 +23,8 @@ from .distributions import (
     Uniform,
     bingham_log_normalizer,
 )
-from .filters import BinghamFilter, HistogramFilter, ParticleFilter, fuse_views, simulate_sequence
+from .filters import (AttitudeFilter, BinghamFilter, HistogramFilter, ParticleFilter, fuse_views, simulate_imu,
+                      simulate_sequence)
 from .errors import FormatError
 from .grids import Grid, healpix_so3_grid, so3_grid
 from .symmetry import ContinuousSymmetry, FiniteSymmetry, symmetric_angle, symmetrize
@@ -52,6 +53,8 @@ __all__ = [
     "symmetric_angle",
     "symmetrize",
     "BinghamFilter",
+    "AttitudeFilter",
+    "simulate_imu",
     "HistogramFilter",
     "ParticleFilter",
     "GtsamSmoother",

@@ -17,10 +17,14 @@ outlier_weight=None)``, ``belief`` and ``run(measurements, deltas=None)``.
 * :func:`fuse_views` -- multi-view fusion of calibrated cameras;
 * :class:`GtsamSmoother` -- batch factor-graph smoother over ``Rot3`` (imports gtsam
   when first accessed, never at ``import orienttrack.filters``);
+* :class:`AttitudeFilter` -- inertial attitude (orientation and gyro bias) from a gyroscope,
+  an accelerometer and optionally a magnetometer, with Bingham beliefs (girdles without a
+  heading reference); :func:`simulate_imu` simulates such a stream with known truth;
 * :func:`simulate_sequence` -- the seeded simulator of tracking sequences, with the
   evaluation helpers of :mod:`orienttrack.filters.evaluation`.
 """
 
+from .attitude import AttitudeEstimates, AttitudeFilter
 from .base import Filter
 from .bingham_filter import BinghamFilter
 from .evaluation import hdr_coverage, mean_angular_error, mean_log_likelihood, point_estimates
@@ -30,10 +34,15 @@ from .motion import ConstantVelocity, Gyro, MotionModel, RandomWalk, StepEstimat
 from .motion_particle_filter import MotionParticleFilter
 from .settings import FittedSettings, ValidationSequence, fit_settings, integrated_autocorrelation, tempered
 from .particle_filter import ParticleFilter
+from .imu_simulation import IMURecording, simulate_imu
 from .simulate import SimulatedSequence, simulate_sequence
 
 __all__ = [
     "Filter",
+    "AttitudeFilter",
+    "AttitudeEstimates",
+    "IMURecording",
+    "simulate_imu",
     "BinghamFilter",
     "HistogramFilter",
     "ParticleFilter",
