@@ -110,15 +110,13 @@ def _axis_sigma(speed: float) -> float:
 
 #: Every row (for an object without symmetry); :func:`rows_for` picks those that apply.
 ROWS = (
-    Row("bingham", "bingham", "none", grid={"power": (0.3, 1.0), "noise": (1.0, 2.0, 3.0, 4.0)}),
-    Row("histogram", "histogram", "none", grid={"power": (0.3, 1.0), "noise": (1.0, 2.0, 4.0)}),
-    Row("particle velocity", "particle", "none",
-        grid={"power": (0.3, 1.0), "accel": (0.3, 0.7), "noise": (0.5, 1.5)}),
-    Row("histogram smoother", "histogram", "none", causal=False,
-        grid={"power": (0.3, 1.0), "noise": (1.0, 2.0, 4.0)}),
+    Row("bingham", "bingham", "none", grid={"power": (0.3, 1.0), "noise": (2.0, 3.0, 4.0)}),
+    Row("histogram", "histogram", "none", grid={"power": (0.3, 1.0), "noise": (1.5, 3.0)}),
+    Row("particle velocity", "particle", "none", grid={"power": (0.3, 1.0), "accel": (0.3, 0.7), "noise": (1.0,)}),
+    Row("histogram smoother", "histogram", "none", causal=False, grid={"power": (0.3, 1.0), "noise": (1.5, 3.0)}),
     Row("bingham gyro", "bingham", "gyro", grid={"power": (0.3, 1.0), "gain": (0.01, 0.03, 0.1)}),
     Row("histogram gyro", "histogram", "gyro", grid={"power": (0.3, 1.0), "gain": (0.01, 0.03)}),
-    Row("particle gyro", "particle", "gyro", grid={"power": (0.3, 1.0), "bias_walk": (0.01, 0.03)}),
+    Row("particle gyro", "particle", "gyro", grid={"power": (0.3, 1.0), "bias_walk": (0.01,)}),
     Row("bingham true", "bingham", "true", grid={"power": (0.3, 1.0), "noise": (0.1, 0.3)}),
     Row("histogram true", "histogram", "true", grid={"power": (0.3, 1.0), "noise": (0.1, 0.3)}),
 )
