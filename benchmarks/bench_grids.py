@@ -17,6 +17,7 @@ import time
 import warnings
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from orienttrack import grids
 from orienttrack import quaternion as quat
@@ -32,8 +33,10 @@ def median_time(fn, repeats):
 
 
 def clear_grid_caches():
-    for f in (grids._so3_grid_cached, grids._sphere_vertices, grids._sphere_mesh,
-              grids._cells_600, grids._binary_icosahedral_full, grids._healpix_grid_cached):
+    from orienttrack.grids import construction, healpix
+
+    for f in (construction._so3_grid_cached, construction._sphere_vertices, construction._sphere_mesh,
+              construction._cells_600, construction.binary_icosahedral, healpix._healpix_grid_cached):
         f.cache_clear()
 
 
@@ -100,9 +103,9 @@ def table_queries(n_queries, repeats, levels):
     print(f"### Nearest-vertex queries ({n_queries:,} random rotations; microseconds per query)\n")
     print("Brute force and pyrecest run on the first queries only where the full set would take"
           " minutes; the per-query time is what is compared.\n")
-    print("| grid | vertices | k | KD-tree build (ms) | ours | numpy brute force | ratio brute / ours "
-          "| pyrecest get_closest_point (k=1) | ratio pyrecest / ours |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| grid | vertices | k | index build, k = 4 (ms) | ours | scipy cKDTree | ratio cKDTree / ours "
+          "| numpy brute force | ratio brute / ours | pyrecest get_closest_point (k=1) | ratio pyrecest / ours |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     try:
         from pyrecest.distributions.hypersphere_subset.hyperhemispherical_grid_distribution import (
             HyperhemisphericalGridDistribution,
@@ -112,8 +115,9 @@ def table_queries(n_queries, repeats, levels):
     q = quat.random(n_queries, rng=1)
     for level in levels:
         g0 = grids.so3_grid(level)
-        t_tree = median_time(lambda: grids.Grid(g0.vertices, "so3", level)._kdtree(), repeats)
-        g0._kdtree()
+        t_tree = median_time(lambda: grids.Grid(g0.vertices, "so3", level).nearest(quat.identity(), k=4), repeats)
+        g0.nearest(quat.identity(), k=1)
+        g0.nearest(quat.identity(), k=4)
         v = g0.vertices
         chunk = max(1, 20_000_000 // len(v))
         n_brute = max(100, min(n_queries, 400_000_000 // len(v)))
@@ -132,12 +136,14 @@ def table_queries(n_queries, repeats, levels):
             n_py = max(10, min(n_queries, 4_000_000 // len(v)))
             qp = q[:n_py, [1, 2, 3, 0]]
             t_py = median_time(lambda: dist.get_closest_point(qp), repeats) / n_py
+        tree = cKDTree(np.concatenate([v, -v]))
         for k in (1, 4):
+            t_kd = median_time(lambda: tree.query(q, k=k), repeats) / n_queries
             t_ours = median_time(lambda: g0.nearest(q, k=k), repeats) / n_queries
             t_b = median_time(lambda: brute(k), max(1, repeats // 2)) / n_brute
             py = "— | —" if (t_py is None or k != 1) else f"{1e6 * t_py:.2f} | {t_py / t_ours:.0f}"
             print(f"| so3 level {level} | {len(v):,} | {k} | {1e3 * t_tree:.1f} | {1e6 * t_ours:.2f} | "
-                  f"{1e6 * t_b:.2f} | {t_b / t_ours:.1f} | {py} |")
+                  f"{1e6 * t_kd:.2f} | {t_kd / t_ours:.1f} | {1e6 * t_b:.2f} | {t_b / t_ours:.1f} | {py} |")
     print()
 
 

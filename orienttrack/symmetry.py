@@ -18,7 +18,7 @@ from scipy.spatial import cKDTree
 
 from . import quaternion as quat
 from ._validation import as_finite_array, as_positive_int
-from .grids import _binary_icosahedral_full
+from .grids.construction import binary_icosahedral
 
 __all__ = [
     "FiniteSymmetry",
@@ -379,7 +379,7 @@ def icosahedral() -> FiniteSymmetry:
     :func:`orienttrack.grids.so3_grid`, give the mirror-image group, that of the
     icosahedron on the cyclic permutations of ``(0, +-phi, +-1)``.
     """
-    full = np.array(_binary_icosahedral_full(even=False))
+    full = np.array(binary_icosahedral(even=False))
     half = full[(full[:, 0] > 1e-12) | ((np.abs(full[:, 0]) <= 1e-12) & _first_positive(full))]
     return FiniteSymmetry(half, name="I")
 

@@ -23,12 +23,12 @@ Quaternions are scalar-first; densities are w.r.t. the rotation measure of volum
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import brentq
 
 from .. import quaternion as Q
+from .._memo import BoundedCache
 from .._validation import as_real_number
 from ..grids import Grid
 from .bingham import IsotropicBingham
@@ -71,13 +71,18 @@ def mean_squared_angle(kappa: float) -> float:
     return float(np.sum(w * dens * theta**2) / np.sum(w * dens))
 
 
+#: Stencils by grid fingerprint (thread-safe, at most 64 MiB; they hold no grid).
+_STENCILS = BoundedCache(64 << 20)
+#: Matched concentrations by (grid fingerprint, kappa).
+_MATCHED = BoundedCache(1 << 20)
+
+
 def _stencils(grid: Grid):
     """``(s2, theta2)`` (S, M) from fixed source vertices, rows sorted by ``s2 = sin²(theta/2)``."""
-    return _stencils_cached(grid)
+    return _STENCILS.get_or_build(grid.fingerprint, lambda: _build_stencils(grid))
 
 
-@lru_cache(maxsize=16)
-def _stencils_cached(grid: Grid):
+def _build_stencils(grid: Grid):
     v = grid.vertices
     src = v[np.linspace(0, len(v) - 1, min(_N_SOURCES, len(v))).astype(int)]
     if len(v) <= _DENSE_UP_TO:
@@ -133,17 +138,21 @@ def grid_matched_noise(grid: Grid, noise):
         kernel's mean squared step angle (:func:`kernel_mean_squared_angle`) equals the
         noise's ``E[theta²]`` (:func:`mean_squared_angle`), or ``noise`` itself when the grid
         already resolves it (within 2%).
+
+    Notes
+    -----
+    Results are cached by the grid's content (its fingerprint) and ``kappa``, in caches
+    that take a lock, are bounded in bytes and hold no reference to the grid.
     """
     if not isinstance(grid, Grid):
         raise TypeError(f"grid must be an orienttrack.grids.Grid, got {type(grid).__name__}")
     if not (isinstance(noise, IsotropicBingham) and abs(abs(float(noise.mean[0])) - 1.0) < 1e-15):
         return noise
     kappa = float(noise.kappa)
-    kappa_eff = _matched_kappa(grid, kappa)
+    kappa_eff = _MATCHED.get_or_build((grid.fingerprint, kappa), lambda: _matched_kappa(grid, kappa))
     return noise if kappa_eff == kappa else IsotropicBingham(Q.identity(), kappa_eff)
 
 
-@lru_cache(maxsize=256)
 def _matched_kappa(grid: Grid, kappa: float) -> float:
     target = mean_squared_angle(kappa)
     if kappa <= 0.0 or kernel_mean_squared_angle(grid, kappa) >= (1.0 - _RESOLVED) * target:

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import functools
 import math
-from collections import OrderedDict
 
 import numpy as np
 import scipy.sparse as sp
@@ -24,6 +23,7 @@ from scipy.spatial import cKDTree
 from .. import quaternion as Q
 from .._validation import as_finite_array, as_nonnegative_int, as_normalized_weights, as_positive_int, as_rng
 from ..grids import Grid, covering_radius, healpix_so3_grid, so3_grid
+from .._memo import BoundedCache
 from .base import (
     Distribution,
     as_rotation_or_identity,
@@ -64,17 +64,8 @@ def _check_k(k, n: int) -> int:
     return int(k)
 
 
-def _fingerprint(grid: Grid):
-    """Cache key identifying a grid by its vertices (custom grids may share name and level)."""
-    v = grid.vertices
-    return (grid.name, grid.level, v.shape[0], hash(v.tobytes()))
-
-
-@functools.lru_cache(maxsize=16)
-def _cached_radius(key, grid: Grid) -> float:
-    n = int(min(max(20 * len(grid), 50_000), 300_000))
-    max_deg, _ = covering_radius(grid, n=n, rng=12345)
-    return _RADIUS_FACTOR * math.radians(max_deg)
+#: Sampling radii by grid fingerprint (a few bytes each).
+_RADII = BoundedCache(1 << 16)
 
 
 def _sampling_radius(grid: Grid) -> float:
@@ -83,42 +74,13 @@ def _sampling_radius(grid: Grid) -> float:
     ``1.3`` times the covering radius estimated from random rotations (a lower bound of the
     true covering radius that is within a few percent of it for the library grids).
     """
-    return _cached_radius(_fingerprint(grid), grid)
 
+    def build():
+        n = int(min(max(20 * len(grid), 50_000), 300_000))
+        max_deg, _ = covering_radius(grid, n=n, rng=12345)
+        return _RADIUS_FACTOR * math.radians(max_deg)
 
-@functools.lru_cache(maxsize=16)
-def _cached_tree(key, grid: Grid) -> cKDTree:
-    v = grid.vertices
-    return cKDTree(np.concatenate([v, -v], axis=0))
-
-
-def _signed_tree(grid: Grid) -> cKDTree:
-    """KD-tree over the ``2N`` points ``vertices`` and ``-vertices``."""
-    return _cached_tree(_fingerprint(grid), grid)
-
-
-def _unit_rows(flat: np.ndarray) -> np.ndarray:
-    """Quaternions ``flat`` (n, 4) validated as :func:`orienttrack.quaternion.as_quaternion`
-    does and rescaled to unit norm, as C-contiguous rows ``(4, n)``.
-
-    The squared norms are summed over the rows as ``(w² + y²) + (x² + z²)``, so the result
-    is the same bit for bit whether ``flat`` is C-contiguous or the transpose of rows (which
-    is read without a copy); that is the order of the einsum of ``as_quaternion`` on x86-64
-    numpy builds, which makes the rescaled queries, and so the densities next to vertices
-    (where the distance is sensitive to the last bit of the query), match it there.
-    """
-    rows = np.ascontiguousarray(flat.T)
-    norm2 = rows[0] * rows[0]
-    norm2 += rows[2] * rows[2]
-    odd = rows[1] * rows[1]
-    odd += rows[3] * rows[3]
-    norm2 += odd
-    Q.check_unit_norm2(flat, norm2, "q")
-    norm = np.sqrt(norm2, out=norm2)
-    if np.shares_memory(rows, flat):
-        return rows / norm
-    rows /= norm
-    return rows
+    return _RADII.get_or_build(grid.fingerprint, build)
 
 
 def _is_identity(q: np.ndarray) -> bool:
@@ -143,13 +105,14 @@ def _ball_proposals(centres: np.ndarray, radius: float, gen: np.random.Generator
 
 
 # --------------------------------------------------------------- diffusion kernel
-_KERNEL_CACHE: "OrderedDict[tuple, sp.csr_matrix]" = OrderedDict()
-_KERNEL_CACHE_SIZE = 4
+#: Kernels of isotropic Bingham noise, keyed by content (grid fingerprint, noise, tol);
+#: thread-safe, at most 256 MiB.
+KERNEL_CACHE = BoundedCache(256 << 20)
 
 
 def clear_diffusion_kernel_cache() -> None:
     """Drop every kernel cached by :func:`diffusion_kernel`."""
-    _KERNEL_CACHE.clear()
+    KERNEL_CACHE.clear()
 
 
 def _kernel_key(grid: Grid, noise, side: str, tol: float):
@@ -160,7 +123,7 @@ def _kernel_key(grid: Grid, noise, side: str, tol: float):
     mean = Q.canonical(noise.mean)
     # exp(kappa <e, x>^2) is invariant under conjugation x -> g x g*: both sides coincide.
     side_key = "both" if _is_identity(mean) else side
-    return (_fingerprint(grid), side_key, tuple(np.round(mean, 15)), float(noise.kappa), float(tol))
+    return (grid.fingerprint, side_key, tuple(np.round(mean, 15)), float(noise.kappa), float(tol))
 
 
 def diffusion_kernel(grid, noise, side: str = "right", tol: float = 1e-8) -> sp.csr_matrix:
@@ -202,7 +165,8 @@ def diffusion_kernel(grid, noise, side: str = "right", tol: float = 1e-8) -> sp.
     every evaluation is a nearest-vertex search).
 
     Kernels for :class:`~orienttrack.distributions.IsotropicBingham` noise are cached by
-    (grid, side, mean, kappa, tol); an isotropic Bingham with identity mean,
+    content (the grid's fingerprint, side, mean, kappa, tol) in :data:`KERNEL_CACHE`, which
+    takes a lock and holds at most 256 MiB; an isotropic Bingham with identity mean,
     ``exp(kappa (e·x)^2)``, is invariant under conjugation, so its left and right kernels
     coincide and share one cache entry. The grid must resolve the noise (spacing well
     below ``sqrt(2/kappa)``) for the composed histogram to be accurate.
@@ -219,15 +183,9 @@ def diffusion_kernel(grid, noise, side: str = "right", tol: float = 1e-8) -> sp.
     if not 0.0 < tol < 1.0:
         raise ValueError(f"tol must lie in (0, 1), got {tol}")
     key = _kernel_key(grid, noise, side, tol)
-    if key is not None and key in _KERNEL_CACHE:
-        _KERNEL_CACHE.move_to_end(key)
-        return _KERNEL_CACHE[key]
-    kernel = _build_kernel(grid, noise, side, tol)
-    if key is not None:
-        _KERNEL_CACHE[key] = kernel
-        while len(_KERNEL_CACHE) > _KERNEL_CACHE_SIZE:
-            _KERNEL_CACHE.popitem(last=False)
-    return kernel
+    if key is None:
+        return _build_kernel(grid, noise, side, tol)
+    return KERNEL_CACHE.get_or_build(key, lambda: _build_kernel(grid, noise, side, tol))
 
 
 def _relative(vi: np.ndarray, vj: np.ndarray, side: str) -> np.ndarray:
@@ -270,7 +228,7 @@ def _build_kernel(grid: Grid, noise, side: str, tol: float) -> sp.csr_matrix:
             cmin = math.sqrt(1.0 - reach / kappa_weak)
             radius = math.sqrt(max(2.0 - 2.0 * cmin, 0.0)) * (1.0 + 1e-9) + 1e-12
             pairs = cKDTree(centres).sparse_distance_matrix(
-                _signed_tree(grid), radius, output_type="ndarray"
+                cKDTree(np.concatenate([V, -V])), radius, output_type="ndarray"
             )
             cols = pairs["i"].astype(np.int64)
             rows = pairs["j"].astype(np.int64) % n
@@ -514,7 +472,7 @@ class GridHistogram(Distribution):
 
     def _same_support(self, other: "GridHistogram") -> bool:
         """Whether both histograms have the same support points in the same order."""
-        same_grid = other._grid is self._grid or _fingerprint(other._grid) == _fingerprint(self._grid)
+        same_grid = other._grid == self._grid  # by content
         return (
             same_grid
             and np.array_equal(other._left, self._left)
@@ -532,48 +490,21 @@ class GridHistogram(Distribution):
 
     # ------------------------------------------------------------------ density
     def prob(self, q) -> np.ndarray:
-        """Interpolated density at ``q`` (..., 4), either sign; shape (...).
+        """Interpolated density at ``q`` (..., 4), either sign (a :class:`Grid` too); shape (...).
 
-        The ``k`` nearest vertices come from :attr:`grid` (its cell table for large batches,
-        where the interpolation runs block by block on the table's threads, see
-        :meth:`_interpolate`). An array whose transpose is C-contiguous (quaternions stored as
-        rows ``(4, n)``) is read without a copy.
+        The ``k`` nearest vertices of :attr:`grid` (:meth:`Grid.nearest
+        <orienttrack.grids.Grid.nearest>`: exact, ties to the lowest index) and their
+        inverse-distance weights (:func:`orienttrack._kernels.nearest.idw`); a function of
+        each query alone.
         """
-        arr = Q.as_float_quaternion_array(q, "q")
-        rows = _unit_rows(arr.reshape(-1, 4))
-        if self._transformed:
-            rows = np.ascontiguousarray(Q.as_quaternion(self._pull(rows.T)).T)
-        dens = self._grid._nearest_reduce(rows, self._k, self._interpolate)
-        return dens.reshape(arr.shape[:-1])
+        from .._kernels.nearest import idw
 
-    def _interpolate(self, idx: np.ndarray, angles: np.ndarray) -> np.ndarray:
-        """Inverse-distance interpolation at queries with vertices ``idx`` and ``angles`` (k, b).
-
-        ``idx`` (int64) and ``angles`` (radians) list each query's ``k`` nearest vertices,
-        nearest first, as rows; returns the densities (b,). Weights ``1 / d`` and their sums
-        run row by row, sequentially: for ``k < 8`` that is the order of ``np.sum`` over the
-        last axis of the ``(b, k)`` layout, so the result is the same bit for bit (equal to
-        rounding for larger ``k``). ``angles`` is overwritten.
-        """
-        vals = np.take(self._values, idx, mode="clip")  # (k, b); "clip": no bounds pass
-        if self._k == 1:
-            return vals[0]
-        hit = angles[0] <= _HIT_TOL
-        any_hit = bool(np.any(hit))
-        if any_hit:
-            angles[:, hit] = 1.0
-        w = np.divide(1.0, angles, out=angles)
-        num = w[0] * vals[0]
-        den = w[0].copy()
-        term = np.empty_like(num)
-        for j in range(1, self._k):
-            np.multiply(w[j], vals[j], out=term)
-            num += term
-            den += w[j]
-        num /= den
-        if any_hit:
-            num[hit] = vals[0][hit]
-        return num
+        x = Q.as_quaternion(q, "q")
+        flat = np.ascontiguousarray(self._pull(x.reshape(-1, 4)))
+        idx, ang = self._grid.nearest_unit(flat, self._k)
+        dens = np.empty(flat.shape[0])
+        idw(idx, ang, self._values, _HIT_TOL, dens)
+        return dens.reshape(x.shape[:-1])
 
     def log_prob(self, q) -> np.ndarray:
         """Log of :meth:`prob`; ``-inf`` where the interpolated density is zero."""
@@ -738,10 +669,7 @@ class GridHistogram(Distribution):
             raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
         if isinstance(other, Uniform):
             return Uniform()
-        noise = self._matched(other, match_noise)
-        if not _is_identity(self._right):
-            noise = other.rotate(left=self._right, right=Q.conjugate(self._right))
-        kernel = diffusion_kernel(self._grid, noise, side="right", tol=tol)
+        kernel = self.transition_matrix(other, side="right", tol=tol, match_noise=match_noise)
         return GridHistogram._from_parts(self._grid, kernel @ self._probs, self._k, self._left, self._right)
 
     def _compose_left(self, left: Distribution, tol: float = 1e-8, match_noise: bool = True) -> Distribution:
@@ -756,11 +684,34 @@ class GridHistogram(Distribution):
             raise TypeError(f"left must be a Distribution, got {type(left).__name__}")
         if isinstance(left, Uniform):
             return Uniform()
-        noise = self._matched(left, match_noise)
-        if not _is_identity(self._left):
-            noise = left.rotate(left=Q.conjugate(self._left), right=self._left)
-        kernel = diffusion_kernel(self._grid, noise, side="left", tol=tol)
+        kernel = self.transition_matrix(left, side="left", tol=tol, match_noise=match_noise)
         return GridHistogram._from_parts(self._grid, kernel @ self._probs, self._k, self._left, self._right)
+
+    def transition_matrix(self, noise: Distribution, side: str = "right", tol: float = 1e-8,
+                          match_noise: bool = True):
+        """The transition matrix of :meth:`compose` (``side="right"``, ``q ⊗ w``) or of
+        ``noise.compose(self)`` (``side="left"``, ``w ⊗ q``) on :attr:`grid`.
+
+        The noise is first replaced by its grid-matched noise (with ``match_noise``), then
+        conjugated into the base grid's frame: with the recorded rotation ``(L, R)``,
+        ``L v R ⊗ w = L (v ⊗ R w R⁻¹) R`` and ``w ⊗ L v R = L (L⁻¹ w L ⊗ v) R``. The kernel
+        is :func:`diffusion_kernel` of that noise (cached): the composed cell masses are
+        ``transition_matrix(...) @ probabilities``. Filters and smoothers use this matrix,
+        so they and :meth:`compose` can never disagree.
+
+        Returns
+        -------
+        scipy.sparse.csr_matrix of shape (N, N), columns summing to 1 (shared: read-only).
+        """
+        if not isinstance(noise, Distribution):
+            raise TypeError(f"noise must be a Distribution, got {type(noise).__name__}")
+        if side not in ("right", "left"):
+            raise ValueError(f"side must be 'right' or 'left', got {side!r}")
+        noise = self._matched(noise, match_noise)
+        g = self._right if side == "right" else Q.conjugate(self._left)
+        if not _is_identity(g):
+            noise = noise.rotate(left=g, right=Q.conjugate(g))
+        return diffusion_kernel(self._grid, noise, side=side, tol=tol)
 
     def _matched(self, noise: Distribution, match_noise) -> Distribution:
         """``noise``, or its grid-matched replacement on this histogram's grid."""

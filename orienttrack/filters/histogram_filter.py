@@ -7,12 +7,12 @@ or the HEALPix SO(3) grid), carried in a moving frame: the support points are
 
 * **predict** with a known rotation ``delta`` is exact and free: it only updates the frame
   (``R <- R ⊗ delta`` in the body frame, ``L <- delta ⊗ L`` in the world frame), so the
-  belief is never re-interpolated. The process noise ``w`` then diffuses the masses through
-  the sparse transition matrix of :func:`~orienttrack.distributions.histogram.diffusion_kernel`
-  on the base grid, with the noise conjugated into that frame: body-frame noise
-  ``q ⊗ w = L ⊗ v ⊗ (R w R⁻¹) ⊗ R``, world-frame noise ``w ⊗ q = L ⊗ (L⁻¹ w L) ⊗ v ⊗ R``.
-  An isotropic Bingham about the identity is invariant under conjugation, so its kernel is
-  built once and cached (no dense ``N x N`` matrix at any level).
+  belief is never re-interpolated. The process noise ``w`` then diffuses the masses: the
+  predicted belief *is* ``belief.compose(w)`` (body frame) or ``w.compose(belief)`` (world
+  frame), the sparse transition matrix of
+  :meth:`GridHistogram.transition_matrix <orienttrack.distributions.GridHistogram.transition_matrix>`
+  on the base grid (the grid-matched noise conjugated into the belief's frame, cached; no
+  dense ``N x N`` matrix at any level), so filter and distribution cannot disagree.
 * **update** multiplies the masses pointwise by the likelihood at the support points (in log
   space, renormalised).
 
@@ -34,30 +34,18 @@ import numpy as np
 
 from .. import quaternion as Q
 from ..distributions.base import Distribution
-from ..distributions.bingham import IsotropicBingham
-from ..distributions.histogram import GridHistogram, diffusion_kernel
+from ..distributions.histogram import GridHistogram
 from ..distributions.uniform import Uniform
 from ..grids import Grid
 from .base import Filter, as_delta, as_deltas
-from ..distributions.grid_noise import grid_matched_noise
 
 __all__ = ["HistogramFilter"]
 
 _LOG_PI2 = math.log(math.pi**2)
-_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def _is_identity(q) -> bool:
     return q is None or abs(abs(float(q[0])) - 1.0) < 1e-15
-
-
-def _conjugated(noise, g):
-    """The distribution of ``g⁻¹ ⊗ w ⊗ g`` for ``w ~ noise`` (``g`` a unit quaternion)."""
-    if _is_identity(g):
-        return noise
-    if isinstance(noise, IsotropicBingham) and _is_identity(noise.mean):
-        return noise  # exp(kappa <e, x>^2) is invariant under conjugation
-    return noise.rotate(left=g * _CONJ, right=g)
 
 
 def _log_likelihood_at(measurement, points, eps):
@@ -120,6 +108,11 @@ class HistogramFilter(Filter):
             grid = prior.grid
         if not isinstance(grid, Grid):
             raise TypeError(f"grid must be an orienttrack.grids.Grid, got {type(grid).__name__}")
+        if isinstance(prior, GridHistogram) and prior.grid != grid:
+            raise ValueError(
+                f"prior is a GridHistogram on grid {prior.grid.describe()}, but grid is "
+                f"{grid.describe()}; pass prior.on_grid(grid) to re-tabulate it"
+            )
         if not (isinstance(tol, float) and 0.0 < tol < 1.0):
             raise ValueError(f"tol must be a float in (0, 1), got {tol!r}")
         if not isinstance(match_noise, bool):
@@ -138,7 +131,7 @@ class HistogramFilter(Filter):
         n = len(self.grid)
         if isinstance(prior, Uniform):
             return np.full(n, 1.0 / n)
-        if isinstance(prior, GridHistogram) and prior.grid == self.grid:
+        if isinstance(prior, GridHistogram):  # on self.grid (checked in __init__)
             self._left, self._right = prior.left, prior.right
             return np.array(prior.probabilities)
         lp = np.asarray(prior.log_prob(self.grid.vertices), dtype=float)
@@ -175,12 +168,11 @@ class HistogramFilter(Filter):
 
     # --------------------------------------------------------------- predict
     def _kernel(self, noise, frame, left, right):
-        """Transition matrix on the base grid for ``noise`` in ``frame`` with the current frame."""
-        if self.match_noise:
-            noise = grid_matched_noise(self.grid, noise)
-        if frame == "body":
-            return diffusion_kernel(self.grid, _conjugated(noise, Q.conjugate(right)), side="right", tol=self.tol)
-        return diffusion_kernel(self.grid, _conjugated(noise, left), side="left", tol=self.tol)
+        """Transition matrix of the belief with frame ``(left, right)`` composed with ``noise``
+        (:meth:`GridHistogram.transition_matrix <orienttrack.distributions.GridHistogram.transition_matrix>`)."""
+        belief = self._histogram(self._probs, left, right)
+        side = "right" if frame == "body" else "left"
+        return belief.transition_matrix(noise, side=side, tol=self.tol, match_noise=self.match_noise)
 
     def predict(self, delta=None, noise=None, frame=None) -> None:
         """Exact rotation by ``delta`` (a change of frame), then diffusion by the noise.
@@ -203,9 +195,16 @@ class HistogramFilter(Filter):
         if isinstance(noise, Uniform):
             self._probs = np.full(len(self.grid), 1.0 / len(self.grid))
             return None
+        # predict is the distribution operation: belief.compose(noise) in the body frame,
+        # noise.compose(belief) in the world frame, both through the belief's (cached)
+        # transition matrix, which the smoother then reuses
+        belief = self.belief
         K = self._kernel(noise, frame, self._left, self._right)
-        p = K @ self._probs
-        self._probs = p / p.sum()
+        if frame == "body":
+            self._probs = np.array(belief.compose(noise, tol=self.tol, match_noise=self.match_noise).probabilities)
+        else:
+            p = K @ self._probs
+            self._probs = p / p.sum()
         return K
 
     # ---------------------------------------------------------------- update

@@ -52,7 +52,6 @@ import math
 import numpy as np
 
 from .. import quaternion as Q
-from ..grids import _pool as _threads
 from .._validation import as_finite_array, as_positive_int, as_real_number, as_rng
 from ..distributions.base import Distribution
 from ..distributions.bingham import IsotropicBingham
@@ -219,13 +218,12 @@ def _isotropic_noise_rows(kappa: float, n: int, gen: np.random.Generator, thread
     those of the unthreaded path.
     """
     uniforms = gen.random(n)
-    normals = _threads().submit(gen.standard_normal, (3, n)) if threaded else None
     angle = _interp_table(uniforms, *_angle_table(float(kappa)))
     half = np.multiply(angle, 0.5, out=angle)
     out = np.empty((4, n))
     np.cos(half, out=out[0])
     scale = np.sin(half)
-    axis = normals.result() if threaded else gen.standard_normal((3, n))
+    axis = gen.standard_normal((3, n))
     norm = axis[0] * axis[0]
     norm += axis[1] * axis[1]
     norm += axis[2] * axis[2]
@@ -338,11 +336,7 @@ def _by_halves(work, n: int, threaded: bool) -> None:
     """Run ``work(cols)`` over the columns ``0..n`` of the caller's rows: as two halves on the
     grid's two threads with ``threaded``, else at once (elementwise work, so the result does
     not depend on the split)."""
-    if threaded:
-        half = n // 2
-        list(_threads().map(work, (slice(0, half), slice(half, None))))
-    else:
-        work(slice(None))
+    work(slice(None))
 
 
 def _as_rows(q: np.ndarray) -> np.ndarray:
@@ -526,10 +520,9 @@ class ParticleFilter(Filter):
         threaded = n >= _THREADED_MIN
         # the roughening normals come next from the generator: drawn on a worker thread
         # while this one gathers the particles
-        normals = _threads().submit(self.rng.standard_normal, (3, n)) if sigma > 0 and threaded else None
         rows = np.take(self._q.T, idx, axis=1)  # (4, n): the particle rows, gathered row by row
         if sigma > 0:
-            step = normals.result() if threaded else self.rng.standard_normal((3, n))
+            step = self.rng.standard_normal((3, n))
             step *= self.roughening * sigma * n ** (-1.0 / 3.0)
             rows = _roughened_rows(rows, step, threaded)
         self._q = rows.T

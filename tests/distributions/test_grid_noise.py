@@ -61,3 +61,81 @@ def test_bad_input():
         mean_squared_angle(-1.0)
     with pytest.raises(TypeError, match="grid"):
         grid_matched_noise("level 2", IsotropicBingham(Q.identity(), 10.0))
+
+
+# ------------------------------------------------------- caches (issue 12 reliability)
+def test_matched_noise_is_keyed_by_grid_content_not_name():
+    from orienttrack.grids import Grid
+
+    noise = IsotropicBingham(Q.identity(), 400.0)
+    coarse = Grid(so3_grid(0).vertices, "mine", 0)
+    fine = Grid(so3_grid(2).vertices, "mine", 0)  # same name and level, other vertices
+    k_coarse = grid_matched_noise(coarse, noise).kappa
+    k_fine = grid_matched_noise(fine, noise).kappa
+    assert k_fine == grid_matched_noise(so3_grid(2), noise).kappa
+    assert k_coarse < 0.5 * k_fine
+
+
+def test_caches_do_not_keep_grids_alive_and_stay_bounded():
+    import gc
+    import tracemalloc
+    import weakref
+
+    from orienttrack.distributions import grid_noise as gn
+    from orienttrack.distributions.histogram import KERNEL_CACHE, GridHistogram
+    from orienttrack.grids import Grid
+
+    noise = IsotropicBingham(Q.identity(), 200.0)
+    refs = []
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        for seed in range(12):
+            g = Grid(Q.random(3000, rng=seed), "custom", 0)
+            h = GridHistogram(g, np.ones(len(g)))
+            h.compose(noise).prob(Q.random(20_000, rng=seed))  # kernel, matched noise, index
+            refs.append(weakref.ref(g))
+            del g, h
+        gc.collect()
+        grown = tracemalloc.get_traced_memory()[0] - base
+    finally:
+        tracemalloc.stop()
+    assert all(r() is None for r in refs)  # no cache pins a grid
+    assert KERNEL_CACHE.total_bytes <= KERNEL_CACHE.max_bytes
+    assert gn._STENCILS.total_bytes <= gn._STENCILS.max_bytes
+    assert grown < KERNEL_CACHE.max_bytes + gn._STENCILS.max_bytes + (8 << 20)
+
+
+def test_kernel_cache_is_safe_under_eight_threads():
+    import concurrent.futures
+
+    from orienttrack.distributions.histogram import clear_diffusion_kernel_cache
+    from orienttrack.grids import so3_grid as grid_of
+
+    g = grid_of(1)
+    kappas = [50.0, 60.0, 70.0, 80.0, 90.0, 100.0]
+    ref = {k: diffusion_kernel(g, IsotropicBingham(Q.identity(), k)).toarray() for k in kappas}
+    clear_diffusion_kernel_cache()
+
+    def work(i):
+        out = []
+        for j in range(30):  # more keys than fit at once in a small budget: constant eviction
+            k = kappas[(i + j) % len(kappas)]
+            out.append((k, diffusion_kernel(g, IsotropicBingham(Q.identity(), k))))
+        return out
+
+    from orienttrack.distributions import histogram as hm
+
+    budget = hm.KERNEL_CACHE.max_bytes
+    from orienttrack._memo import nbytes
+
+    one = max(nbytes(diffusion_kernel(g, IsotropicBingham(Q.identity(), k))) for k in kappas)
+    clear_diffusion_kernel_cache()
+    hm.KERNEL_CACHE.max_bytes = int(2.5 * one)  # two kernels at most: constant eviction
+    try:
+        with concurrent.futures.ThreadPoolExecutor(8) as pool:
+            results = [r for part in pool.map(work, range(8)) for r in part]
+    finally:
+        hm.KERNEL_CACHE.max_bytes = budget
+    for k, K in results:
+        np.testing.assert_array_equal(K.toarray(), ref[k])

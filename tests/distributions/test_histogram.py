@@ -118,54 +118,13 @@ def test_density_matches_brute_force_idw(g1, k):
         np.testing.assert_allclose(h.log_prob(q), np.log(expected), rtol=1e-10)
 
 
-def test_density_through_the_cell_table_matches_the_kd_tree_and_brute_force():
-    # a fresh copy of the level-1 grid: its second large batch builds the cell table
-    from orienttrack import grids
-
-    base = so3_grid(1)
-    grid = Grid(base.vertices, name="so3-density-copy", level=1)
-    f = np.random.default_rng(5).random(len(grid)) ** 3
-    h = GridHistogram(grid, f, k=4)
-    ref = GridHistogram(base, f, k=4)
-    n = grids._CELL_MIN_BATCH
-    rng = np.random.default_rng(6)
-    q = Q.random(n, rng=rng)
-    near = grid.vertices[rng.integers(0, len(grid), n // 4)]
-    near = near + rng.normal(size=near.shape) * 10.0 ** rng.uniform(-13, -3, size=(n // 4, 1))
-    q[: n // 4] = near / np.linalg.norm(near, axis=1, keepdims=True)  # close to vertices
-    q[n // 4 : n // 2] *= -1.0
-    q = q.reshape(2, n // 2, 4)
-    kd = h.prob(q)  # first large batch: the KD-tree
-    cells = h.prob(q)  # second: the cell table
-    assert isinstance(grid._buckets[4], grids._CellIndex)
-    assert cells.shape == (2, n // 2)
-    np.testing.assert_array_equal(cells, kd)
-    np.testing.assert_array_equal(h.prob(-q), cells)
-    np.testing.assert_allclose(cells, ref.prob(q), rtol=1e-15)
-    # brute force with chord-based angles, accurate next to the vertices too
-    x = q.reshape(-1, 4)[n // 4 - 500 : n // 4 + 500]
-    dot = x @ grid.vertices.T
-    chord = np.linalg.norm(x[:, None, :] - np.sign(dot)[..., None] * grid.vertices[None], axis=-1)
-    ang = 4.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))
-    order = np.argsort(ang, axis=1, kind="stable")[:, :4]
-    w = 1.0 / np.take_along_axis(ang, order, axis=1)
-    expected = np.sum(w * h.values[order], axis=1) / np.sum(w, axis=1)
-    hit = np.take_along_axis(ang, order[:, :1], axis=1)[:, 0] <= 1e-12  # the vertex's value
-    expected[hit] = h.values[order[hit, 0]]
-    np.testing.assert_allclose(cells.reshape(-1)[n // 4 - 500 : n // 4 + 500], expected, rtol=1e-8)
-
-
 @pytest.mark.parametrize("k", [1, 4, 8])
-def test_density_from_rows_layout_batches_and_signs_through_the_cell_table(k):
-    # a fresh copy of the level-2 grid; queries stored as rows (4, n) and read through their
-    # transpose, random and next to vertices (1e-13 to 1e-3 rad, exact hits included)
-    from orienttrack import grids
-
-    base = so3_grid(2)
-    grid = Grid(base.vertices, name=f"so3-rows-copy-{k}", level=2)
+def test_density_next_to_vertices_matches_chord_brute_force(k):
+    # random queries and queries 1e-13 to 1e-3 rad from vertices (exact hits included)
+    grid = so3_grid(2)
     f = np.random.default_rng(40 + k).random(len(grid)) ** 2
     h = GridHistogram(grid, f, k=k)
-    n = grids._CELL_MIN_BATCH + 1000
+    n = 4000
     rng = np.random.default_rng(41 + k)
     q = Q.random(n, rng=rng)
     near = grid.vertices[rng.integers(0, len(grid), n // 4)]
@@ -173,18 +132,11 @@ def test_density_from_rows_layout_batches_and_signs_through_the_cell_table(k):
     q[: n // 4] = near / np.linalg.norm(near, axis=1, keepdims=True)
     q[:50] = grid.vertices[:50]  # exact hits
     q[n // 4 : n // 2] *= -1.0
-    rows = np.ascontiguousarray(q.T)
-    first = h.prob(rows.T)  # the KD-tree
-    dens = h.prob(rows.T)  # the cell table
-    assert isinstance(grid._buckets[k], grids._CellIndex)
-    assert np.array_equal(h.prob(q), dens)  # C layout: the same bits
+    dens = h.prob(q)
     assert np.array_equal(h.prob(-q), dens)
     assert np.array_equal(h.prob(q.reshape(2, -1, 4)), dens.reshape(2, -1))
-    np.testing.assert_allclose(dens, first, rtol=1e-15, atol=0)
     np.testing.assert_array_equal(dens[:50], h.values[:50])
-    # brute force with chord-based angles on a subset
-    sub = np.r_[0:60, n // 4 - 300 : n // 4 + 300, n - 300 : n]
-    x = Q.as_quaternion(q[sub])
+    x = Q.as_quaternion(q)
     dot = x @ grid.vertices.T
     chord = np.linalg.norm(x[:, None, :] - np.sign(dot)[..., None] * grid.vertices[None], axis=-1)
     ang = 4.0 * np.arcsin(np.minimum(chord / 2.0, 1.0))
@@ -196,7 +148,24 @@ def test_density_from_rows_layout_batches_and_signs_through_the_cell_table(k):
     expected[hit] = h.values[order[hit, 0]]
     if k == 1:
         expected = h.values[order[:, 0]]
-    np.testing.assert_allclose(dens[sub], expected, rtol=1e-8 if k > 1 else 0)
+    np.testing.assert_allclose(dens, expected, rtol=1e-8 if k > 1 else 0)
+
+
+def test_density_is_the_same_whatever_came_before():
+    # issue 12: after many large batches the old grid switched to a cell table whose ties
+    # broke differently; now every answer is a function of the query alone
+    def fresh():
+        grid = Grid(so3_grid(3).vertices, "so3", 3)
+        return GridHistogram(grid, np.random.default_rng(3).random(len(grid)), k=4)
+
+    h = fresh()
+    first = h.prob(so3_grid(3))  # queries exactly at vertices and the grid's own ties
+    for _ in range(12):
+        h.prob(Q.random(200_000, rng=9))
+    np.testing.assert_array_equal(h.prob(so3_grid(3).vertices), first)
+    np.testing.assert_array_equal(fresh().prob(so3_grid(3).vertices), first)
+    mids = Q.normalize(so3_grid(3).vertices[:2000] + so3_grid(3).vertices[1:2001])
+    np.testing.assert_array_equal(h.prob(mids), fresh().prob(mids[::-1])[::-1])
 
 
 def test_exact_vertex_hit_returns_vertex_value(g1):
@@ -525,6 +494,36 @@ def test_compose_rotated_histogram_is_consistent(hist):
     c = noise.compose(hist.rotate(L, R))
     d = noise.rotate(left=Q.conjugate(L), right=L).compose(hist).rotate(L, R)
     np.testing.assert_allclose(c.prob(q), d.prob(q), rtol=1e-10)
+
+
+def test_compose_with_grid_matched_noise_commutes_with_rotation():
+    # issue 13: a rotated histogram's compose discarded the grid-matched noise
+    grid = so3_grid(2)
+    h = GridHistogram.from_distribution(IsotropicBingham(Q.from_rotvec([0.3, 0.1, 0.0]), 20.0), grid)
+    w = IsotropicBingham(Q.identity(), 400.0)  # narrower than the grid: it gets matched
+    R = Q.from_rotvec([0.2, -0.4, 0.9])
+    a = h.compose(w).rotate(right=R)
+    b = h.rotate(right=R).compose(w)
+    q = Q.random(2000, rng=3)
+    np.testing.assert_allclose(b.prob(q), a.prob(q), rtol=1e-10)
+    unmatched = h.rotate(right=R).compose(w, match_noise=False)
+    gap = np.max(np.abs(unmatched.probabilities - b.probabilities))
+    assert gap > 0.05 * b.probabilities.max()  # the old code returned this one
+    L = Q.from_rotvec([-0.5, 0.3, 0.2])
+    c = w.compose(h.rotate(left=L))
+    d = w.compose(h).rotate(left=L)
+    np.testing.assert_allclose(c.prob(q), d.prob(q), rtol=1e-10)
+
+
+def test_transition_matrix_is_what_compose_applies(hist):
+    noise = IsotropicBingham(Q.identity(), 150.0)
+    R = Q.from_rotvec([0.1, 0.5, -0.2])
+    h = hist.rotate(right=R)
+    K = h.transition_matrix(noise)
+    np.testing.assert_allclose(h.compose(noise).probabilities, K @ h.probabilities / (K @ h.probabilities).sum(),
+                               rtol=1e-14)
+    with pytest.raises(ValueError, match="side must be"):
+        h.transition_matrix(noise, side="up")
 
 
 def test_compose_with_uniform_and_bad(hist):

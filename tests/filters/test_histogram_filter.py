@@ -280,3 +280,35 @@ def test_bad_input(grid2):
         hf.predict(np.ones((2, 4)) / 2)
     with pytest.raises(ValueError, match="frame must be 'body' or 'world'"):
         hf.predict(frame="camera")
+
+
+def test_prior_on_another_grid_raises_naming_both_grids():
+    from orienttrack.grids import Grid
+
+    a = Grid(Q.random(500, rng=1), "custom", 0)
+    b = Grid(Q.random(500, rng=2), "custom", 0)  # same name, level and size
+    prior = GridHistogram(a, np.random.default_rng(0).random(500))
+    with pytest.raises(ValueError, match=f"{a.fingerprint[:12]}.*{b.fingerprint[:12]}"):
+        HistogramFilter(prior=prior, grid=b)
+    f = HistogramFilter(prior=prior.on_grid(b), grid=b)
+    assert f.grid == b
+    same = HistogramFilter(prior=prior, grid=Grid(a.vertices, "renamed", 3))  # same content
+    np.testing.assert_array_equal(same.probabilities, prior.probabilities)
+
+
+@pytest.mark.parametrize("frame", ["body", "world"])
+def test_predict_is_the_belief_composed_with_the_noise(grid2, frame):
+    noise = IsotropicBingham(Q.identity(), 400.0)  # matched to the grid
+    prior = GridHistogram.from_distribution(IsotropicBingham(Q.from_rotvec([0.2, 0.1, -0.3]), 30.0), grid2)
+    f = HistogramFilter(prior=prior, noise=noise, frame=frame)
+    delta = Q.from_rotvec([0.3, -0.6, 0.2])
+    f.predict(delta)  # moves the frame, then diffuses
+    moved = prior.rotate(right=delta) if frame == "body" else prior.rotate(left=delta)
+    expected = moved.compose(noise, tol=f.tol) if frame == "body" else noise.compose(moved)
+    q = Q.random(500, rng=4)
+    rtol = 1e-12 if frame == "body" else 2e-3  # world: noise.compose truncates at 1e-8, not 1e-6
+    np.testing.assert_allclose(f.belief.prob(q), expected.prob(q), rtol=rtol, atol=1e-12)
+    if frame == "world":
+        K = moved.transition_matrix(noise, side="left", tol=f.tol)
+        p = K @ moved.probabilities
+        np.testing.assert_allclose(f.probabilities, p / p.sum(), rtol=1e-12)

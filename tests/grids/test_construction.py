@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from orienttrack import grids
+from orienttrack.grids import construction
 from orienttrack import quaternion as quat
 
 SO3_COUNTS = {0: 60, 1: 420, 2: 3240, 3: 25680}
@@ -83,8 +84,8 @@ def test_level0_is_600_cell_mod_sign():
 
 
 def test_600_cell_cells_and_euler_characteristic():
-    cells = grids._cells_600()
-    v = grids._binary_icosahedral_full()
+    cells = construction._cells_600()
+    v = construction.binary_icosahedral()
     assert cells.shape == (600, 4)
     phi = (1 + np.sqrt(5)) / 2
     for a, b in itertools.combinations(range(4), 2):
@@ -102,7 +103,7 @@ def _euler_characteristic(cells):
 
 @pytest.mark.parametrize("level", [0, 1])
 def test_refined_mesh_is_a_3_sphere(level):
-    v, antipode, cells = grids._sphere_mesh(level)
+    v, antipode, cells = construction._sphere_mesh(level)
     assert cells.shape == (600 * 8**level, 4)
     assert _euler_characteristic(cells) == 0
     np.testing.assert_array_equal(v[antipode], -v)
@@ -156,7 +157,7 @@ def test_grid_canonicalises_input_and_validates():
     q = quat.random(10, rng=3)
     g = grids.Grid(-q, name="custom", level=0)
     np.testing.assert_allclose(g.vertices, quat.canonical(q))
-    assert repr(g) == "Grid(name='custom', level=0, n=10)"
+    assert repr(g).startswith("Grid(name='custom', level=0, n=10, fingerprint=")
     with pytest.raises(ValueError, match="vertices must be unit quaternions"):
         grids.Grid(2 * q, name="custom", level=0)
     with pytest.raises(ValueError, match=r"vertices must have shape \(\.\.\., 4\)"):
@@ -275,8 +276,8 @@ def test_covering_radius_level0_against_closed_form():
     assert mx <= LEVEL0_COVERING_DEG + 1e-9
     assert mx > LEVEL0_COVERING_DEG - 2.0
     # The deep holes are the cell centres: exactly the closed form there.
-    v = grids._binary_icosahedral_full()
-    centres = v[grids._cells_600()].sum(axis=1)
+    v = construction.binary_icosahedral()
+    centres = v[construction._cells_600()].sum(axis=1)
     centres /= np.linalg.norm(centres, axis=1, keepdims=True)
     _, ang = grids.so3_grid(0).nearest(centres)
     np.testing.assert_allclose(np.degrees(ang[:, 0]), LEVEL0_COVERING_DEG, atol=1e-9)
@@ -432,279 +433,3 @@ def test_so3_grid_level4():
     np.testing.assert_array_equal(g.vertices[:25680], grids.so3_grid(3).vertices)
     mx, mean = grids.covering_radius(g, n=20_000, rng=0)
     assert 3.0 < mx < 3.4 and mean == pytest.approx(1.96, rel=0.03)
-
-
-# ------------------------------------------------------------------ cell index
-
-
-def _hard_queries(n, rng):
-    """Uniform rotations plus rows with w ~ 0, near-antipodal copies and face-boundary ties."""
-    q = quat.random(n, rng=rng)
-    m = n // 8
-    q[:m, 0] = rng.normal(size=m) * 1e-9  # w ~ 0: neighbours of both signs
-    q[m : 2 * m, :] = np.abs(q[m : 2 * m, :])
-    q[m : 2 * m, 1] = q[m : 2 * m, 0]  # two equal largest components (face boundary)
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    q[2 * m : 3 * m] *= -1.0  # the other sign
-    return q
-
-
-@pytest.mark.parametrize(
-    "make, level",
-    [(grids.so3_grid, 1), (grids.so3_grid, 2), (grids.so3_grid, 3), (grids.healpix_so3_grid, 1)],
-)
-def test_cell_index_matches_kd_tree_and_brute_force(make, level):
-    grid = make(level)
-    rng = np.random.default_rng(level)
-    index = grids._CellIndex(grid.vertices, grid._kdtree(), 4)
-    assert index.useful
-    x = _hard_queries(20_000, rng)
-    idx, chord, rest = index.query(x)
-    kd_idx, kd_chord = grid._tree_query(x, 4)
-    fast = np.ones(len(x), dtype=bool)
-    fast[rest] = False
-    assert fast.mean() > 0.95
-    # the chord distances bit for bit; the same neighbours in the same order except for
-    # exact ties, which the face-boundary rows (symmetric under swapping w and x) produce
-    assert np.array_equal(chord[fast], kd_chord[fast])
-    generic = fast.copy()
-    generic[len(x) // 8 : len(x) // 4] = False
-    assert np.array_equal(idx[generic], kd_idx[generic])
-    row, col = np.nonzero((idx != kd_idx) & fast[:, None])
-    mine = np.abs(np.einsum("ij,ij->i", x[row], grid.vertices[idx[row, col]]))
-    theirs = np.abs(np.einsum("ij,ij->i", x[row], grid.vertices[kd_idx[row, col]]))
-    assert np.allclose(mine, theirs, rtol=0.0, atol=1e-15)
-    # brute force on a subset
-    sub = np.nonzero(fast)[0]
-    sub = sub[sub >= len(x) // 4][:1000]
-    absdot = np.abs(x[sub] @ grid.vertices.T)
-    order = np.argsort(-absdot, axis=1)[:, :4]
-    assert np.array_equal(idx[sub], order)
-    angle = 2.0 * np.arccos(np.minimum(np.take_along_axis(absdot, order, axis=1), 1.0))
-    got = 4.0 * np.arcsin(np.minimum(chord[sub] / 2.0, 1.0))
-    assert np.allclose(got, angle, atol=1e-7)
-
-
-def test_nearest_switches_to_the_cell_index_for_repeated_large_batches():
-    base = grids.so3_grid(1)
-    grid = grids.Grid(base.vertices, name="so3-copy", level=1)  # fresh caches
-    x = _hard_queries(grids._CELL_MIN_BATCH, np.random.default_rng(7))
-    first = grid.nearest(x, k=4)
-    assert 4 not in grid._buckets  # one large batch: KD-tree only
-    second = grid.nearest(x, k=4)
-    assert isinstance(grid._buckets[4], grids._CellIndex)
-    third = grid.nearest(x.reshape(-1, 2, 4), k=4)
-    generic = np.arange(len(x)) >= len(x) // 4  # rows without constructed ties
-    for a, b in ((first, second), (first, third)):
-        assert np.array_equal(a[0].reshape(-1, 4)[generic], b[0].reshape(-1, 4)[generic])
-        assert np.array_equal(a[1].reshape(-1, 4), b[1].reshape(-1, 4))
-    # small batches keep the KD-tree; k = 1 has its own table
-    few = grid.nearest(x[:10], k=1)
-    assert np.array_equal(few[0], base.nearest(x[:10], k=1)[0])
-
-
-def _near_vertex_and_tie_queries(grid, rng):
-    """Queries within 1e-12 to 1e-2 rad of vertices, midpoints of close vertex pairs (exact
-    or near ties of the nearest two) and both signs of each."""
-    v = grid.vertices
-    n = 12_000
-    base = v[rng.integers(0, len(v), n)]
-    step = rng.normal(size=(n, 4)) * 10.0 ** rng.uniform(-12, -2, size=(n, 1))
-    near = base + step
-    i = rng.integers(0, len(v), n)
-    _, j = grid._kdtree().query(v[i], k=2)
-    j = j[:, 1]
-    sign = np.where(np.sum(v[i] * v[j % len(v)] * np.where(j < len(v), 1.0, -1.0)[:, None], axis=1) < 0, -1.0, 1.0)
-    mid = v[i] + sign[:, None] * grid._kdtree().data[j]
-    q = np.concatenate([near, mid])
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    q[::2] *= -1.0
-    return q
-
-
-@pytest.mark.parametrize("make, level, k", [(grids.so3_grid, 2, 4), (grids.so3_grid, 1, 8), (grids.healpix_so3_grid, 1, 1)])
-def test_cell_index_near_vertices_and_ties(make, level, k):
-    grid = make(level)
-    rng = np.random.default_rng(10 + level + k)
-    index = grids._CellIndex(grid.vertices, grid._kdtree(), k)
-    x = _near_vertex_and_tie_queries(grid, rng)
-    idx, chord, rest = index.query(x)
-    kd_idx, kd_chord = grid._tree_query(x, k)
-    fast = np.ones(len(x), dtype=bool)
-    fast[rest] = False
-    assert fast.mean() > 0.95
-    # chords are the KD-tree's bit for bit near vertices; the midpoints tie, and a tied
-    # neighbour may be the other one of the pair, whose chord is equal up to rounding
-    _, kd_more = grid._tree_query(x, k + 1)
-    apart = np.all(np.diff(kd_more, axis=1) > 1e-12, axis=1)
-    near = fast & apart
-    near[len(x) // 2 :] = False
-    assert near.sum() > 0.3 * len(x) // 2
-    assert np.array_equal(chord[near], kd_chord[near])
-    assert np.array_equal(idx[near], kd_idx[near])
-    assert np.allclose(chord[fast], kd_chord[fast], rtol=0.0, atol=1e-15)
-    # the neighbours are the KD-tree's; where they differ, they tie exactly in |<x, v>|
-    row, col = np.nonzero((idx != kd_idx) & fast[:, None])
-    mine = np.abs(np.einsum("ij,ij->i", x[row], grid.vertices[idx[row, col]]))
-    theirs = np.abs(np.einsum("ij,ij->i", x[row], grid.vertices[kd_idx[row, col]]))
-    assert np.allclose(mine, theirs, rtol=0.0, atol=1e-15)
-    # brute force: the k largest |<x, v>| as a set, on a subset
-    sub = np.nonzero(fast)[0][::20]
-    order, angle = brute_nearest(grid.vertices, x[sub], k)
-    tied = np.isclose(np.sort(np.abs(x[sub] @ grid.vertices.T), axis=1)[:, -k - 1 : -1], np.sort(np.abs(x[sub] @ grid.vertices.T), axis=1)[:, -k:], rtol=0, atol=1e-14).any(axis=1)
-    assert np.array_equal(np.sort(idx[sub][~tied], axis=1), np.sort(order[~tied], axis=1))
-    got = 4.0 * np.arcsin(np.minimum(chord[sub] / 2.0, 1.0))
-    assert np.allclose(got, angle, atol=1e-7)
-
-
-def test_packed_keys_rank_like_their_values():
-    rng = np.random.default_rng(3)
-    a = rng.random((64, 500))
-    a[1] = np.nextafter(a[0], 2.0)  # neighbours one unit in the last place apart
-    a[2] = a[0]  # exact ties
-    a[3] = -a[4]  # negative values pack as zero
-    a[5] = 0.0
-    key = grids._pack(a)
-    assert np.array_equal(key & grids._SLOT_MASK, np.broadcast_to(np.arange(64)[:, None], a.shape))
-    clamped = np.maximum(a, 0.0)
-    value = clamped.view(np.int64)
-    assert np.all(np.abs(key - value) < 2**grids._SLOT_BITS)
-    # keys far enough apart rank as the values; equal values rank by row
-    i, j = np.triu_indices(64, 1)
-    apart = np.abs(key[i] - key[j]) >= grids._PACK_GAP
-    assert np.array_equal((key[i] > key[j])[apart], (clamped[i] > clamped[j])[apart])
-    assert np.all(key[2] > key[0])
-    assert np.all(key[3] < grids._PACK_GAP)
-
-
-def test_nearest_through_the_cell_table_keeps_batch_shapes_and_signs():
-    base = grids.so3_grid(2)
-    grid = grids.Grid(base.vertices, name="so3-shape-copy", level=2)  # fresh caches
-    q = quat.random((2, grids._CELL_MIN_BATCH // 2, 4)[:-1], rng=5)
-    for _ in range(2):
-        idx, ang = grid.nearest(q, k=4)
-    assert isinstance(grid._buckets[4], grids._CellIndex)
-    assert idx.shape == ang.shape == (2, grids._CELL_MIN_BATCH // 2, 4)
-    assert idx.dtype == np.int64 and ang.dtype == np.float64
-    assert np.all(np.diff(ang, axis=-1) >= 0.0)
-    neg_idx, neg_ang = grid.nearest(-q, k=4)
-    assert np.array_equal(neg_ang, ang)
-    # the KD-tree on the same batch (a fresh copy answers its first large batch with it)
-    kd_idx, kd_ang = grids.Grid(base.vertices, name="so3-kd-copy", level=2).nearest(q, k=4)
-    assert np.array_equal(ang, kd_ang)
-    assert np.array_equal(idx, kd_idx)
-
-
-@pytest.mark.parametrize("make, level, k", [(grids.so3_grid, 2, 4), (grids.so3_grid, 1, 1), (grids.healpix_so3_grid, 1, 8)])
-def test_cell_prefix_holds_the_k_nearest_of_every_query(make, level, k):
-    # brute force: where each of a query's k nearest vertices (and any vertex tying with
-    # the k-th to 1e-12) sits in its cell's list, against the prefix the query is given
-    grid = make(level)
-    rng = np.random.default_rng(20 + level + k)
-    index = grids._CellIndex(grid.vertices, grid._kdtree(), k)
-    x = np.concatenate([_hard_queries(4000, rng), _near_vertex_and_tie_queries(grid, rng)[::6]])
-    rows = np.ascontiguousarray(x.T)
-    cell, lead, cos = index._cell_of_rows(rows)
-    turned = rows * np.copysign(1.0, lead)
-    centres, _ = index._cells(index.m)
-    np.testing.assert_allclose(cos, np.abs(np.einsum("ij,ij->i", x, centres[cell])), rtol=0, atol=2e-15)
-    need = index._prefix_of_rows(cell, cos).astype(np.int64)
-    assert np.all(need >= k + 1) and np.all(need <= index.table.shape[1])
-    assert np.all(np.take(index.prefix, cell, axis=0).max(axis=1) == index.prefix[cell, -1])
-    fast = ~index.slow[cell]
-    dot = turned.T @ grid.vertices.T  # (n, N), signed: the listed copy has the sign of the centre side
-    absdot = np.abs(dot)
-    kth = np.sort(absdot, axis=1)[:, -k]
-    near = absdot >= kth[:, None] - 1e-12
-    listed = index.table[cell].astype(np.int64)  # signed rows: j < N is +v_j, N + j is -v_j
-    n_vert = len(grid)
-    for r in np.nonzero(fast)[0]:
-        want = np.nonzero(near[r])[0]
-        sign = np.where(dot[r, want] > 0, 0, n_vert)
-        pos = [np.nonzero(listed[r] == v + s)[0] for v, s in zip(want, sign)]
-        assert all(p.size == 1 for p in pos), r
-        assert max(int(p[0]) for p in pos) < need[r], r
-    # queries nearer their centre need shorter prefixes: the mean is well below the width
-    assert need[fast].mean() < 0.8 * index.table.shape[1]
-
-
-def test_query_reduce_is_the_reduction_of_query_rows():
-    grid = grids.so3_grid(2)
-    index = grids._CellIndex(grid.vertices, grid._kdtree(), 4)
-    rng = np.random.default_rng(31)
-    x = np.ascontiguousarray(_hard_queries(3 * grids._CELL_CHUNK + 17, rng).T)  # several blocks, one partial
-    idx, chord, rest = index.query_rows(x)
-    seen = []
-
-    def reduce(i, a):
-        assert i.dtype == np.int64 and i.shape == a.shape and i.shape[0] == 4
-        seen.append(i.shape[1])
-        return i[0] + 1e-3 * i[3] + a[0] + 10.0 * a[3]
-
-    out, rest2 = index.query_reduce(x, reduce)
-    assert np.array_equal(rest, rest2)
-    assert sum(seen) == x.shape[1] and len(seen) == 4
-    angles = grids._chord_angles(chord.copy())
-    assert np.array_equal(out, idx[0] + 1e-3 * idx[3] + angles[0] + 10.0 * angles[3])
-    assert np.array_equal(index.query_rows(-x)[1], chord)  # sign-symmetric bit for bit
-    assert np.array_equal(index.query_reduce(-x, reduce)[0], out)
-
-
-def test_nearest_reduce_matches_nearest_on_both_paths():
-    base = grids.so3_grid(1)
-    grid = grids.Grid(base.vertices, name="so3-reduce-copy", level=1)  # fresh caches
-    x = quat.as_quaternion(_hard_queries(grids._CELL_MIN_BATCH, np.random.default_rng(8)))  # as nearest rescales
-    rows = np.ascontiguousarray(x.T)
-    generic = np.arange(len(x)) >= len(x) // 4  # rows without constructed ties
-
-    def reduce(i, a):
-        return i[0] * 10.0 + i[3] * 1e4 + a[0] + a[3] * 1e6
-
-    def expected(q):
-        idx, ang = grid.nearest(q, k=4)
-        return idx[:, 0] * 10.0 + idx[:, 3] * 1e4 + ang[:, 0] + ang[:, 3] * 1e6
-
-    # small batches: the KD-tree, on canonical signs, so -q gives the same bits (the same
-    # vertices as nearest; angles to rounding: numpy's arcsin may differ by a unit in the
-    # last place between the vectorised body and the tail of an array)
-    few = slice(0, 5000)
-    tree = grid._nearest_reduce(np.ascontiguousarray(rows[:, few]), 4, reduce)
-    assert np.array_equal(grid._nearest_reduce(np.ascontiguousarray(-rows[:, few]), 4, reduce), tree)
-    np.testing.assert_allclose(tree, expected(quat._canonical_sign(x[few])), rtol=1e-15, atol=0)
-    # large batches: the second builds the cell table
-    grid._nearest_reduce(rows, 4, reduce)
-    got = grid._nearest_reduce(rows, 4, reduce)
-    assert isinstance(grid._buckets[4], grids._CellIndex)
-    assert np.array_equal(grid._nearest_reduce(np.ascontiguousarray(-rows), 4, reduce), got)
-    np.testing.assert_allclose(got[generic], expected(x)[generic], rtol=1e-15, atol=0)
-    np.testing.assert_allclose(got[few][generic[few]], tree[generic[few]], rtol=1e-15, atol=0)
-
-
-def test_cell_table_serves_medium_batches_and_is_built_after_enough_of_them(monkeypatch):
-    base = grids.so3_grid(1)
-    grid = grids.Grid(base.vertices, name="so3-medium-copy", level=1)  # fresh caches
-    monkeypatch.setattr(grids, "_CELL_BUILD_QUERIES", 5 * 4000)
-    x = quat.as_quaternion(_hard_queries(4000, np.random.default_rng(9)))
-    kd_idx, kd_ang = grid.nearest(x, k=4)
-    for _ in range(4):  # 20,000 queries in batches of 4,000 with the first: the KD-tree
-        assert np.array_equal(grid.nearest(x, k=4)[0], kd_idx)
-    assert 4 not in grid._buckets
-    idx, ang = grid.nearest(x, k=4)  # past the budget: the table is built and used
-    assert isinstance(grid._buckets[4], grids._CellIndex)
-    generic = np.arange(len(x)) >= len(x) // 4
-    assert np.array_equal(idx[generic], kd_idx[generic])
-    assert np.array_equal(ang, kd_ang)
-    few = grid.nearest(x[: grids._CELL_USE_MIN - 1], k=4)  # below the threshold: the KD-tree
-    assert np.array_equal(few[1], kd_ang[: grids._CELL_USE_MIN - 1])
-
-
-@pytest.mark.parametrize("count", [1, 2, 5, 9])
-def test_selection_network_picks_the_largest_in_order(count):
-    # exhaustively by the 0-1 principle up to 16 wires, then random values with ties
-    for p in range(count, 17):
-        zero_one = (np.arange(2**p)[None, :] >> np.arange(p)[:, None]) & 1
-        assert np.array_equal(grids._top_rows(zero_one.copy(), count), np.sort(zero_one, axis=0)[::-1][:count]), p
-    rng = np.random.default_rng(count)
-    for p in range(max(count, 17), 65):
-        a = rng.integers(0, 40, (p, 500))
-        assert np.array_equal(grids._top_rows(a.copy(), count), np.sort(a, axis=0)[::-1][:count]), p
