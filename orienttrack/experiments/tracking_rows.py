@@ -8,7 +8,9 @@ an oracle) and whether it is causal (a filter) or offline (the histogram smoothe
 
 * motion ``"none"``: the Bingham and histogram filters predict with a random walk; the
   particle filter carries an angular velocity per particle
-  (:class:`~orienttrack.filters.ConstantVelocity`); the histogram smoother runs
+  (:class:`~orienttrack.filters.ConstantVelocity`); the causal gtsam fixed-lag smoother
+  (:class:`~orienttrack.filters.gtsam_fixed_lag.FixedLagSmoother`) estimates orientations and
+  angular velocities over a sliding window with a robust loss; the histogram smoother runs
   forward-backward with the random walk;
 * motion ``"gyro"``: the Bingham and histogram filters predict with the rate minus a bias
   estimate updated from the innovations (:class:`~orienttrack.filters.StepEstimator`); the
@@ -62,7 +64,7 @@ class Row:
     name : str
         Row name in ``results.json`` (``"per-frame"`` for the estimator itself).
     filter : str
-        ``"bingham"``, ``"histogram"``, ``"particle"`` or ``""`` for the per-frame row.
+        ``"bingham"``, ``"histogram"``, ``"particle"``, ``"gtsam"`` or ``""`` for the per-frame row.
     motion : str
         ``"none"``, ``"gyro"`` or ``"true"``.
     causal : bool
@@ -113,6 +115,7 @@ ROWS = (
     Row("bingham", "bingham", "none", grid={"power": (0.3, 1.0), "noise": (2.0, 3.0, 4.0)}),
     Row("histogram", "histogram", "none", grid={"power": (0.3, 1.0), "noise": (1.5, 3.0)}),
     Row("particle velocity", "particle", "none", grid={"power": (0.3, 1.0), "accel": (0.3, 0.7), "noise": (1.0,)}),
+    Row("gtsam fixed-lag", "gtsam", "none", grid={"power": (0.3, 1.0), "noise": (2.0, 3.0), "accel": (0.1,)}),
     Row("histogram smoother", "histogram", "none", causal=False, grid={"power": (0.3, 1.0), "noise": (1.5, 3.0)}),
     Row("bingham gyro", "bingham", "gyro", grid={"power": (0.3, 1.0), "gain": (0.01, 0.03, 0.1)}),
     Row("histogram gyro", "histogram", "gyro", grid={"power": (0.3, 1.0), "gain": (0.01, 0.03)}),
@@ -122,10 +125,15 @@ ROWS = (
 )
 
 
+#: Filters whose belief has one mode (with its antipode): not applicable to a symmetric object.
+UNIMODAL_FILTERS = ("bingham", "gtsam")
+
+
 def rows_for(obj, names=None) -> list:
-    """The rows that apply to ``obj``: no Bingham rows for a symmetric object (one Bingham mode
-    cannot hold the ``|G|`` equivalent modes). ``names`` restricts them (in that order)."""
-    rows = [r for r in ROWS if not (r.filter == "bingham" and is_symmetric(obj))]
+    """The rows that apply to ``obj``: no Bingham or gtsam rows for a symmetric object (one
+    mode cannot hold the ``|G|`` equivalent modes). ``names`` restricts them (in the order of
+    :data:`ROWS`)."""
+    rows = [r for r in ROWS if not (r.filter in UNIMODAL_FILTERS and is_symmetric(obj))]
     if names is None:
         return rows
     by_name = {r.name: r for r in ROWS}
@@ -180,6 +188,10 @@ def run_row(row: Row, record: VideoRecord, *, settings, seed: int = 0, symmetry=
             sym = require("orienttrack.symmetry:symmetrize", "reading a particle belief modulo the symmetry")
             beliefs = [sym(b, symmetry) for b in beliefs]
         return beliefs
+    if row.filter == "gtsam":
+        lag = require("orienttrack.filters.gtsam_fixed_lag:FixedLagSmoother", "the gtsam fixed-lag row")
+        return lag(params["noise"] * sigma, params["accel"] * sigma, initial_velocity_sigma=sigma,
+                   power=1.0).run(zs)
     if row.filter == "bingham":
         f = flt.BinghamFilter(outlier_weight=eps)
     else:

@@ -31,7 +31,8 @@ OBJ = SimpleNamespace(name="sim", symmetry=None, model_points=np.random.default_
 
 
 def test_rows_for_leaves_bingham_out_for_a_symmetric_object():
-    assert [r.name for r in R.rows_for(get_object("block"))] == [r.name for r in R.ROWS if r.filter != "bingham"]
+    assert [r.name for r in R.rows_for(get_object("block"))] == [r.name for r in R.ROWS
+                                                             if r.filter not in ("bingham", "gtsam")]
     assert [r.name for r in R.rows_for(OBJ, ["bingham gyro", "bingham"])] == ["bingham", "bingham gyro"]
     with pytest.raises(ValueError, match="unknown rows"):
         R.rows_for(OBJ, ["nosuch"])
