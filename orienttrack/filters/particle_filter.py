@@ -11,13 +11,13 @@
 Resampling
 ----------
 The resamplers here (:func:`systematic_resample`, :func:`stratified_resample`,
-:func:`residual_resample`, :func:`multinomial_resample`) are vectorised (one ``cumsum``
-and one ``searchsorted``) and draw from a ``numpy.random.Generator``. They are used instead
-of ``filterpy.monte_carlo``'s: those loop in Python over the particles (about 100 ms at
-10^5 particles against about 1-2 ms here, see ``benchmarks/bench_filters.py``), draw from
-numpy's global random state (so a filter seeded with ``rng=`` would not be reproducible),
-and filterpy's ``residual_resample`` forms the residuals as ``w - floor(N w)`` instead of
-``N w - floor(N w)``.
+:func:`residual_resample`, :func:`multinomial_resample`) take one ``cumsum`` and one
+compiled merge of the sorted positions into it, and draw from a ``numpy.random.Generator``.
+They are used instead of ``filterpy.monte_carlo``'s, which loop in Python over the particles
+(measured in ``benchmarks/bench_filters.py``: tens of milliseconds at 10^5 particles against
+about a millisecond here), draw from numpy's global random state (so a filter seeded with
+``rng=`` would not be reproducible), and whose ``residual_resample`` forms the residuals as
+``w - floor(N w)`` instead of ``N w - floor(N w)``.
 
 Roughening
 ----------
@@ -25,21 +25,17 @@ After resampling, duplicated particles are spread by a small random rotation in 
 frame, ``q_i ⊗ exp(s · e_i)`` with ``e_i ~ N(0, I_3)`` and
 ``s = roughening · sigma · n^(-1/3)`` (Gordon, Salmond and Smith, 1993), ``sigma`` being
 the per-axis standard deviation (radians) of the particles' rotation vectors about their
-mean before resampling (from the weighted scatter matrix, see ``ParticleFilter._spread``).
+mean before resampling (from the weighted scatter matrix).
 ``roughening=0`` switches it off.
 
-Layout and threads
-------------------
-The particles are kept as C-contiguous rows ``(4, n)`` (coordinate, particle) and exposed
-as their transpose, an ``(n, 4)`` view: every elementwise step of predict, resample and
-roughening runs over contiguous memory, and a likelihood that reads rows (a
-:class:`~orienttrack.distributions.GridHistogram`) takes them without a copy. No step calls
-a threaded BLAS routine (small ``(4, 4)`` products and the scatter matrix use einsum): its
-worker threads keep spinning after the call and take a core from the threads below. From
-``2**15`` particles the noise's normals are drawn on a worker thread while the main thread
-turns the uniforms into angles, and the particle products run on two halves; the generator
-is used by one thread at a time in the same order, so a seeded filter draws the same
-numbers either way.
+Kernels and determinism
+-----------------------
+The per-particle loops (predict, reweighting, resampling, roughening) are compiled kernels
+(:mod:`orienttrack._kernels.particles`). Their random numbers are drawn from the filter's
+``numpy.random.Generator`` up front in a fixed order (predict: three uniforms per particle;
+roughening: three standard normals per particle), each particle is computed on its own and
+every sum over particles runs in particle order, so a seeded filter gives the same result
+bit for bit whatever the number of threads or what ran before.
 
 Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions acting actively;
 densities are w.r.t. the rotation measure of total volume ``pi**2``.
@@ -52,6 +48,7 @@ import math
 import numpy as np
 
 from .. import quaternion as Q
+from .._memo import BoundedCache
 from .._validation import as_finite_array, as_positive_int, as_real_number, as_rng
 from ..distributions.base import Distribution
 from ..distributions.bingham import IsotropicBingham
@@ -82,9 +79,14 @@ def _check_weights(weights) -> np.ndarray:
 
 
 def _search(weights, positions):
+    """Index of the particle each ascending position in ``[0, 1)`` falls on (int64)."""
+    from .._kernels.particles import search_sorted
+
     c = np.cumsum(weights)
     c[-1] = 1.0
-    return np.minimum(np.searchsorted(c, positions, side="right"), len(weights) - 1)
+    out = np.empty(positions.shape[0], dtype=np.int64)
+    search_sorted(c, np.ascontiguousarray(positions, dtype=np.float64), out)
+    return out
 
 
 def systematic_resample(weights, rng=None) -> np.ndarray:
@@ -135,10 +137,11 @@ def residual_resample(weights, rng=None) -> np.ndarray:
     return np.sort(np.concatenate([base, extra]))
 
 
-_ANGLE_TABLES: dict = {}
+#: Inverse-CDF tables of isotropic noise angles by kappa (thread-safe, at most 16 MiB).
+_ANGLE_TABLES = BoundedCache(16 << 20)
 _TABLE_SIZE = 8193
 #: Buckets of the uniform-spacing index that brackets a draw in the angle table.
-_LOOKUP_SIZE = 1 << 16
+_LOOKUP_SIZE = 1 << 12
 
 
 def _angle_table(kappa: float):
@@ -148,88 +151,39 @@ def _angle_table(kappa: float):
     so the isotropic Bingham's angle has density ``∝ sin²(theta/2) exp(kappa cos²(theta/2))``.
     It is tabulated on ``theta = pi u^2`` (dense near 0, where a concentrated noise lives; 8,193
     nodes), integrated with the trapezoid rule in log-shifted form and inverted by linear
-    interpolation.
-
-    Returns ``(cdf, theta, slopes, lookup, crowded)``: ``slopes[j]`` is the slope of the
-    piece ``[cdf[j], cdf[j+1]]`` (as :func:`numpy.interp` computes it), ``lookup[b]`` the
-    last node ``j`` with ``cdf[j] <= b / 2**16`` and ``crowded[b]`` whether more than one
-    node lies in ``(b / 2**16, (b + 1) / 2**16]`` (see :func:`_interp_table`).
+    interpolation. Returns ``(cdf, theta, lookup)``, ``lookup[b]`` the last node with
+    ``cdf <= b / 4096``.
     """
-    hit = _ANGLE_TABLES.get(kappa)
-    if hit is not None:
-        return hit
-    u = np.linspace(0.0, 1.0, _TABLE_SIZE)
-    theta = np.pi * u * u
-    logp = 2.0 * np.log(np.maximum(np.sin(theta / 2.0), 1e-300)) - kappa * np.sin(theta / 2.0) ** 2
-    p = np.exp(logp - logp.max())
-    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(theta))])
-    cdf /= cdf[-1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slopes = np.diff(theta) / np.diff(cdf)
-    lookup = np.searchsorted(cdf, np.arange(_LOOKUP_SIZE + 1) / _LOOKUP_SIZE, side="right") - 1
-    crowded = np.diff(lookup) > 1
-    if len(_ANGLE_TABLES) > 64:
-        _ANGLE_TABLES.clear()
-    _ANGLE_TABLES[kappa] = (cdf, theta, slopes, lookup, crowded)
-    return _ANGLE_TABLES[kappa]
+
+    def build():
+        u = np.linspace(0.0, 1.0, _TABLE_SIZE)
+        theta = np.pi * u * u
+        logp = 2.0 * np.log(np.maximum(np.sin(theta / 2.0), 1e-300)) - kappa * np.sin(theta / 2.0) ** 2
+        p = np.exp(logp - logp.max())
+        cdf = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(theta))])
+        cdf /= cdf[-1]
+        lookup = np.searchsorted(cdf, np.arange(_LOOKUP_SIZE + 1) / _LOOKUP_SIZE, side="right") - 1
+        return cdf, theta, np.minimum(lookup, _TABLE_SIZE - 2).astype(np.int64)
+
+    return _ANGLE_TABLES.get_or_build(float(kappa), build)
 
 
-def _interp_table(x: np.ndarray, cdf, theta, slopes, lookup, crowded) -> np.ndarray:
-    """``numpy.interp(x, cdf, theta)`` for ``x`` in ``[0, 1)``, bit for bit, without a binary search.
-
-    The bracketing node ``j`` (the last with ``cdf[j] <= x``) is ``lookup[b]`` or the node
-    after it when the bucket ``b = floor(2**16 x)`` holds at most one node (one comparison);
-    the few draws in crowded buckets are bracketed by ``searchsorted``. The value is numpy's
-    own formula, ``slopes[j] * (x - cdf[j]) + theta[j]`` (``theta[j]`` where
-    ``x == cdf[j]``). Gathers use ``mode="clip"`` (no bounds pass; ``j + 1`` past the last
-    node reads the last node, whose ``cdf`` is 1 > ``x``).
-    """
-    b = (x * _LOOKUP_SIZE).astype(np.intp)  # exact: the scale is a power of two
-    np.minimum(b, _LOOKUP_SIZE - 1, out=b)
-    j = np.take(lookup, b, mode="clip")
-    j += np.take(cdf, j + 1, mode="clip") <= x
-    last = cdf.size - 2
-    np.minimum(j, last, out=j)
-    far = np.nonzero(np.take(crowded, b, mode="clip"))[0]
-    if far.size:
-        j[far] = np.minimum(np.searchsorted(cdf, x[far], side="right") - 1, last)
-    at = np.take(cdf, j, mode="clip")
-    out = np.take(slopes, j, mode="clip")
-    out *= x - at
-    out += np.take(theta, j, mode="clip")
-    exact = at == x
-    if np.any(exact):
-        out[exact] = theta[j[exact]]
-    return out
+def _is_isotropic_noise(noise) -> bool:
+    return isinstance(noise, IsotropicBingham) and abs(abs(float(noise.mean[0])) - 1.0) < 1e-15
 
 
-#: Batches of at least this many particles split their elementwise work over two threads.
-_THREADED_MIN = 1 << 15
+def _moved(q, noise, delta, body: bool, gen) -> np.ndarray:
+    """``q_i ⊗ delta ⊗ w_i`` (``body``) or ``w_i ⊗ delta ⊗ q_i`` with ``w_i ~ noise``, normalised."""
+    from .._kernels import particles as kernels
 
-
-def _isotropic_noise_rows(kappa: float, n: int, gen: np.random.Generator, threaded: bool = False) -> np.ndarray:
-    """The draws of :func:`sample_isotropic_noise` as rows ``(4, n)`` (w, x, y, z), C-contiguous.
-
-    The angle from one uniform per draw, then the axis from three standard normals per draw
-    (drawn as rows ``(3, n)``), normalised together with the sine of the half angle. With
-    ``threaded``, the normals are drawn on a worker thread (numpy's generators release the
-    GIL while they fill an array) while this thread turns the uniforms into angles; the
-    generator is used by one thread at a time and in the same order, so the draws are
-    those of the unthreaded path.
-    """
-    uniforms = gen.random(n)
-    angle = _interp_table(uniforms, *_angle_table(float(kappa)))
-    half = np.multiply(angle, 0.5, out=angle)
-    out = np.empty((4, n))
-    np.cos(half, out=out[0])
-    scale = np.sin(half)
-    axis = gen.standard_normal((3, n))
-    norm = axis[0] * axis[0]
-    norm += axis[1] * axis[1]
-    norm += axis[2] * axis[2]
-    np.sqrt(norm, out=norm)
-    scale /= norm
-    np.multiply(axis, scale, out=out[1:])
+    n = q.shape[0]
+    out = np.empty((n, 4))
+    d = Q.identity() if delta is None else np.asarray(delta, dtype=float)
+    if _is_isotropic_noise(noise):
+        kernels.predict_isotropic(q, gen.random((n, 3)), *_angle_table(float(noise.kappa)), d, body, out)
+    else:
+        w = np.ascontiguousarray(Q.as_quaternion(noise.sample(n, rng=gen), "noise samples"))
+        kernels.predict_draws(q, w, d, body, out)
     return out
 
 
@@ -237,129 +191,15 @@ def sample_isotropic_noise(kappa: float, n: int, rng=None) -> np.ndarray:
     """Draw ``n`` rotations from ``IsotropicBingham(identity, kappa)`` (fast path for noise).
 
     The rotation angle by inverse-CDF sampling from a cached table (see :func:`_angle_table`),
-    the axis uniform on the sphere.
+    the axis uniform on the sphere; the draws :meth:`ParticleFilter.predict` makes.
 
     Returns
     -------
     numpy.ndarray of shape (n, 4), canonical sign.
     """
-    return np.ascontiguousarray(_isotropic_noise_rows(kappa, int(n), as_rng(rng)).T)
-
-
-def _multiply_rows(p: np.ndarray, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """Hamilton product of quaternions stored as rows ``(4, n)``; same arithmetic as ``Q.multiply``.
-
-    ``p`` and ``q`` may be strided views (the transpose of an ``(n, 4)`` array, say); the
-    product is written into ``out`` (rows ``(4, n)``, a new array by default).
-    """
-    if out is None:
-        out = np.empty((4, p.shape[1]))
-    tmp = np.empty_like(out[0])
-    for row, terms in enumerate(_PRODUCT_TERMS):
-        acc = out[row]
-        for j, (sign, a, b) in enumerate(terms):
-            if j == 0:
-                np.multiply(p[a], q[b], out=acc)
-                continue
-            np.multiply(p[a], q[b], out=tmp)
-            if sign > 0:
-                acc += tmp
-            else:
-                acc -= tmp
-    return out
-
-
-# Terms of the Hamilton product, row by row, in the order ``Q._raw_multiply`` sums them:
-# (sign, index into p, index into q).
-_PRODUCT_TERMS = (
-    ((1, 0, 0), (-1, 1, 1), (-1, 2, 2), (-1, 3, 3)),
-    ((1, 0, 1), (1, 1, 0), (1, 2, 3), (-1, 3, 2)),
-    ((1, 0, 2), (-1, 1, 3), (1, 2, 0), (1, 3, 1)),
-    ((1, 0, 3), (1, 1, 2), (-1, 2, 1), (1, 3, 0)),
-)
-
-
-def _matrix_rows(m: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """``m @ rows`` for a (4, 4) matrix and rows ``(4, n)``, without BLAS.
-
-    numpy's einsum loop, single-threaded: a threaded BLAS product for this shape is fast
-    itself, but its worker threads then spin for a while and take a core away from the
-    threads of the likelihood (the nearest-vertex search of a histogram) on a two-core
-    machine.
-    """
-    return np.einsum("ij,jn->in", m, rows)
-
-
-def _normalized_rows(q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """Rows ``(4, n)`` divided by their norm, as ``q / np.linalg.norm(q.T, axis=-1)``.
-
-    Written into ``out`` (any ``(4, n)`` array or view, e.g. the transpose of an ``(n, 4)``
-    array; a new array by default).
-    """
-    norm = q[0] * q[0]
-    for j in (1, 2, 3):
-        norm += q[j] * q[j]
-    np.sqrt(norm, out=norm)
-    return np.divide(q, norm, out=out)
-
-
-def _moved_rows(q: np.ndarray, w: np.ndarray, m, body: bool, threaded: bool) -> np.ndarray:
-    """Normalised ``q ⊗ (m w)`` (``body``) or ``(m w) ⊗ q`` as new rows ``(4, n)``.
-
-    ``q`` and ``w`` are rows ``(4, n)``, ``m`` a (4, 4) matrix or ``None`` (identity); with
-    ``threaded`` the two halves of the columns run on two threads (:func:`_by_halves`).
-    """
-    out = np.empty((4, q.shape[1]))
-
-    def move(cols):
-        noise = w[:, cols] if m is None else _matrix_rows(m, w[:, cols])
-        rows = _multiply_rows(q[:, cols], noise) if body else _multiply_rows(noise, q[:, cols])
-        _normalized_rows(rows, out=out[:, cols])
-
-    _by_halves(move, q.shape[1], threaded)
-    return out
-
-
-def _roughened_rows(q: np.ndarray, step: np.ndarray, threaded: bool) -> np.ndarray:
-    """Normalised ``q ⊗ exp(step)`` as new rows ``(4, n)`` for rows ``q`` and rotation vectors
-    ``step`` ``(3, n)``; with ``threaded`` the two halves of the columns run on two threads."""
-    out = np.empty((4, q.shape[1]))
-
-    def roughen(cols):
-        _normalized_rows(_multiply_rows(q[:, cols], _rotvec_rows(step[:, cols])), out=out[:, cols])
-
-    _by_halves(roughen, q.shape[1], threaded)
-    return out
-
-
-def _by_halves(work, n: int, threaded: bool) -> None:
-    """Run ``work(cols)`` over the columns ``0..n`` of the caller's rows: as two halves on the
-    grid's two threads with ``threaded``, else at once (elementwise work, so the result does
-    not depend on the split)."""
-    work(slice(None))
-
-
-def _as_rows(q: np.ndarray) -> np.ndarray:
-    """Particles ``q`` (n, 4) as C-contiguous rows ``(4, n)`` (no copy if ``q.T`` already is).
-
-    The filter keeps its particles as the transpose ``rows.T`` of such rows, an (n, 4) view
-    whose every coordinate is contiguous: the row helpers here and the likelihoods that
-    read rows (e.g. :meth:`GridHistogram.prob <orienttrack.distributions.GridHistogram.prob>`)
-    run over it without copies.
-    """
-    return np.ascontiguousarray(np.asarray(q, dtype=float).T)
-
-
-def _rotvec_rows(v: np.ndarray) -> np.ndarray:
-    """``Q.from_rotvec`` of rotation vectors stored as rows ``(3, n)``, as rows ``(4, n)``."""
-    theta = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    half = 0.5 * theta
-    small = theta < 1e-4
-    scale = np.where(small, 0.5 - theta**2 / 48.0, np.sin(half) / np.where(small, 1.0, theta))
-    out = np.empty((4, v.shape[1]))
-    np.cos(half, out=out[0])
-    np.multiply(scale, v, out=out[1:])
-    return out
+    n = as_positive_int(n, "n")
+    noise = IsotropicBingham(Q.identity(), kappa)
+    return _moved(np.tile(Q.identity(), (n, 1)), noise, None, True, as_rng(rng))
 
 
 #: Resamplers by name.
@@ -418,10 +258,10 @@ class ParticleFilter(Filter):
         if not isinstance(prior, Distribution):
             raise TypeError(f"prior must be a Distribution, got {type(prior).__name__}")
         if isinstance(prior, Particles) and len(prior) == self.n_particles:
-            self._q = _as_rows(prior.quats).T
+            self._q = np.array(prior.quats)
             self._w = np.array(prior.weights)
         else:
-            self._q = _as_rows(Q.as_quaternion(prior.sample(self.n_particles, rng=self.rng), "prior samples")).T
+            self._q = np.ascontiguousarray(Q.as_quaternion(prior.sample(self.n_particles, rng=self.rng), "prior samples"))
             self._w = np.full(self.n_particles, 1.0 / self.n_particles)
 
     # ----------------------------------------------------------------- state
@@ -437,8 +277,8 @@ class ParticleFilter(Filter):
 
     @property
     def effective_sample_size(self) -> float:
-        """``1 / Σ w_i²`` (summed by einsum: a threaded BLAS dot can stall on busy cores)."""
-        return float(1.0 / np.einsum("i,i->", self._w, self._w))
+        """``1 / Σ w_i²``."""
+        return float(1.0 / np.dot(self._w, self._w))
 
     @property
     def belief(self) -> Particles:
@@ -465,25 +305,20 @@ class ParticleFilter(Filter):
         frame = self._frame(frame)
         noise = self._noise(noise)
         d = as_delta(delta, "delta")
-        q = self._q
         if noise is not None and isinstance(noise, Uniform):
-            self._q = _as_rows(Q.random(self.n_particles, rng=self.rng)).T
+            self._q = np.ascontiguousarray(Q.random(self.n_particles, rng=self.rng))
             self._w = np.full(self.n_particles, 1.0 / self.n_particles)
             return
-        if noise is not None:
-            # noise as rows (4, n): every elementwise step runs over contiguous memory
-            threaded = self.n_particles >= _THREADED_MIN
-            if isinstance(noise, IsotropicBingham) and abs(abs(noise.mean[0]) - 1.0) < 1e-15:
-                w = _isotropic_noise_rows(noise.kappa, self.n_particles, self.rng, threaded)
-            else:
-                w = np.asarray(noise.sample(self.n_particles, rng=self.rng), dtype=float).T
-            # d ⊗ w = L(d) w or w ⊗ d = R(d) w, then q ⊗ (d ⊗ w) or (w ⊗ d) ⊗ q
-            m = None if d is None else (Q.left_matrix(d) if frame == "body" else Q.right_matrix(d))
-            self._q = _moved_rows(q.T, w, m, frame == "body", threaded).T
+        if noise is None and d is None:
             return
-        if d is not None:  # q ⊗ d = R(d) q, d ⊗ q = L(d) q: one (n, 4) x (4, 4) product
-            q = q @ (Q.right_matrix(d) if frame == "body" else Q.left_matrix(d)).T
-        self._q = _as_rows(q / np.linalg.norm(q, axis=-1, keepdims=True)).T
+        if noise is None:  # q ⊗ d or d ⊗ q: the same kernel with identity draws
+            from .._kernels.particles import predict_draws
+
+            out = np.empty_like(self._q)
+            predict_draws(self._q, np.tile(Q.identity(), (self.n_particles, 1)), d, frame == "body", out)
+            self._q = out
+            return
+        self._q = _moved(self._q, noise, d, frame == "body", self.rng)
 
     # ---------------------------------------------------------------- update
     def update(self, measurement, outlier_weight=None) -> None:
@@ -493,40 +328,38 @@ class ParticleFilter(Filter):
             return
         if not isinstance(measurement, Distribution):
             raise TypeError(f"measurement must be a Distribution or None, got {type(measurement).__name__}")
-        ll = np.asarray(measurement.log_prob(self._q), dtype=float)
-        # a NaN or +inf makes the sum NaN or +inf (one pass; -inf alone leaves it below +inf)
-        if not ll.sum() < np.inf and (np.any(np.isnan(ll)) or np.any(ll == np.inf)):
+        from .._kernels.particles import reweight
+
+        ll = np.ascontiguousarray(measurement.log_prob(self._q), dtype=float)
+        if ll.shape != self._w.shape:
+            raise ValueError(f"measurement log density must have shape {self._w.shape}, got {ll.shape}")
+        floor = math.log(eps) - _LOG_PI2 if eps > 0.0 else -np.inf
+        keep = math.log1p(-eps) if eps > 0.0 else 0.0
+        w = np.empty_like(self._w)
+        status, ess = reweight(self._w, ll, keep, floor, w)
+        if status == 1:
             raise ValueError("measurement log density must not be NaN or +inf at the particles")
-        if eps > 0.0:
-            ll = np.logaddexp(ll + math.log1p(-eps), math.log(eps) - _LOG_PI2)
-        with np.errstate(divide="ignore"):
-            lw = np.log(self._w)
-        lw += ll
-        top = lw.max()
-        if top == -np.inf:
+        if status == 2:
             raise ValueError("the measurement gives every particle zero likelihood")
-        lw -= top
-        w = np.exp(lw, out=lw)
-        w /= w.sum()
         self._w = w
-        if self.effective_sample_size < self.ess_threshold * self.n_particles:
+        if ess < self.ess_threshold * self.n_particles:
             self.resample()
 
     def resample(self) -> None:
         """Resample with the configured resampler, then roughen (weights become equal)."""
-        sigma = self._spread() if self.roughening > 0 else 0.0
+        from .._kernels import particles as kernels
+
         n = self.n_particles
+        sigma = self._spread() if self.roughening > 0 else 0.0
         idx = RESAMPLERS[self.resampler](self._w, rng=self.rng)
-        threaded = n >= _THREADED_MIN
-        # the roughening normals come next from the generator: drawn on a worker thread
-        # while this one gathers the particles
-        rows = np.take(self._q.T, idx, axis=1)  # (4, n): the particle rows, gathered row by row
+        out = np.empty((n, 4))
         if sigma > 0:
-            step = self.rng.standard_normal((3, n))
-            step *= self.roughening * sigma * n ** (-1.0 / 3.0)
-            rows = _roughened_rows(rows, step, threaded)
-        self._q = rows.T
-        self._w = np.full(self.n_particles, 1.0 / self.n_particles)
+            steps = self.rng.standard_normal((n, 3))
+            kernels.roughen(self._q, idx, steps, self.roughening * sigma * n ** (-1.0 / 3.0), out)
+        else:
+            kernels.gather(self._q, idx, out)
+        self._q = out
+        self._w = np.full(n, 1.0 / n)
         self.n_resamples += 1
 
     def _spread(self) -> float:
@@ -534,16 +367,12 @@ class ParticleFilter(Filter):
 
         From the weighted scatter matrix: with ``l`` its largest eigenvalue (the mean squared
         cosine of the half angle to the mean rotation), ``E[sin²(theta/2)] = 1 - l`` and
-        ``E|v|² ≈ 4 (1 - l)`` for small angles, so ``sigma² = 4 (1 - l) / 3``. Ten dot
-        products over the particle rows; it only scales the roughening.
+        ``E|v|² ≈ 4 (1 - l)`` for small angles, so ``sigma² = 4 (1 - l) / 3``; it only
+        scales the roughening.
         """
-        rows = self._q.T
-        weighted = rows * self._w
-        S = np.empty((4, 4))
-        for i in range(4):  # einsum dots: no threaded BLAS call (see _matrix_rows)
-            for j in range(i, 4):
-                S[i, j] = S[j, i] = np.einsum("n,n->", weighted[i], rows[j])
-        top = float(np.linalg.eigvalsh(S)[-1])
+        from .._kernels.particles import scatter
+
+        top = float(np.linalg.eigvalsh(scatter(self._q, self._w))[-1])
         return math.sqrt(max(4.0 * (1.0 - min(top, 1.0)) / 3.0, 0.0))
 
     def __repr__(self) -> str:

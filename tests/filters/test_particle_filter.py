@@ -192,34 +192,64 @@ def test_fast_isotropic_noise_sampler_matches_the_bingham_sampler(kappa):
 
 
 @pytest.mark.parametrize("kappa", [0.0, 5.0, 400.0, 1e4])
-def test_table_lookup_is_numpy_interp_bit_for_bit(kappa):
-    table = pfm._angle_table(kappa)
-    x = np.concatenate([np.random.default_rng(2).random(50_000), table[0][table[0] < 1.0], [0.0]])
-    assert np.array_equal(pfm._interp_table(x, *table), np.interp(x, table[0], table[1]))
+def test_noise_angles_follow_the_exact_angle_distribution(kappa):
+    # Kolmogorov-Smirnov distance of the sampled angles from the exact CDF (quadrature)
+    from scipy.integrate import quad
+
+    x = pfm.sample_isotropic_noise(kappa, 40000, rng=3)
+    ang = np.sort(Q.angle(x, Q.identity()))
+    dens = lambda t: np.sin(t / 2) ** 2 * np.exp(-kappa * np.sin(t / 2) ** 2)  # noqa: E731
+    top = min(np.pi, 40.0 / np.sqrt(max(kappa, 1e-9)))
+    total = quad(dens, 0, np.pi, points=[top], limit=200)[0]
+    probe = ang[:: 400]
+    cdf = np.array([quad(dens, 0, t, limit=200)[0] / total for t in probe])
+    empirical = (np.arange(0, len(ang), 400) + 0.5) / len(ang)
+    assert np.max(np.abs(cdf - empirical)) < 0.01
+    assert np.all(x[:, 0] >= 0)  # canonical sign
 
 
-def test_row_layout_helpers_match_the_quaternion_module():
-    rng = np.random.default_rng(4)
-    p, q = Q.random(1000, rng=rng), Q.random(1000, rng=rng)
-    assert np.array_equal(pfm._multiply_rows(p.T.copy(), q.T.copy()).T, Q._raw_multiply(p, q))
-    v = np.concatenate([rng.normal(size=(500, 3)), 1e-5 * rng.normal(size=(500, 3))])
-    assert np.array_equal(pfm._rotvec_rows(v.T.copy()).T, Q.from_rotvec(v))
-    x = 1.5 * q
-    assert np.array_equal(pfm._normalized_rows(x.T.copy()).T, x / np.linalg.norm(x, axis=-1, keepdims=True))
+def test_filter_results_do_not_depend_on_the_thread_count():
+    import numba
+
+    from orienttrack.distributions.histogram import GridHistogram
+    from orienttrack.grids import so3_grid
+
+    noise = IsotropicBingham(Q.identity(), 300.0)
+    like = GridHistogram.from_distribution(IsotropicBingham(Q.from_rotvec([0.2, 0.0, 0.1]), 80.0), so3_grid(1))
+
+    def run():
+        pf = ParticleFilter(IsotropicBingham(Q.from_rotvec([0.2, 0.0, 0.1]), 40.0), n_particles=20_000,
+                            noise=noise, ess_threshold=0.9, rng=5)
+        for t in range(4):
+            pf.predict(Q.from_rotvec([0.02, -0.01, 0.03]), frame="body" if t % 2 else "world")
+            pf.update(like, outlier_weight=0.05 * (t % 2))
+        pf.resample()
+        return pf.particles, pf.weights, pf.n_resamples
+
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = run()
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = run()
+    finally:
+        numba.set_num_threads(before)
+    assert one[2] == many[2] >= 2
+    np.testing.assert_array_equal(one[0], many[0])
+    np.testing.assert_array_equal(one[1], many[1])
 
 
-def test_row_helpers_accept_strided_views_and_write_into_out():
-    rng = np.random.default_rng(6)
-    p, q = Q.random(700, rng=rng), Q.random(700, rng=rng)
-    out = np.empty((4, 700))
-    got = pfm._multiply_rows(p.T, q.T, out=out)  # transposed views, no copies
-    assert got is out and np.array_equal(out.T, Q._raw_multiply(p, q))
-    x = 1.5 * q
-    rows = pfm._as_rows(x)
-    assert rows.flags.c_contiguous and rows.shape == (4, 700)
-    assert np.shares_memory(pfm._as_rows(rows.T), rows)  # the filter's layout: no copy
-    got = pfm._normalized_rows(rows, out=rows)  # in place
-    assert got is rows and np.array_equal(rows.T, x / np.linalg.norm(x, axis=-1, keepdims=True))
+def test_resamplers_match_numpy_searchsorted():
+    w = np.random.default_rng(8).random(5000) ** 4
+    w /= w.sum()
+    for name, f in pfm.RESAMPLERS.items():
+        idx = f(w, rng=1)
+        assert idx.shape == (5000,) and np.all(np.diff(idx) >= 0), name
+    u = np.random.default_rng(1).random()
+    c = np.cumsum(w)
+    c[-1] = 1.0
+    ref = np.minimum(np.searchsorted(c, (u + np.arange(5000)) / 5000, side="right"), 4999)
+    np.testing.assert_array_equal(pfm.systematic_resample(w, rng=1), ref)
 
 
 @pytest.mark.parametrize("frame", ["body", "world"])
@@ -238,31 +268,3 @@ def test_predict_with_noise_composes_particle_increment_and_noise(frame):
     np.testing.assert_allclose(np.linalg.norm(pf.particles, axis=1), 1.0, rtol=0, atol=1e-15)
 
 
-@pytest.mark.parametrize("frame", ["body", "world"])
-def test_threaded_steps_draw_and_compute_as_the_unthreaded_ones(monkeypatch, frame):
-    # 2^15 particles take the threaded path; forcing the threshold up gives the serial one
-    from orienttrack.distributions.histogram import GridHistogram
-    from orienttrack.grids import so3_grid
-
-    n = pfm._THREADED_MIN
-    noise = IsotropicBingham(Q.identity(), 300.0)
-    like = GridHistogram.from_distribution(IsotropicBingham(Q.from_rotvec([0.2, 0.0, 0.1]), 80.0), so3_grid(1))
-    delta = Q.from_rotvec([0.02, -0.01, 0.03])
-
-    def run():
-        pf = ParticleFilter(IsotropicBingham(Q.from_rotvec([0.2, 0.0, 0.1]), 40.0), n_particles=n,
-                            noise=noise, frame=frame, ess_threshold=0.9, rng=5)
-        for _ in range(4):
-            pf.predict(delta)
-            pf.update(like)
-        pf.resample()
-        return pf
-
-    threaded = run()
-    monkeypatch.setattr(pfm, "_THREADED_MIN", 1 << 40)
-    serial = run()
-    assert threaded.n_resamples == serial.n_resamples >= 2
-    assert np.array_equal(threaded.particles, serial.particles)
-    assert np.array_equal(threaded.weights, serial.weights)
-    assert threaded.particles.flags.c_contiguous and threaded._q.T.flags.c_contiguous
-    np.testing.assert_allclose(np.linalg.norm(threaded.particles, axis=1), 1.0, atol=1e-15)

@@ -1,0 +1,191 @@
+"""Particle-filter loops: predict with isotropic noise, reweight, resample and roughen.
+
+All random numbers are drawn by the caller from a ``numpy.random.Generator`` up front, in a
+fixed order, and passed in; every per-particle loop (``prange``) writes only its own
+particles, and every sum over particles runs sequentially in particle order. So results
+depend on the inputs alone, never on the number of threads.
+
+Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions in C-contiguous float64
+``(n, 4)`` arrays.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, inline="always")
+def _product(a0, a1, a2, a3, b0, b1, b2, b3):
+    """Hamilton product ``a ⊗ b`` of two quaternions given by components."""
+    return (
+        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _store_unit(out, i, p0, p1, p2, p3):
+    inv = 1.0 / math.sqrt(p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3)
+    out[i, 0] = p0 * inv
+    out[i, 1] = p1 * inv
+    out[i, 2] = p2 * inv
+    out[i, 3] = p3 * inv
+
+
+@numba.njit(cache=True, inline="always")
+def _inverse_cdf(u, cdf, theta, lookup):
+    """Linear interpolation of ``theta`` at ``u`` on the table ``cdf`` (as ``numpy.interp``).
+
+    ``lookup[b]`` is the last node with ``cdf <= b / B`` (``B = lookup.size - 1``); the
+    bracketing node is found by bisection between ``lookup[b]`` and ``lookup[b + 1]``.
+    """
+    size = lookup.shape[0] - 1
+    b = min(int(u * size), size - 1)
+    lo = lookup[b]
+    hi = min(lookup[b + 1] + 1, cdf.shape[0] - 1)
+    while hi - lo > 1:  # invariant: cdf[lo] <= u < cdf[hi] (or hi the last node)
+        mid = (lo + hi) // 2
+        if cdf[mid] <= u:
+            lo = mid
+        else:
+            hi = mid
+    width = cdf[lo + 1] - cdf[lo]
+    if width <= 0.0:
+        return theta[lo]
+    return theta[lo] + (theta[lo + 1] - theta[lo]) * ((u - cdf[lo]) / width)
+
+
+@numba.njit(cache=True, parallel=True)
+def predict_isotropic(q, uniforms, cdf, theta, lookup, delta, body, out):
+    """``q_i ⊗ delta ⊗ w_i`` (``body``) or ``w_i ⊗ delta ⊗ q_i``, normalised, into ``out``.
+
+    ``w_i`` is an isotropic rotation: angle from the inverse CDF table at ``uniforms[i, 0]``,
+    axis uniform on the sphere from ``uniforms[i, 1:3]`` (``z = 2 u - 1``, azimuth
+    ``2 pi u'``). ``uniforms`` is (n, 3) in ``[0, 1)``, ``delta`` (4,).
+    """
+    n = q.shape[0]
+    d0, d1, d2, d3 = delta[0], delta[1], delta[2], delta[3]
+    for i in numba.prange(n):
+        half = 0.5 * _inverse_cdf(uniforms[i, 0], cdf, theta, lookup)
+        z = 2.0 * uniforms[i, 1] - 1.0
+        phi = 2.0 * math.pi * uniforms[i, 2]
+        r = math.sqrt(max(1.0 - z * z, 0.0))
+        s = math.sin(half)
+        w0, w1, w2, w3 = math.cos(half), s * r * math.cos(phi), s * r * math.sin(phi), s * z
+        if body:
+            m0, m1, m2, m3 = _product(d0, d1, d2, d3, w0, w1, w2, w3)
+            p = _product(q[i, 0], q[i, 1], q[i, 2], q[i, 3], m0, m1, m2, m3)
+        else:
+            m0, m1, m2, m3 = _product(w0, w1, w2, w3, d0, d1, d2, d3)
+            p = _product(m0, m1, m2, m3, q[i, 0], q[i, 1], q[i, 2], q[i, 3])
+        _store_unit(out, i, p[0], p[1], p[2], p[3])
+
+
+@numba.njit(cache=True, parallel=True)
+def predict_draws(q, w, delta, body, out):
+    """As :func:`predict_isotropic` with the noise draws ``w`` (n, 4) given."""
+    n = q.shape[0]
+    d0, d1, d2, d3 = delta[0], delta[1], delta[2], delta[3]
+    for i in numba.prange(n):
+        if body:
+            m0, m1, m2, m3 = _product(d0, d1, d2, d3, w[i, 0], w[i, 1], w[i, 2], w[i, 3])
+            p = _product(q[i, 0], q[i, 1], q[i, 2], q[i, 3], m0, m1, m2, m3)
+        else:
+            m0, m1, m2, m3 = _product(w[i, 0], w[i, 1], w[i, 2], w[i, 3], d0, d1, d2, d3)
+            p = _product(m0, m1, m2, m3, q[i, 0], q[i, 1], q[i, 2], q[i, 3])
+        _store_unit(out, i, p[0], p[1], p[2], p[3])
+
+
+@numba.njit(cache=True, parallel=True)
+def reweight(weights, loglik, log_keep, log_floor, out):
+    """Normalised ``w_i l_i`` into ``out``; returns ``(status, ess)``.
+
+    ``l_i = exp(loglik_i)``, mixed with an outlier floor when ``log_floor > -inf``:
+    ``log l = logaddexp(loglik + log_keep, log_floor)``. ``status`` is 1 when a log
+    likelihood is NaN or +inf, 2 when every new weight is zero, else 0 (``out`` is then
+    normalised and ``ess = 1 / Σ out_i²``). Sums run in particle order.
+    """
+    n = weights.shape[0]
+    for i in numba.prange(n):
+        ll = loglik[i]
+        if log_floor > -np.inf:
+            a = ll + log_keep
+            hi = max(a, log_floor)
+            ll = hi + math.log(math.exp(a - hi) + math.exp(log_floor - hi)) if hi > -np.inf else -np.inf
+        out[i] = (math.log(weights[i]) if weights[i] > 0.0 else -np.inf) + ll
+    top = -np.inf
+    for i in range(n):
+        v = out[i]
+        if v != v or v == np.inf:
+            return 1, 0.0
+        if v > top:
+            top = v
+    if top == -np.inf:
+        return 2, 0.0
+    for i in numba.prange(n):
+        out[i] = math.exp(out[i] - top)
+    total = 0.0
+    for i in range(n):
+        total += out[i]
+    squares = 0.0
+    for i in range(n):
+        out[i] /= total
+        squares += out[i] * out[i]
+    return 0, 1.0 / squares
+
+
+@numba.njit(cache=True)
+def search_sorted(cumulative, positions, out):
+    """``out[j]`` = the first ``i`` with ``cumulative[i] > positions[j]`` (clipped to ``n - 1``),
+    for ascending ``positions``: one merge pass, as ``searchsorted(side="right")``."""
+    n = cumulative.shape[0]
+    i = 0
+    for j in range(positions.shape[0]):
+        while i < n - 1 and cumulative[i] <= positions[j]:
+            i += 1
+        out[j] = i
+
+
+@numba.njit(cache=True, parallel=True)
+def roughen(q, index, steps, scale, out):
+    """``q[index[i]] ⊗ exp(scale · steps[i])``, normalised, into ``out``.
+
+    ``steps`` (n, 3) are standard normals; ``exp`` maps the rotation vector to a quaternion.
+    """
+    n = index.shape[0]
+    for i in numba.prange(n):
+        j = index[i]
+        v0, v1, v2 = scale * steps[i, 0], scale * steps[i, 1], scale * steps[i, 2]
+        t = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        c = math.sin(0.5 * t) / t if t > 1e-8 else 0.5 - t * t / 48.0
+        p = _product(q[j, 0], q[j, 1], q[j, 2], q[j, 3], math.cos(0.5 * t), c * v0, c * v1, c * v2)
+        _store_unit(out, i, p[0], p[1], p[2], p[3])
+
+
+@numba.njit(cache=True, parallel=True)
+def gather(q, index, out):
+    """``out[i] = q[index[i]]`` (the resampled particles without roughening)."""
+    for i in numba.prange(index.shape[0]):
+        for t in range(4):
+            out[i, t] = q[index[i], t]
+
+
+@numba.njit(cache=True)
+def scatter(q, weights):
+    """Weighted scatter matrix ``Σ_i w_i q_i q_iᵀ`` (4, 4), summed in particle order."""
+    s = np.zeros((4, 4))
+    for i in range(q.shape[0]):
+        w = weights[i]
+        for a in range(4):
+            wa = w * q[i, a]
+            for b in range(a, 4):
+                s[a, b] += wa * q[i, b]
+    for a in range(4):
+        for b in range(a):
+            s[a, b] = s[b, a]
+    return s
