@@ -89,7 +89,7 @@ def belief_panels(beliefs: dict, truth, *, modes=None, symmetry=None, level: int
         m = None if modes is None else modes.get(label)
         m = np.asarray(dist.mode() if m is None else m, dtype=float)
         plot.mollweide(dist, level=level, truth=rings, mode=symmetric_copies(m, symmetry), axis=axis, ax=ax,
-                       title=label, max_size=120.0)
+                       title=label, max_size=200.0)
     if title:
         fig.suptitle(title)
     return fig
