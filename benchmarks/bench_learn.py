@@ -12,7 +12,12 @@ tables:
    distribution objects) at grid levels 2 (3,240 vertices) and 3 (25,680 vertices), for the
    learned comparison at its default width (256) and at the paper's width (4096);
 3. side by side with pyrecest 2.4.2 where it has the feature: the MC-dropout baseline's
-   per-frame Bingham fit to 50 samples, and the per-frame isotropic Bingham density.
+   per-frame Bingham fit to 50 samples, and the per-frame isotropic Bingham density;
+4. the paper-size learned comparison: 4096 wide, its loss summed over the full grid, trained
+   end to end on ``--device`` (``cuda`` for a GPU: by default ``so3_grid(2)``, 3,240 vertices,
+   1,000 frames, 5 epochs; ``cpu``: a reduced size by default, ``so3_grid(0)``, 64 frames, one
+   epoch), with the time per epoch and the validation log-likelihood reached. Sizes can be set
+   with ``--paper-level``, ``--paper-frames`` and ``--paper-epochs``.
 
 Times are medians over ``--repeats`` runs (wall clock, seconds). Torch uses
 ``--threads`` intra-op threads (default 1, so that numbers are comparable on a shared machine).
@@ -82,8 +87,18 @@ def main():
     ap.add_argument("--quick", action="store_true", help="fewer frames and epochs")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--device", default="cpu", help="torch device of the neural estimators (cpu or cuda)")
+    ap.add_argument("--paper-level", type=int, default=None, help="grid level of the paper-size comparison")
+    ap.add_argument("--paper-frames", type=int, default=None, help="training frames of the paper-size comparison")
+    ap.add_argument("--paper-epochs", type=int, default=None, help="epochs of the paper-size comparison")
+    ap.add_argument("--only-paper-size", action="store_true", help="run only the paper-size comparison")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        ap.error(f"--device {args.device}: CUDA is not available in this torch installation")
+    if args.only_paper_size:
+        paper_size_comparison(args)
+        return
     n_train, n_val, n_test, epochs = (300, 100, 50, 2) if args.quick else (1000, 200, 200, 5)
     R = args.repeats
 
@@ -92,7 +107,8 @@ def main():
     grids = {lvl: so3_grid(lvl) for lvl in (1, 2, 3)}
     gfeat = {lvl: syn.grid_features(g) for lvl, g in grids.items()}
 
-    print(f"# Learned estimators (torch {torch.__version__}, {args.threads} thread(s)); "
+    dev = args.device
+    print(f"# Learned estimators (torch {torch.__version__}, {args.threads} thread(s), device {dev}); "
           f"{n_train} training / {n_val} validation frames, {train.n_features} features\n")
 
     # ------------------------------------------------------------------ training
@@ -104,10 +120,11 @@ def main():
         "MC-dropout Bingham (S=50)": lambda: MCDropoutBingham(),
         "Confusion matrix (level 2)": lambda: ConfusionMatrixHistogram(grid=grids[2]),
         "Cosine similarity (level 1)": lambda: CosineSimilarityHistogram(gfeat[1]),
-        "Isotropic Bingham regression (640/256/128)": lambda: IsotropicBinghamRegression(patience=10**6),
-        "Full Bingham regression (640/256/128)": lambda: FullBinghamRegression(patience=10**6),
-        "Direct histogram regression (256, level 2)": lambda: DirectHistogramRegression(grid=grids[2], patience=10**6),
-        "Learned comparison (256, level 1)": lambda: LearnedComparisonHistogram(gfeat[1], patience=10**6),
+        "Isotropic Bingham regression (640/256/128)": lambda: IsotropicBinghamRegression(patience=10**6, device=dev),
+        "Full Bingham regression (640/256/128)": lambda: FullBinghamRegression(patience=10**6, device=dev),
+        "Direct histogram regression (256, level 2)": lambda: DirectHistogramRegression(grid=grids[2], patience=10**6,
+                                                                                        device=dev),
+        "Learned comparison (256, level 1)": lambda: LearnedComparisonHistogram(gfeat[1], patience=10**6, device=dev),
     }
     fitted = {}
     print("## Training time\n")
@@ -172,7 +189,40 @@ def main():
     # -------------------------------------------------------------- vs pyrecest
     if not HAVE_PYRECEST:
         print("\npyrecest is not installed: no side-by-side table.")
-        return
+    else:
+        pyrecest_side_by_side(test, fitted, R)
+    paper_size_comparison(args)
+
+
+def paper_size_comparison(args):
+    """Train the 4096-wide learned comparison on the full grid on ``args.device``; print its time."""
+    cuda = args.device.startswith("cuda")
+    level = args.paper_level if args.paper_level is not None else (2 if cuda else 0)
+    n = args.paper_frames if args.paper_frames is not None else (1000 if cuda else 64)
+    epochs = args.paper_epochs if args.paper_epochs is not None else (5 if cuda else 1)
+    syn = SyntheticFeatures(n_features=64, kappa_easy=50.0, kappa_hard=10.0, seed=0)
+    train, val = syn.frames(n, rng=1), syn.frames(max(16, n // 5), rng=2)
+    gf = syn.grid_features(so3_grid(level))
+    est = LearnedComparisonHistogram(gf, hidden=4096, patience=10**6, device=args.device)
+
+    def sync():
+        if cuda:
+            torch.cuda.synchronize()
+
+    sync()
+    t = time.perf_counter()
+    est.fit(train, val, epochs=epochs, progress=False, seed=0)
+    sync()
+    total = time.perf_counter() - t
+    ll = est.mean_log_likelihood(val, clip=None)
+    print("\n## Paper-size learned comparison (4096 wide, loss over the full grid)\n")
+    print("| device | grid | frames | epochs | fit time | per epoch | validation log-likelihood |")
+    print("|---|---|---|---|---|---|---|")
+    print(f"| {args.device} | level {level} ({len(gf)} vertices) | {n} | {est.training_summary()['epochs']} "
+          f"| {fmt(total)} | {fmt(total / epochs)} | {ll:.3f} |")
+
+
+def pyrecest_side_by_side(test, fitted, R):
     print("\n## Side by side with pyrecest 2.4.2\n")
     print("| task | orienttrack | pyrecest | ratio (pyrecest / orienttrack) |")
     print("|---|---|---|---|")

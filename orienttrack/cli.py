@@ -34,6 +34,16 @@ _positive_int = int_at_least(1)
 _seed = int_at_least(0, 2**63 - 1)
 _video_count = int_at_least(1, 100)
 _frame_count = int_at_least(2)
+_seed_count = int_at_least(1, 20)
+
+
+def _device(text: str) -> str:
+    """A torch device name: ``cpu``, ``cuda`` or ``cuda:N`` (whether CUDA exists is checked when it runs)."""
+    import re
+
+    if not re.fullmatch(r"cpu|cuda(:\d+)?", text):
+        raise argparse.ArgumentTypeError(f"must be cpu, cuda or cuda:N, got {text!r}")
+    return text
 
 
 def _object_names():
@@ -77,7 +87,7 @@ def _cmd_reproduce(args) -> int:
 
     reproduce.run_reproduce(profile="quick" if args.quick else ("tiny" if args.tiny else "full"), out=args.out,
                             objects=args.objects, seed=args.seed, progress=not args.quiet,
-                            cache=not args.no_cache, threads=args.threads)
+                            cache=not args.no_cache, threads=args.threads, seeds=args.seeds, device=args.device)
     return 0
 
 
@@ -141,6 +151,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=output_folder, default=None, help="report folder (default ./orienttrack-report[-quick])")
     p.add_argument("--objects", nargs="+", default=None, metavar="NAME", choices=objects,
                    help="objects to evaluate (default: the profile's non-symmetric and symmetric objects)")
+    p.add_argument("--seeds", type=_seed_count, default=None,
+                   help="number of seeds, reported as mean and standard error (default: 3 for the full profile, "
+                        "1 otherwise)")
+    p.add_argument("--device", type=_device, default=None,
+                   help="torch device of the networks: cpu (default) or cuda")
     _add_common(p)
     p.set_defaults(func=_cmd_reproduce)
 

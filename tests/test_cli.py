@@ -117,6 +117,8 @@ _BAD_ARGUMENTS = [
     (["reproduce", "--out", "{file}"], "exists and is not a folder"),
     (["reproduce", "--seed", "x"], "--seed"),
     (["reproduce", "--threads", "-1"], "--threads"),
+    (["reproduce", "--seeds", "0"], "--seeds: expected an integer from 1 to 20"),
+    (["reproduce", "--device", "tpu"], "--device: must be cpu, cuda or cuda:N"),
     # data
     (["data", "generate", "nosuch"], "unknown object 'nosuch'"),
     (["data", "generate", "mug", "--n", "-5"], "--n: expected an integer >= 1, got -5"),
