@@ -52,7 +52,7 @@ DEMO_OBJECTS = (("box", "bingham_regression"), ("block", "comparison"))
 
 #: The rows of the demo per object (a subset of :data:`~.tracking_rows.ROWS`, to fit its time budget).
 DEMO_ROWS = {"box": ("bingham", "particle velocity", "histogram smoother", "bingham gyro", "bingham true"),
-             "block": ("histogram", "particle velocity", "histogram gyro", "histogram true")}
+             "block": ("histogram", "particle velocity", "histogram gyro")}
 
 #: What the table can and cannot show (report text).
 READING_TEXT = (
@@ -70,10 +70,12 @@ def demo_size(tiny: bool = False, seed: int = 0) -> _TrackSize:
 
     The same base estimator and estimator settings as ``orienttrack track`` (so the two share
     the cache), with 60-frame videos (8 with ``tiny``), 3 validation and 3 held-out videos per
-    object (2 each with ``tiny``) and 1,000 particles.
+    object (2 each with ``tiny``), 1,000 particles and the first two candidates of each row
+    setting (``row_candidates=2``; ``orienttrack track`` searches the whole grid).
     """
     size = _track_size(tiny, seed)
-    settings = replace(size.settings, n_particles=300 if tiny else 1000)
+    settings = replace(size.settings, n_particles=300 if tiny else 1000,
+                       row_candidates=1 if tiny else 2)
     return replace(size, frames=8 if tiny else 60, validation_frames=8 if tiny else 60, settings=settings)
 
 
