@@ -1,7 +1,8 @@
 """Filters and smoothers: accuracy on simulated sequences, and speed against pyrecest 2.4.2.
 
 Run ``python benchmarks/bench_filters.py`` (add ``--quick`` for shorter sequences and fewer
-repeats, ``--particles`` for the particle-filter speed rows only). Prints markdown tables:
+repeats, ``--particles`` for the particle-filter speed rows only, ``--busy`` to repeat those
+with a busy loop on another core, ``--cpu`` to time by CPU time). Prints markdown tables:
 
 1. **Accuracy** on seeded sequences from :func:`orienttrack.filters.simulate_sequence`, per
    filter: mean rotation-angle error of the point estimate (degrees; symmetry-aware for the
@@ -79,15 +80,28 @@ except Exception:  # pragma: no cover
     filterpy_mc = None
 
 
+#: ``--cpu``: time by this process's CPU time instead of wall time (on a shared, overloaded
+#: machine the wall time mostly measures how long the process waited for a core; every
+#: kernel of the filters runs on the calling thread, so CPU time is the work done).
+CLOCK = time.process_time if "--cpu" in sys.argv else time.perf_counter
+
+
 def median_time(fn, repeats=REPEATS, setup=None):
     times = []
     for _ in range(repeats):
         if setup is not None:
             setup()
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(CLOCK() - t0)
     return statistics.median(times)
+
+
+def _busy_core():
+    """A process spinning on one core (for the ``--busy`` rows)."""
+    import subprocess
+
+    return subprocess.Popen([sys.executable, "-c", "while True: pass"])
 
 
 def ms(t):
@@ -276,13 +290,9 @@ def _particle_rows(rows):
     hist_like = GridHistogram.from_distribution(like_b, so3_grid(2))
     cell_like = GridHistogram(hist_like.grid, hist_like.probabilities, k=1)
     delta = Q.from_rotvec([0.01, 0.02, 0.0])
-    # steady state of a long run: the grid's cell tables for k = 4 and k = 1 are built (a
-    # 10^5-particle filter builds them in its second step, a 10^4-particle one after about
-    # 200 steps; before that its likelihood takes the KD-tree, 10 ms per step for k = 4)
-    warm = Q.random(1 << 15, rng=0)
-    for _ in range(2):
-        hist_like.prob(warm)
-        cell_like.prob(warm)
+    # the grid's candidate lists for k = 4 and k = 1 are built on first use (once per grid)
+    hist_like.prob(Q.identity())
+    cell_like.prob(Q.identity())
     for n in (10_000, 100_000):
         prior = IsotropicBingham(Q.from_rotvec([0.1, 0.2, 0.3]), 50.0)
         pf = ParticleFilter(prior, n_particles=n, noise=noise, rng=0)
@@ -291,12 +301,12 @@ def _particle_rows(rows):
             parts = {"predict": [], "update": []}
 
             def step(like=like):
-                t0 = time.perf_counter()
+                t0 = CLOCK()
                 pf.predict(delta)
-                t1 = time.perf_counter()
+                t1 = CLOCK()
                 pf.update(like)
                 parts["predict"].append(t1 - t0)
-                parts["update"].append(time.perf_counter() - t1)
+                parts["update"].append(CLOCK() - t1)
 
             for _ in range(2):  # steady state: lazily built lookup tables are in place
                 step()
@@ -368,6 +378,14 @@ def main():
         rows = ["| operation | pyrecest 2.4.2 | orienttrack | ratio |", "|---|---|---|---|"]
         _particle_rows(rows)
         print("### Speed (medians)\n\n" + "\n".join(rows))
+        if "--busy" in sys.argv:  # the same rows again with another core kept busy
+            busy = _busy_core()
+            try:
+                again = ["| operation | pyrecest 2.4.2 | orienttrack | ratio |", "|---|---|---|---|"]
+                _particle_rows(again)
+            finally:
+                busy.kill()
+            print("\n### The same with a busy loop on another core\n\n" + "\n".join(again))
         return
     print(speed())
     print()

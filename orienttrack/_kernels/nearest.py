@@ -21,6 +21,13 @@ import math
 import numba
 import numpy as np
 
+#: Whether the ``prange`` loops run on numba's thread pool. Off: on a machine whose other
+#: cores are busy, every parallel region waits for its worker threads to be scheduled
+#: (measured on a loaded 2-core machine: 32 ms for a 10^4-particle predict that takes
+#: 0.7 ms on one thread), so the kernels run on the calling thread. The loops are written so
+#: that switching it on changes no result.
+PARALLEL = False
+
 #: Added to every arc bound (radians): more than the rounding of the arcs compared.
 MARGIN = 1e-9
 #: Queries per parallel task (fixed, so the split never depends on the thread count).
@@ -54,7 +61,7 @@ def _locate(x, m, c):
     return cell
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=PARALLEL)
 def knn(queries, vertices, original, m, starts, entries, k, out_idx, out_ang):
     """The ``k`` nearest vertices of every query row, nearest first.
 
@@ -135,7 +142,7 @@ def _knn_one(x, vertices, original, m, starts, entries, k, c, best_d2, best_j, o
         out_ang[t] = min(4.0 * math.asin(min(half, 1.0)), math.pi)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=PARALLEL)
 def idw(idx, ang, values, hit_tol, out):
     """Inverse-distance interpolation ``Σ w_t f_t / Σ w_t``, ``w_t = 1 / ang_t``, per row.
 

@@ -17,6 +17,13 @@ import numba
 import numpy as np
 
 
+#: Whether the ``prange`` loops run on numba's thread pool. Off: on a machine whose other
+#: cores are busy, every parallel region waits for its worker threads to be scheduled
+#: (measured on a loaded 2-core machine: 32 ms for a 10^4-particle predict that takes
+#: 0.7 ms on one thread), so the kernels run on the calling thread. The loops are written so
+#: that switching it on changes no result.
+PARALLEL = False
+
 @numba.njit(cache=True, inline="always")
 def _product(a0, a1, a2, a3, b0, b1, b2, b3):
     """Hamilton product ``a ⊗ b`` of two quaternions given by components."""
@@ -60,7 +67,7 @@ def _inverse_cdf(u, cdf, theta, lookup):
     return theta[lo] + (theta[lo + 1] - theta[lo]) * ((u - cdf[lo]) / width)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=PARALLEL)
 def predict_isotropic(q, uniforms, cdf, theta, lookup, delta, body, out):
     """``q_i ⊗ delta ⊗ w_i`` (``body``) or ``w_i ⊗ delta ⊗ q_i``, normalised, into ``out``.
 
@@ -86,7 +93,7 @@ def predict_isotropic(q, uniforms, cdf, theta, lookup, delta, body, out):
         _store_unit(out, i, p[0], p[1], p[2], p[3])
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=PARALLEL)
 def predict_draws(q, w, delta, body, out):
     """As :func:`predict_isotropic` with the noise draws ``w`` (n, 4) given."""
     n = q.shape[0]
@@ -101,7 +108,7 @@ def predict_draws(q, w, delta, body, out):
         _store_unit(out, i, p[0], p[1], p[2], p[3])
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=PARALLEL)
 def reweight(weights, loglik, log_keep, log_floor, out):
     """Normalised ``w_i l_i`` into ``out``; returns ``(status, ess)``.
 
@@ -151,7 +158,7 @@ def search_sorted(cumulative, positions, out):
         out[j] = i
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=PARALLEL)
 def roughen(q, index, steps, scale, out):
     """``q[index[i]] ⊗ exp(scale · steps[i])``, normalised, into ``out``.
 
@@ -167,7 +174,7 @@ def roughen(q, index, steps, scale, out):
         _store_unit(out, i, p[0], p[1], p[2], p[3])
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=PARALLEL)
 def gather(q, index, out):
     """``out[i] = q[index[i]]`` (the resampled particles without roughening)."""
     for i in numba.prange(index.shape[0]):

@@ -30,6 +30,8 @@ __all__ = ["NearestIndex", "brute_force_nearest"]
 
 #: Average candidates per list the cell size is chosen for (per neighbour asked).
 _CELLS_PER_VERTEX = 8.0
+#: Largest number of cells per axis (4 m^3 <= 500,000 cells; finer grids get longer lists).
+_MAX_M = 50
 #: Margin (radians) added to every list bound, beyond the rounding of the arcs.
 _BOUND_MARGIN = 1e-8
 
@@ -114,7 +116,7 @@ class NearestIndex:
         n = vertices.shape[0]
         self.vertices = vertices
         self.k = k
-        m = max(1, int(round((_CELLS_PER_VERTEX * n / (4.0 * k)) ** (1.0 / 3.0))))
+        m = min(max(1, int(round((_CELLS_PER_VERTEX * n / (4.0 * k)) ** (1.0 / 3.0)))), _MAX_M)
         centres, rho = _cells(m)
         tree = cKDTree(np.concatenate([vertices, -vertices]))
         chord, _ = tree.query(centres, k=min(k, n))
