@@ -163,6 +163,10 @@ class AttitudeEstimates(Sequence):
 class AttitudeFilter:
     """Orientation and gyro-bias filter for IMU streams (see the module notes for the model).
 
+    The defaults suit a consumer MEMS IMU carried by hand (they were chosen on the real
+    recordings of ``benchmarks/bench_imu.py``): the gyro noise covers scale-factor and
+    misalignment errors under fast motion, not just the sensor's white noise.
+
     Parameters
     ----------
     gyro_noise : float
@@ -177,7 +181,7 @@ class AttitudeFilter:
         ``None`` is 0.05. Used only when magnetometer samples are given.
     accel_correlation_time, mag_correlation_time : float
         Correlation times (s, >= 0) of the accelerometer and magnetometer errors (module
-        notes); defaults 0.2 s and 1.0 s.
+        notes); defaults 0.25 s and 1.0 s.
     gravity : float
         Gravity, m/s².
     gate : float
@@ -200,8 +204,8 @@ class AttitudeFilter:
     >>> est[-1].mode(), f.bias                            # doctest: +SKIP
     """
 
-    def __init__(self, gyro_noise: float = 0.003, bias_noise: float = 1e-4, accel_noise: float = 0.3,
-                 mag_noise: float | None = None, *, accel_correlation_time: float = 0.2,
+    def __init__(self, gyro_noise: float = 0.01, bias_noise: float = 2e-4, accel_noise: float = 0.5,
+                 mag_noise: float | None = None, *, accel_correlation_time: float = 0.25,
                  mag_correlation_time: float = 1.0, gravity: float = GRAVITY, gate: float = 3.0,
                  accel_reject: float = 0.5, mag_reject: float = 0.3, mag_reference_time: float = 10.0,
                  initial_bias_std: float = 0.02):
@@ -336,7 +340,7 @@ class AttitudeFilter:
         AttitudeEstimates
             One belief per sample (after its updates).
         """
-        t = as_finite_array(t, "t")
+        t = np.ascontiguousarray(as_finite_array(t, "t"))
         if t.ndim != 1 or len(t) == 0:
             raise ValueError(f"t must have shape (n,) with n >= 1, got {t.shape}")
         n = len(t)
