@@ -212,13 +212,20 @@ def ranks_from_masses(values, masses, at, u) -> np.ndarray:
 # ------------------------------------------------------------------ exact kinds
 
 
+@functools.singledispatch
+def _exact_hdr(distribution):
+    """``(log_thresholds(d, lv), ranks(d, q, gen))`` of the exact method for this kind, or
+    ``None`` (Monte Carlo). Kinds register their pair below (one registry, keyed by type)."""
+    return None
+
+
 def has_exact_hdr(distribution) -> bool:
     """Whether :func:`log_thresholds` and :func:`ranks` are exact for ``distribution``.
 
     True for a :class:`GridHistogram` (its cells), the :class:`Uniform` and an
     :class:`IsotropicBingham`; other kinds use Monte Carlo.
     """
-    return isinstance(distribution, (GridHistogram, Uniform, IsotropicBingham))
+    return _exact_hdr(distribution) is not None
 
 
 def _log_cell_densities(h: GridHistogram) -> np.ndarray:
@@ -300,44 +307,75 @@ def _iso_half_angle_quantile(levels: np.ndarray, kappa: float) -> np.ndarray:
 
 
 def _iso_half_angle(d: IsotropicBingham, q: np.ndarray) -> np.ndarray:
-    c = np.abs(np.sum(np.asarray(q, dtype=np.float64) * d.mean, axis=-1))
+    c = np.abs(np.sum(np.asarray(q, dtype=np.float64) * d.mean(), axis=-1))
     return np.arccos(np.clip(c, 0.0, 1.0))
 
 
-def _exact_log_thresholds(d, lv: np.ndarray) -> np.ndarray:
-    if isinstance(d, Uniform) or (isinstance(d, IsotropicBingham) and d.kappa == 0):
-        return np.full(lv.shape, LOG_UNIFORM_DENSITY)
-    if isinstance(d, GridHistogram):
-        return threshold_from_masses(_log_cell_densities(d), d.probabilities, lv)
+def _uniform_log_thresholds(d, lv: np.ndarray) -> np.ndarray:
+    return np.full(lv.shape, LOG_UNIFORM_DENSITY)
+
+
+def _uniform_ranks(d, q: np.ndarray, gen: np.random.Generator) -> np.ndarray:
+    return gen.uniform(size=q.shape[:-1])
+
+
+def _histogram_log_thresholds(d: GridHistogram, lv: np.ndarray) -> np.ndarray:
+    return threshold_from_masses(_log_cell_densities(d), d.probabilities, lv)
+
+
+def _histogram_ranks(d: GridHistogram, q: np.ndarray, gen: np.random.Generator) -> np.ndarray:
+    # cell densities are proportional to cell masses: rank the masses themselves
+    p = d.probabilities
+    return ranks_from_masses(p, p, p[_histogram_cells(d, q)], gen.uniform(size=q.shape[:-1]))
+
+
+def _isotropic_log_thresholds(d: IsotropicBingham, lv: np.ndarray) -> np.ndarray:
+    if d.kappa == 0:
+        return _uniform_log_thresholds(d, lv)
     phi = _iso_half_angle_quantile(lv, d.kappa)
     edge = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi), np.zeros_like(phi)], axis=-1)
-    return np.asarray(d.log_prob(Q.multiply(d.mean, edge)), dtype=np.float64)
+    return np.asarray(d.log_prob(Q.multiply(d.mean(), edge)), dtype=np.float64)
+
+
+def _isotropic_ranks(d: IsotropicBingham, q: np.ndarray, gen: np.random.Generator) -> np.ndarray:
+    if d.kappa == 0:
+        return _uniform_ranks(d, q, gen)
+    return np.clip(_iso_angle_cdf(_iso_half_angle(d, q), d.kappa), 0.0, 1.0)
+
+
+_exact_hdr.register(Uniform, lambda d: (_uniform_log_thresholds, _uniform_ranks))
+_exact_hdr.register(GridHistogram, lambda d: (_histogram_log_thresholds, _histogram_ranks))
+_exact_hdr.register(IsotropicBingham, lambda d: (_isotropic_log_thresholds, _isotropic_ranks))
+
+
+def _exact_log_thresholds(d, lv: np.ndarray) -> np.ndarray:
+    return _exact_hdr(d)[0](d, lv)
 
 
 def _exact_ranks(d, q: np.ndarray, gen: np.random.Generator) -> np.ndarray:
-    shape = q.shape[:-1]
-    if isinstance(d, Uniform) or (isinstance(d, IsotropicBingham) and d.kappa == 0):
-        return gen.uniform(size=shape)
-    if isinstance(d, GridHistogram):
-        # cell densities are proportional to cell masses: rank the masses themselves
-        p = d.probabilities
-        return ranks_from_masses(p, p, p[_histogram_cells(d, q)], gen.uniform(size=shape))
-    return np.clip(_iso_angle_cdf(_iso_half_angle(d, q), d.kappa), 0.0, 1.0)
+    return _exact_hdr(d)[1](d, q, gen)
 
 
 # ------------------------------------------------------------------ Monte Carlo
 
 
+@functools.singledispatch
 def _density_draws(d, n: int, gen: np.random.Generator) -> np.ndarray:
     """``n`` draws that follow ``d``'s density: particles jittered by their kernel (they sit on
     the peaks of their kernel density estimate), mixtures drawn per component."""
-    if isinstance(d, Particles):
-        return d.sample(n, rng=gen, smooth=True)
-    if isinstance(d, Mixture):
-        counts = gen.multinomial(n, d.weights)
-        parts = [_density_draws(c, int(k), gen) for c, k in zip(d.components, counts) if k > 0]
-        return np.concatenate(parts, axis=0)
     return d.sample(n, rng=gen)
+
+
+@_density_draws.register(Particles)
+def _particle_density_draws(d: Particles, n: int, gen: np.random.Generator) -> np.ndarray:
+    return d.sample(n, rng=gen, smooth=True)
+
+
+@_density_draws.register(Mixture)
+def _mixture_density_draws(d: Mixture, n: int, gen: np.random.Generator) -> np.ndarray:
+    counts = gen.multinomial(n, d.weights)
+    parts = [_density_draws(c, int(k), gen) for c, k in zip(d.components, counts) if k > 0]
+    return np.concatenate(parts, axis=0)
 
 
 def _sample_log_densities(d, n: int, gen: np.random.Generator) -> np.ndarray:

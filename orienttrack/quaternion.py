@@ -26,6 +26,7 @@ __all__ = [
     "normalize",
     "identity",
     "multiply",
+    "hamilton_product",
     "conjugate",
     "inverse",
     "canonical",
@@ -182,7 +183,13 @@ def identity(shape=()) -> np.ndarray:
     return out
 
 
-def _raw_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+def hamilton_product(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product ``p ⊗ q`` of float arrays of shape ``(..., 4)``, without validation.
+
+    For internal loops whose inputs are already checked unit quaternions (public callers
+    use :func:`multiply`, which validates and accepts scipy rotations). Batch shapes
+    broadcast; the sign is the algebra's (not canonicalised).
+    """
     pw, px, py, pz = np.moveaxis(p, -1, 0)
     qw, qx, qy, qz = np.moveaxis(q, -1, 0)
     return np.stack(
@@ -194,6 +201,10 @@ def _raw_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
         ],
         axis=-1,
     )
+
+
+#: Former private name of :func:`hamilton_product`, kept while other modules move over.
+_raw_multiply = hamilton_product
 
 
 def multiply(p, q) -> np.ndarray:
@@ -210,7 +221,7 @@ def multiply(p, q) -> np.ndarray:
         The product, with the sign given by the algebra (not canonicalised), so that
         products chain exactly.
     """
-    return _raw_multiply(as_quaternion(p, "p"), as_quaternion(q, "q"))
+    return hamilton_product(as_quaternion(p, "p"), as_quaternion(q, "q"))
 
 
 def conjugate(q) -> np.ndarray:

@@ -18,6 +18,7 @@ from scipy.spatial import cKDTree
 
 from . import quaternion as quat
 from ._validation import as_finite_array, as_positive_int
+from .distributions.mixture import Mixture
 from .grids.construction import binary_icosahedral
 
 __all__ = [
@@ -505,8 +506,6 @@ def symmetrize(distribution, symmetry):
         )
     if sym.order == 1:
         return distribution
-    from .distributions.mixture import Mixture
-
     components = [distribution.rotate(right=g) for g in sym.elements]
     weights = np.full(sym.order, 1.0 / sym.order)
     return Mixture(components, weights)

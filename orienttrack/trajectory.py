@@ -126,7 +126,7 @@ def integrate_angular_velocities(start, angular_velocities) -> tuple[np.ndarray,
     qs = np.empty((len(w) + 1, 4))
     qs[0] = q0
     for t in range(len(w)):  # a recursion: each step needs the previous one
-        qs[t + 1] = quat._raw_multiply(qs[t], deltas[t])
+        qs[t + 1] = quat.hamilton_product(qs[t], deltas[t])
     return qs, deltas
 
 

@@ -435,7 +435,7 @@ def test_isotropic_bingham_hdr_threshold_and_ranks_match_angle_quadrature(kappa)
         want = -kappa * math.sin(edge / 2) ** 2 - log_norm
         assert got == pytest.approx(want, abs=1e-8)
     thetas = np.array([1e-3, 0.05, 0.2, 0.7, 1.5, 2.5, math.pi - 1e-3])
-    q = quat.multiply(d.mean, quat.from_axis_angle(np.tile([0.6, 0.0, 0.8], (len(thetas), 1)), thetas))
+    q = quat.multiply(d.mean(), quat.from_axis_angle(np.tile([0.6, 0.0, 0.8], (len(thetas), 1)), thetas))
     np.testing.assert_allclose(hdr.ranks(d, q, method="exact"), [cdf(t) for t in thetas], rtol=0, atol=1e-10)
     # Monte Carlo agrees within its error
     mc = hdr.log_thresholds(d, levels, n_samples=40_000, rng=36, method="monte_carlo")

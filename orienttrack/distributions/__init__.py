@@ -4,6 +4,7 @@ Densities are with respect to the rotation measure of total volume ``pi**2``; th
 density is ``1/pi**2``.
 """
 
+from . import algebra
 from .base import LOG_UNIFORM_DENSITY, UNIFORM_DENSITY, Distribution, from_dict, load
 from .normalizer import (
     bingham_log_normalizer,
@@ -23,6 +24,7 @@ from .particles import Particles
 __all__ = [
     "Distribution",
     "AmbiguousModeWarning",
+    "algebra",
     "Bingham",
     "IsotropicBingham",
     "Mixture",

@@ -25,6 +25,7 @@ from .. import quaternion as Q
 from .._files import atomic_write, parse_json, read_npz
 from .._validation import as_finite_array
 from ..errors import FormatError
+from . import algebra
 
 __all__ = [
     "Distribution",
@@ -56,9 +57,10 @@ class Distribution(ABC):
     """A probability distribution over 3-D rotations.
 
     Subclasses implement :meth:`log_prob`, :meth:`sample`, :meth:`mode`, :meth:`rotate`,
-    :meth:`_state` and :meth:`_from_state`, and exact :meth:`compose` / :meth:`multiply`
-    where their kind allows; the defaults here route products with histograms and
-    particles to those kinds, which handle any partner pointwise.
+    :meth:`tempered`, :meth:`_state` and :meth:`_from_state`. :meth:`compose` and
+    :meth:`multiply` are not overridden: they dispatch on the pair of kinds through the
+    registry of :mod:`orienttrack.distributions.algebra`, where each kind registers its
+    rules in its own module.
     """
 
     #: Name under which the kind is serialised.
@@ -116,44 +118,98 @@ class Distribution(ABC):
             Fixed rotations; ``None`` is the identity.
         """
 
-    def compose(self, other: "Distribution") -> "Distribution":
-        """Distribution of ``q_a ⊗ q_b`` for independent ``q_a ~ self``, ``q_b ~ other``."""
-        from .uniform import Uniform
+    def compose(self, other: "Distribution", *, rng=None, tol: float = 1e-8,
+                match_noise: bool = True) -> "Distribution":
+        """Distribution of ``q_a ⊗ q_b`` for independent ``q_a ~ self``, ``q_b ~ other``.
 
+        The result comes from the rule registered for the pair of kinds in
+        :mod:`orienttrack.distributions.algebra`: exact for two Binghams (moment-matched),
+        componentwise for mixtures, on the grid for a histogram (either side), one draw per
+        particle for particles (either side), ``Uniform()`` with a uniform operand.
+
+        Parameters
+        ----------
+        other : Distribution
+        rng : None, int or numpy.random.Generator
+            Randomness for a result made of samples (particles); unused otherwise.
+        tol : float
+            Relative truncation in ``(0, 1)`` of a grid histogram's transition kernel
+            (:func:`~orienttrack.distributions.histogram.diffusion_kernel`); unused otherwise.
+        match_noise : bool
+            Whether a grid histogram replaces isotropic noise about the identity that its
+            grid does not resolve by its grid-matched noise
+            (:func:`~orienttrack.distributions.grid_noise.grid_matched_noise`); unused otherwise.
+
+        Raises
+        ------
+        TypeError
+            If ``other`` is not a Distribution or no rule covers the pair.
+        """
         if not isinstance(other, Distribution):
             raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
-        if isinstance(other, Uniform):
-            return Uniform()
-        raise TypeError(
-            f"compose is not defined for {type(self).__name__} with {type(other).__name__}"
-        )
+        options = algebra.ComposeOptions(rng=rng, tol=tol, match_noise=match_noise)
+        return algebra.compose(self, other, options)
 
     def multiply(self, other: "Distribution") -> "Distribution":
         """Normalised pointwise product of densities (Bayes' rule with ``other`` as likelihood).
 
-        A product with a :class:`~orienttrack.distributions.GridHistogram` is evaluated on
-        that histogram's grid, a product with
-        :class:`~orienttrack.distributions.Particles` reweights the particles, and a product
-        with :class:`~orienttrack.distributions.Uniform` returns ``self`` unchanged.
-        """
-        from .uniform import Uniform
+        The rule registered for the pair of kinds in :mod:`orienttrack.distributions.algebra`:
+        exact for Binghams (the exponent matrices add) and Bingham mixtures (components
+        reweighted by their evidence), evaluated on the grid of a histogram operand, a
+        reweighting of particles, and the other operand unchanged for a uniform one.
 
-        if isinstance(other, Uniform):
-            return self
+        Raises
+        ------
+        TypeError
+            If ``other`` is not a Distribution or no rule covers the pair.
+        """
         if not isinstance(other, Distribution):
             raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
-        kind = type(other)
-        if getattr(kind, "absorbs_products", False) and not getattr(type(self), "absorbs_products", False):
-            return other.multiply(self)
-        raise TypeError(
-            f"multiply is not defined for {type(self).__name__} with {type(other).__name__}"
-        )
+        return algebra.multiply(self, other)
+
+    @abstractmethod
+    def tempered(self, power) -> "Distribution":
+        """The density raised to ``power`` and renormalised, ``p(q)^power / ∫ p^power``.
+
+        Each kind documents how exact its tempering is (exact for Binghams and the uniform,
+        on the vertices for a grid histogram, by importance reweighting for particles,
+        componentwise for mixtures).
+
+        Parameters
+        ----------
+        power : float
+            Finite and ``> 0``; ``1`` returns ``self``.
+        """
+
+    @abstractmethod
+    def scatter(self) -> np.ndarray:
+        """Second-moment matrix ``E[q qᵀ]``, shape (4, 4), symmetric with trace 1."""
+
+    def mean(self) -> np.ndarray:
+        """Mean rotation: the principal eigenvector of :meth:`scatter`, shape (4,), canonical sign.
+
+        For a Bingham this is its mode; the uniform distribution has no preferred axis
+        (any unit vector is principal) and returns the identity by convention.
+        """
+        S = np.asarray(self.scatter(), dtype=float)
+        return Q.canonical(np.linalg.eigh(0.5 * (S + S.T))[1][:, -1])
+
+    def bingham_terms(self):
+        """This density as a mixture of Bingham terms, when it is one.
+
+        Returns
+        -------
+        tuple (log_weights, exponents) or None
+            ``log_weights`` (K,) and exponent matrices ``A_k`` (K, 4, 4) with
+            ``p(q) = Σ_k exp(log_weights_k) p_k(q)``, ``p_k ∝ exp(qᵀ A_k q)`` (Binghams,
+            mixtures of Binghams and the uniform, ``A = 0``); ``None`` for other kinds.
+            Filters that work with Binghams use this instead of asking for a type.
+        """
+        return None
 
     def to_histogram(self, grid, k: int = 4):
         """This density tabulated on ``grid`` as a :class:`GridHistogram` (values = density at vertices)."""
-        from .histogram import GridHistogram
-
-        return GridHistogram.from_distribution(self, grid, k=k)
+        return algebra.tabulate(self, grid, k)
 
     # ------------------------------------------------------------ serialisation
     @abstractmethod
@@ -258,8 +314,7 @@ def _decode(value, arrays, depth: int = 0):
 
 
 def _lookup(kind) -> type:
-    from .. import distributions  # noqa: F401  (importing the package registers every kind)
-
+    # every kind is registered by the package's __init__, which runs before this module
     try:
         return _REGISTRY[kind]
     except (KeyError, TypeError):

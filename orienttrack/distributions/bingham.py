@@ -10,6 +10,7 @@ from scipy.linalg.lapack import dsyevd
 
 from .. import quaternion as Q
 from .._validation import as_finite_array, as_real_array, as_real_number, as_shape
+from .algebra import check_power, rule
 from .base import Distribution, as_rotation_or_identity, register
 from .bingham_sampling import sample_bingham
 from .normalizer import (
@@ -249,6 +250,10 @@ class Bingham(Distribution):
                 AmbiguousModeWarning, stacklevel=2)
         return Q.canonical(self._M[:, -1])
 
+    def mean(self) -> np.ndarray:
+        """The mean rotation, which for a Bingham is its mode (last column of ``M``), (4,)."""
+        return self.mode()
+
     # -------------------------------------------------------------- transforms
     def rotate(self, left=None, right=None) -> "Bingham":
         left = as_rotation_or_identity(left, "left")
@@ -259,41 +264,14 @@ class Bingham(Distribution):
     def _with_axes(self, M) -> "Bingham":
         return Bingham(M, self._Z)
 
-    def compose(self, other: Distribution) -> Distribution:
-        """Distribution of ``q_a ⊗ q_b`` (independent draws).
+    def bingham_terms(self):
+        """``(zeros(1), exponent_matrix[None])``: one term (see :meth:`Distribution.bingham_terms`)."""
+        return np.zeros(1), self.exponent_matrix[None]
 
-        With another Bingham: the exact scatter matrix of the product refitted as a Bingham
-        by maximum likelihood (second-moment matching; the product of two Binghams is not a
-        Bingham in general). Two isotropic Binghams give an isotropic Bingham. Other kinds
-        are handled by the partner (mixtures componentwise, histograms on their grid).
-        """
-        if isinstance(other, Bingham):
-            S = compose_scatter(self.scatter(), other.scatter())
-            if isinstance(self, IsotropicBingham) and isinstance(other, IsotropicBingham):
-                mean = Q.multiply(self.mean, other.mean)
-                return IsotropicBingham.from_scatter(S, mode=mean)
-            return Bingham.from_scatter(S)
-        composer = getattr(other, "_compose_left", None)
-        if composer is not None:
-            return composer(self)
-        return super().compose(other)
-
-    def multiply(self, other: Distribution) -> Distribution:
-        """Normalised product. Exact with a Bingham (the exponent matrices add)."""
-        if isinstance(other, Bingham):
-            A = self.exponent_matrix + other.exponent_matrix
-            A = 0.5 * (A + A.T)
-            Zs, Ms = np.linalg.eigh(A)
-            if isinstance(self, IsotropicBingham) and isinstance(other, IsotropicBingham):
-                iso = IsotropicBingham._from_exponent_if_isotropic(Zs, Ms)
-                if iso is not None:
-                    return iso
-            return Bingham(Ms, Zs)
-        from .mixture import Mixture
-
-        if isinstance(other, Mixture):
-            return other.multiply(self)
-        return super().multiply(other)
+    def tempered(self, power) -> "Bingham":
+        """Exact: ``p^power`` is the Bingham with the same axes and concentrations ``power * Z``."""
+        power = check_power(power)
+        return self if power == 1.0 else Bingham._from_sorted(self._M, power * self._Z)
 
     # ---------------------------------------------------------------- fitting
     @classmethod
@@ -449,16 +427,15 @@ class IsotropicBingham(Bingham):
         self._set(frame, np.array([-kappa, -kappa, -kappa, 0.0]), A=A)
 
     @property
-    def mean(self) -> np.ndarray:
-        """The mode, shape (4,), canonical sign."""
-        return self._mean
-
-    @property
     def kappa(self) -> float:
         """The concentration ``kappa >= 0``."""
         return self._kappa
 
     def mode(self) -> np.ndarray:
+        return self._mean.copy()
+
+    def mean(self) -> np.ndarray:
+        """The mean rotation (the mode), shape (4,), canonical sign."""
         return self._mean.copy()
 
     def tangent_std(self) -> float:
@@ -467,6 +444,11 @@ class IsotropicBingham(Bingham):
 
     def _with_axes(self, M) -> "Bingham":
         return IsotropicBingham(M[:, -1], self._kappa)
+
+    def tempered(self, power) -> "IsotropicBingham":
+        """Exact: ``p^power`` is the isotropic Bingham of the same mean with ``power * kappa``."""
+        power = check_power(power)
+        return self if power == 1.0 else IsotropicBingham(self._mean, power * self._kappa)
 
     @classmethod
     def _from_exponent_if_isotropic(cls, Zs, Ms, rtol: float = 1e-9):
@@ -525,3 +507,45 @@ class IsotropicBingham(Bingham):
 
     def __repr__(self) -> str:
         return f"IsotropicBingham(mean={np.round(self._mean, 4).tolist()}, kappa={self._kappa:.6g})"
+
+
+# ------------------------------------------------------------------ algebra rules
+@rule("compose", Bingham, Bingham)
+def _compose_binghams(a: Bingham, b: Bingham, options) -> Bingham:
+    """The exact scatter matrix of ``q_a ⊗ q_b`` refitted as a Bingham by maximum likelihood
+    (second-moment matching; the product of two Binghams is not a Bingham in general)."""
+    return Bingham.from_scatter(compose_scatter(a.scatter(), b.scatter()))
+
+
+@rule("compose", IsotropicBingham, IsotropicBingham)
+def _compose_isotropic(a: IsotropicBingham, b: IsotropicBingham, options) -> IsotropicBingham:
+    """Two isotropic Binghams compose to an isotropic one about ``mean_a ⊗ mean_b``."""
+    S = compose_scatter(a.scatter(), b.scatter())
+    return IsotropicBingham.from_scatter(S, mode=Q.multiply(a.mean(), b.mean()))
+
+
+def _exponent_eigh(a: Bingham, b: Bingham):
+    A = a.exponent_matrix + b.exponent_matrix
+    return np.linalg.eigh(0.5 * (A + A.T))
+
+
+@rule("multiply", Bingham, Bingham)
+def _multiply_binghams(a: Bingham, b: Bingham) -> Bingham:
+    """Exact: the exponent matrices add."""
+    Zs, Ms = _exponent_eigh(a, b)
+    return Bingham(Ms, Zs)
+
+
+@rule("multiply", IsotropicBingham, IsotropicBingham)
+def _multiply_isotropic(a: IsotropicBingham, b: IsotropicBingham) -> Bingham:
+    """Exact; isotropic again when the summed exponent is (same or opposite means)."""
+    Zs, Ms = _exponent_eigh(a, b)
+    iso = IsotropicBingham._from_exponent_if_isotropic(Zs, Ms)
+    return iso if iso is not None else Bingham(Ms, Zs)
+
+
+@rule("log_evidence", Bingham, Bingham)
+def _evidence_binghams(a: Bingham, b: Bingham) -> float:
+    """``log ∫ p_a p_b = log 2 + log F(A_a + A_b) - log F_a - log F_b`` (volume-``pi**2`` measure)."""
+    Zs = _exponent_eigh(a, b)[0]
+    return _LOG2 + float(bingham_log_normalizer(Zs - Zs[-1])) + float(Zs[-1]) - a.log_normalizer - b.log_normalizer

@@ -146,7 +146,7 @@ def grid_matched_noise(grid: Grid, noise):
     """
     if not isinstance(grid, Grid):
         raise TypeError(f"grid must be an orienttrack.grids.Grid, got {type(grid).__name__}")
-    if not (isinstance(noise, IsotropicBingham) and abs(abs(float(noise.mean[0])) - 1.0) < 1e-15):
+    if not (isinstance(noise, IsotropicBingham) and abs(abs(float(noise.mean()[0])) - 1.0) < 1e-15):
         return noise
     kappa = float(noise.kappa)
     kappa_eff = _MATCHED.get_or_build((grid.fingerprint, kappa), lambda: _matched_kappa(grid, kappa))

@@ -24,6 +24,7 @@ from .. import quaternion as Q
 from .._validation import as_finite_array, as_nonnegative_int, as_normalized_weights, as_positive_int, as_rng
 from ..grids import Grid, covering_radius, healpix_so3_grid, so3_grid
 from .._memo import BoundedCache
+from .algebra import POINTWISE, check_power, rule, tabulator
 from .base import (
     Distribution,
     as_rotation_or_identity,
@@ -101,7 +102,7 @@ def _ball_proposals(centres: np.ndarray, radius: float, gen: np.random.Generator
     ratio = np.where(t > 1e-8, 2.0 * (1.0 - np.cos(t)) / np.maximum(t, 1e-300) ** 2, 1.0)
     accept = gen.random(m) < ratio
     delta = Q.from_rotvec(direction * t[:, None])
-    return Q._raw_multiply(centres, delta), accept
+    return Q.hamilton_product(centres, delta), accept
 
 
 # --------------------------------------------------------------- diffusion kernel
@@ -120,7 +121,7 @@ def _kernel_key(grid: Grid, noise, side: str, tol: float):
 
     if type(noise) is not IsotropicBingham:
         return None
-    mean = Q.canonical(noise.mean)
+    mean = Q.canonical(noise.mean())
     # exp(kappa <e, x>^2) is invariant under conjugation x -> g x g*: both sides coincide.
     side_key = "both" if _is_identity(mean) else side
     return (grid.fingerprint, side_key, tuple(np.round(mean, 15)), float(noise.kappa), float(tol))
@@ -191,8 +192,8 @@ def diffusion_kernel(grid, noise, side: str = "right", tol: float = 1e-8) -> sp.
 def _relative(vi: np.ndarray, vj: np.ndarray, side: str) -> np.ndarray:
     conj = vj * np.array([1.0, -1.0, -1.0, -1.0])
     if side == "right":
-        return Q._raw_multiply(conj, vi)
-    return Q._raw_multiply(vi, conj)
+        return Q.hamilton_product(conj, vi)
+    return Q.hamilton_product(vi, conj)
 
 
 def _build_kernel(grid: Grid, noise, side: str, tol: float) -> sp.csr_matrix:
@@ -215,7 +216,7 @@ def _build_kernel(grid: Grid, noise, side: str, tol: float) -> sp.csr_matrix:
     if isinstance(noise, Bingham):
         kappa_weak = -float(noise.Z[2])
         mode = noise.mode()
-        centres = Q._raw_multiply(V, mode) if side == "right" else Q._raw_multiply(mode, V)
+        centres = Q.hamilton_product(V, mode) if side == "right" else Q.hamilton_product(mode, V)
         peak = float(noise.log_prob(mode))
         near = grid.nearest(centres, k=1)[0][:, 0]
         lp_near = noise.log_prob(_relative(V[near], V, side))
@@ -384,7 +385,6 @@ class GridHistogram(Distribution):
     """
 
     kind = "grid_histogram"
-    absorbs_products = True
 
     def __init__(self, grid, values, k: int = 4):
         grid = _check_grid(grid)
@@ -480,13 +480,13 @@ class GridHistogram(Distribution):
         )
 
     def _push(self, x: np.ndarray) -> np.ndarray:
-        return Q._raw_multiply(Q._raw_multiply(self._left, x), self._right)
+        return Q.hamilton_product(Q.hamilton_product(self._left, x), self._right)
 
     def _pull(self, q: np.ndarray) -> np.ndarray:
         if not self._transformed:
             return q
         sign = np.array([1.0, -1.0, -1.0, -1.0])
-        return Q._raw_multiply(Q._raw_multiply(self._left * sign, q), self._right * sign)
+        return Q.hamilton_product(Q.hamilton_product(self._left * sign, q), self._right * sign)
 
     # ------------------------------------------------------------------ density
     def prob(self, q) -> np.ndarray:
@@ -608,84 +608,18 @@ class GridHistogram(Distribution):
         grid = self._grid if grid is None else grid
         return GridHistogram.from_distribution(self, grid, k=self._k if k is None else k)
 
-    def multiply(self, other: Distribution) -> "GridHistogram":
-        """Pointwise product on this histogram's vertices, renormalised.
+    def tempered(self, power) -> "GridHistogram":
+        """Vertex values raised to ``power`` and renormalised (grid, ``k`` and rotation kept).
 
-        The new values are ``values_i · other.prob(vertices_i)`` (``other`` any distribution;
-        a histogram on another grid is evaluated through its interpolant), computed in log
-        space. The grid, ``k`` and any recorded rotation are kept.
-
-        Raises
-        ------
-        ValueError
-            If the product is zero at every vertex.
+        Tempers the vertex values, not the interpolant between them (the interpolant of
+        ``p_i^power`` is not the power of the interpolant); computed in log space.
         """
-        from .uniform import Uniform
-
-        if isinstance(other, Uniform):
+        power = check_power(power)
+        if power == 1.0:
             return self
-        if not isinstance(other, Distribution):
-            raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
-        if isinstance(other, GridHistogram) and self._same_support(other):
-            # the other interpolant at shared vertices is exactly its vertex values
-            prod = self._probs * other._probs
-            if not prod.any():
-                raise ValueError("the product of these histograms is zero at every grid vertex")
-            return GridHistogram._from_parts(self._grid, prod, self._k, self._left, self._right)
         with np.errstate(divide="ignore"):
-            lv = np.log(self._probs) + np.asarray(other.log_prob(self.vertices), dtype=float)
-        try:
-            return GridHistogram._from_log_values(self._grid, lv, self._k, self._left, self._right)
-        except ValueError:
-            raise ValueError(
-                f"the product of this histogram and {type(other).__name__} is zero at every grid vertex"
-            ) from None
-
-    def compose(self, other: Distribution, tol: float = 1e-8, match_noise: bool = True) -> Distribution:
-        """Distribution of ``q_a ⊗ q_b``, ``q_a ~ self``, ``q_b ~ other``, on this histogram's vertices.
-
-        ``p(v_i) ≈ Σ_j mass_j p_b(v_j⁻¹ ⊗ v_i)``: the cell masses are pushed through the
-        (cached, sparse for Bingham noise) transition matrix of :func:`diffusion_kernel`
-        with ``side="right"``. A recorded rotation ``(L, R)`` is handled exactly by
-        conjugating the noise, ``p_b(R⁻¹ y R)``, on the base grid. Composition with
-        :class:`~orienttrack.distributions.Uniform` returns ``Uniform()``.
-
-        Parameters
-        ----------
-        other : Distribution
-        tol : float
-            Relative truncation of the kernel (see :func:`diffusion_kernel`).
-        match_noise : bool
-            An :class:`~orienttrack.distributions.IsotropicBingham` about the identity that
-            the grid does not resolve is replaced by its grid-matched noise
-            (:func:`~orienttrack.distributions.grid_noise.grid_matched_noise`), whose kernel
-            keeps the noise's mean squared step; the point-sampled kernel of such a noise is
-            far too narrow (at level 2 a kappa-400 noise moves almost no mass). ``False``
-            samples the noise density at the vertices as given.
-        """
-        from .uniform import Uniform
-
-        if not isinstance(other, Distribution):
-            raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
-        if isinstance(other, Uniform):
-            return Uniform()
-        kernel = self.transition_matrix(other, side="right", tol=tol, match_noise=match_noise)
-        return GridHistogram._from_parts(self._grid, kernel @ self._probs, self._k, self._left, self._right)
-
-    def _compose_left(self, left: Distribution, tol: float = 1e-8, match_noise: bool = True) -> Distribution:
-        """Distribution of ``q_l ⊗ q`` for ``q_l ~ left``, ``q ~ self`` (world-frame noise).
-
-        ``p(v_i) ≈ Σ_j mass_j p_l(v_i ⊗ v_j⁻¹)`` through :func:`diffusion_kernel` with
-        ``side="left"``; ``match_noise`` as in :meth:`compose`.
-        """
-        from .uniform import Uniform
-
-        if not isinstance(left, Distribution):
-            raise TypeError(f"left must be a Distribution, got {type(left).__name__}")
-        if isinstance(left, Uniform):
-            return Uniform()
-        kernel = self.transition_matrix(left, side="left", tol=tol, match_noise=match_noise)
-        return GridHistogram._from_parts(self._grid, kernel @ self._probs, self._k, self._left, self._right)
+            lv = power * np.log(self._probs)
+        return GridHistogram._from_log_values(self._grid, lv, self._k, self._left, self._right)
 
     def transition_matrix(self, noise: Distribution, side: str = "right", tol: float = 1e-8,
                           match_noise: bool = True):
@@ -830,3 +764,74 @@ def _is_library_grid(grid: Grid, builder) -> bool:
     return ref.vertices is grid.vertices or (
         ref.vertices.shape == grid.vertices.shape and np.array_equal(ref.vertices, grid.vertices)
     )
+
+
+# ------------------------------------------------------------------ algebra rules
+@tabulator
+def _tabulate(dist: Distribution, grid, k: int) -> GridHistogram:
+    return GridHistogram.from_distribution(dist, grid, k=k)
+
+
+@rule("multiply", GridHistogram, Distribution, level=POINTWISE)
+def _multiply_histogram(h: GridHistogram, other: Distribution) -> GridHistogram:
+    """Pointwise product on ``h``'s vertices, renormalised.
+
+    The new values are ``values_i · other.prob(vertices_i)`` (``other`` any distribution;
+    a histogram on another grid is evaluated through its interpolant), computed in log
+    space. The grid, ``k`` and any recorded rotation are kept.
+
+    Raises
+    ------
+    ValueError
+        If the product is zero at every vertex.
+    """
+    with np.errstate(divide="ignore"):
+        lv = np.log(h._probs) + np.asarray(other.log_prob(h.vertices), dtype=float)
+    try:
+        return GridHistogram._from_log_values(h._grid, lv, h._k, h._left, h._right)
+    except ValueError:
+        raise ValueError(
+            f"the product of this histogram and {type(other).__name__} is zero at every grid vertex"
+        ) from None
+
+
+@rule("multiply", GridHistogram, GridHistogram, level=POINTWISE)
+def _multiply_histograms(h: GridHistogram, other: GridHistogram) -> GridHistogram:
+    """As for any partner; on the same support points the other's interpolant at the
+    shared vertices is exactly its vertex values, so the cell masses multiply."""
+    if not h._same_support(other):
+        return _multiply_histogram(h, other)
+    prod = h._probs * other._probs
+    if not prod.any():
+        raise ValueError("the product of these histograms is zero at every grid vertex")
+    return GridHistogram._from_parts(h._grid, prod, h._k, h._left, h._right)
+
+
+@rule("multiply", Distribution, GridHistogram, level=POINTWISE)
+def _multiply_into_histogram(other: Distribution, h: GridHistogram) -> GridHistogram:
+    return _multiply_histogram(h, other)
+
+
+@rule("compose", GridHistogram, Distribution, level=POINTWISE)
+def _compose_histogram_left(h: GridHistogram, other: Distribution, options) -> GridHistogram:
+    """``q_a ⊗ q_b``, ``q_a ~ h``, on ``h``'s vertices: ``p(v_i) ≈ Σ_j mass_j p_b(v_j⁻¹ ⊗ v_i)``.
+
+    The cell masses are pushed through the (cached, sparse for Bingham noise) transition
+    matrix of :func:`diffusion_kernel` with ``side="right"``. A recorded rotation ``(L, R)``
+    is handled exactly by conjugating the noise, ``p_b(R⁻¹ y R)``, on the base grid.
+    ``options.match_noise``: an isotropic Bingham about the identity that the grid does not
+    resolve is replaced by its grid-matched noise, whose kernel keeps the noise's mean
+    squared step (the point-sampled kernel of such a noise is far too narrow). The matrix
+    is :meth:`GridHistogram.transition_matrix`, which the filters use too.
+    """
+    kernel = h.transition_matrix(other, side="right", tol=options.tol, match_noise=options.match_noise)
+    return GridHistogram._from_parts(h._grid, kernel @ h._probs, h._k, h._left, h._right)
+
+
+@rule("compose", Distribution, GridHistogram, level=POINTWISE)
+def _compose_histogram_right(left: Distribution, h: GridHistogram, options) -> GridHistogram:
+    """``q_l ⊗ q`` for ``q_l ~ left``, ``q ~ h`` (world-frame noise):
+    ``p(v_i) ≈ Σ_j mass_j p_l(v_i ⊗ v_j⁻¹)`` through :func:`diffusion_kernel` with
+    ``side="left"``; ``match_noise`` as for the other side."""
+    kernel = h.transition_matrix(left, side="left", tol=options.tol, match_noise=options.match_noise)
+    return GridHistogram._from_parts(h._grid, kernel @ h._probs, h._k, h._left, h._right)

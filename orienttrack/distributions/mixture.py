@@ -8,9 +8,8 @@ from scipy.special import logsumexp
 
 from .. import quaternion as Q
 from .._validation import as_nonnegative_int, as_real_array, as_normalized_weights, as_rng
+from .algebra import COMPONENTWISE, check_power, log_evidence, rule
 from .base import Distribution, register, restored_probabilities
-from .bingham import Bingham
-from .normalizer import bingham_log_normalizer
 
 __all__ = ["Mixture"]
 
@@ -125,52 +124,44 @@ class Mixture(Distribution):
     def rotate(self, left=None, right=None) -> "Mixture":
         return Mixture([c.rotate(left=left, right=right) for c in self._components], self._weights)
 
-    def compose(self, other: Distribution) -> Distribution:
-        """Componentwise: ``Σ_k w_k (p_k ∘ other)``; pairwise with another mixture."""
-        if isinstance(other, Mixture):
-            comps, w = [], []
-            for wa, a in zip(self._weights, self._components):
-                for wb, b in zip(other._weights, other._components):
-                    comps.append(a.compose(b))
-                    w.append(wa * wb)
-            return Mixture(comps, w)
-        if not isinstance(other, Distribution):
-            raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
-        from .uniform import Uniform
+    def tempered(self, power) -> "Mixture":
+        """``p^power`` approximated by tempering each component: ``Σ_k w'_k t_k`` with
+        ``t_k = p_k.tempered(power)`` and ``w'_k ∝ w_k^power ∫ p_k^power``.
 
-        if isinstance(other, Uniform):
-            return Uniform()
-        return Mixture([c.compose(other) for c in self._components], self._weights)
-
-    def _compose_left(self, left: Distribution) -> "Mixture":
-        """``left ∘ self`` componentwise (called by the left operand's ``compose``)."""
-        return Mixture([left.compose(c) for c in self._components], self._weights)
-
-    def multiply(self, other: Distribution) -> Distribution:
-        """Normalised product; exact for Bingham components times a Bingham or Bingham mixture."""
-        if self._all_bingham():
-            if isinstance(other, Bingham):
-                return self._multiply_binghams([other], np.zeros(1))
-            if isinstance(other, Mixture) and other._all_bingham():
-                with np.errstate(divide="ignore"):
-                    return self._multiply_binghams(list(other._components), np.log(other._weights))
-        return super().multiply(other)
-
-    def _all_bingham(self) -> bool:
-        return all(isinstance(c, Bingham) for c in self._components)
-
-    def _multiply_binghams(self, others, other_log_weights) -> "Mixture":
+        Exact for one component, and when the components do not overlap (``(Σ_k w_k p_k)^power
+        = Σ_k (w_k p_k)^power`` wherever only one term is non-negligible); between overlapping
+        components the tempered density is not a mixture of this form and this is an
+        approximation. ``∫ p_k^power`` is read off each component at its mode:
+        ``p_k(m)^power / t_k(m)``.
+        """
+        power = check_power(power)
+        if power == 1.0:
+            return self
+        comps, lws = [], []
         with np.errstate(divide="ignore"):
             logw = np.log(self._weights)
-        comps, lws = [], []
-        for lwa, a in zip(logw, self._components):
-            for lwb, b in zip(other_log_weights, others):
-                prod = a.multiply(b)
-                # evidence ∫ p_a p_b = 2 F(A_a + A_b) / (F_a F_b)
-                log_ev = np.log(2.0) + _log_norm_of(a.exponent_matrix + b.exponent_matrix) - a.log_normalizer - b.log_normalizer
-                comps.append(prod)
-                lws.append(lwa + lwb + log_ev)
+        for lw, c in zip(logw, self._components):
+            t = c.tempered(power)
+            m = c.mode()
+            log_mass = power * float(c.log_prob(m)) - float(t.log_prob(m))
+            comps.append(t)
+            lws.append(power * lw + log_mass)
         return Mixture.from_log_weights(comps, lws)
+
+    def bingham_terms(self):
+        """The components' Bingham terms with the mixture weights (``None`` unless every
+        component has them)."""
+        parts = [c.bingham_terms() for c in self._components]
+        if any(p is None for p in parts):
+            return None
+        with np.errstate(divide="ignore"):
+            logw = np.log(self._weights)
+        return (np.concatenate([lw + p[0] for lw, p in zip(logw, parts)]),
+                np.concatenate([p[1] for p in parts]))
+
+    def scatter(self) -> np.ndarray:
+        """Second-moment matrix ``E[q qᵀ] = Σ_k w_k S_k`` of the components' scatters, (4, 4)."""
+        return sum(w * np.asarray(c.scatter()) for w, c in zip(self._weights, self._components))
 
     # ---------------------------------------------------------- serialisation
     def _state(self) -> dict:
@@ -192,6 +183,78 @@ class Mixture(Distribution):
         return f"Mixture({len(self._components)} components, weights={np.round(self._weights, 4).tolist()})"
 
 
-def _log_norm_of(A: np.ndarray) -> float:
-    """``log F`` of the Bingham with exponent matrix ``A`` (its eigenvalues)."""
-    return float(bingham_log_normalizer(np.linalg.eigvalsh(0.5 * (A + A.T))))
+# ------------------------------------------------------------------ algebra rules
+@rule("compose", Mixture, Distribution, level=COMPONENTWISE)
+def _compose_mixture_left(a: Mixture, b: Distribution, options) -> Mixture:
+    """``Σ_k w_k (p_k ∘ b)``."""
+    return Mixture([c.compose(b, **_keywords(options)) for c in a.components], a.weights)
+
+
+@rule("compose", Distribution, Mixture, level=COMPONENTWISE)
+def _compose_mixture_right(a: Distribution, b: Mixture, options) -> Mixture:
+    """``Σ_k w_k (a ∘ p_k)``."""
+    return Mixture([a.compose(c, **_keywords(options)) for c in b.components], b.weights)
+
+
+@rule("compose", Mixture, Mixture, level=COMPONENTWISE)
+def _compose_mixtures(a: Mixture, b: Mixture, options) -> Mixture:
+    """Pairwise: ``Σ_jk w_j v_k (p_j ∘ p_k)``."""
+    comps, w = [], []
+    for wa, ca in zip(a.weights, a.components):
+        for wb, cb in zip(b.weights, b.components):
+            comps.append(ca.compose(cb, **_keywords(options)))
+            w.append(wa * wb)
+    return Mixture(comps, w)
+
+
+def _keywords(options) -> dict:
+    return {"rng": options.rng, "tol": options.tol, "match_noise": options.match_noise}
+
+
+def _multiply_components(a: Mixture, others, other_log_weights) -> Mixture:
+    """``Σ_jk w_j v_k p_j q_k`` renormalised: each product weighted by its evidence ``∫ p_j q_k``."""
+    with np.errstate(divide="ignore"):
+        logw = np.log(a.weights)
+    comps, lws = [], []
+    for lwa, ca in zip(logw, a.components):
+        for lwb, cb in zip(other_log_weights, others):
+            try:
+                log_ev = log_evidence(ca, cb)
+            except TypeError:
+                raise TypeError(
+                    f"multiply is not defined for a Mixture of {type(ca).__name__} with "
+                    f"{type(cb).__name__}: their evidence has no closed form"
+                ) from None
+            comps.append(ca.multiply(cb))
+            lws.append(lwa + lwb + log_ev)
+    return Mixture.from_log_weights(comps, lws)
+
+
+@rule("multiply", Mixture, Distribution, level=COMPONENTWISE)
+def _multiply_mixture_left(a: Mixture, b: Distribution) -> Mixture:
+    """Exact whenever each component's product with ``b`` and its evidence are
+    (Bingham components with a Bingham)."""
+    return _multiply_components(a, [b], np.zeros(1))
+
+
+@rule("multiply", Distribution, Mixture, level=COMPONENTWISE)
+def _multiply_mixture_right(a: Distribution, b: Mixture) -> Mixture:
+    return _multiply_components(b, [a], np.zeros(1))
+
+
+@rule("multiply", Mixture, Mixture, level=COMPONENTWISE)
+def _multiply_mixtures(a: Mixture, b: Mixture) -> Mixture:
+    with np.errstate(divide="ignore"):
+        return _multiply_components(a, list(b.components), np.log(b.weights))
+
+
+@rule("log_evidence", Mixture, Distribution, level=COMPONENTWISE)
+def _evidence_mixture_left(a: Mixture, b: Distribution) -> float:
+    with np.errstate(divide="ignore"):
+        terms = np.log(a.weights) + np.array([log_evidence(c, b) for c in a.components])
+    return float(logsumexp(terms))
+
+
+@rule("log_evidence", Distribution, Mixture, level=COMPONENTWISE)
+def _evidence_mixture_right(a: Distribution, b: Mixture) -> float:
+    return _evidence_mixture_left(b, a)

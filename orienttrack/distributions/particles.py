@@ -21,12 +21,14 @@ from .._validation import (
     as_real_number,
     as_rng,
 )
+from .algebra import POINTWISE, check_power, rule
 from .base import (
     Distribution,
     as_rotation_or_identity,
     register,
     restored_probabilities,
 )
+from .bingham import Bingham, IsotropicBingham
 from .normalizer import bingham_log_normalizer
 
 __all__ = ["Particles", "rule_of_thumb_bandwidth"]
@@ -120,7 +122,6 @@ class Particles(Distribution):
     """
 
     kind = "particles"
-    absorbs_products = True
 
     def __init__(self, quats, weights=None, bandwidth=None):
         q = Q.as_quaternion(quats, "quats")
@@ -185,8 +186,6 @@ class Particles(Distribution):
 
     def to_bingham(self):
         """Weighted maximum-likelihood Bingham (:meth:`Bingham.fit`) of the particles."""
-        from .bingham import Bingham
-
         return Bingham.fit(self._q, self._w)
 
     # ------------------------------------------------------------------ density
@@ -310,10 +309,8 @@ class Particles(Distribution):
         idx = gen.choice(len(self), size=n, p=self._w)
         out = self._q[idx]  # stored with canonical sign
         if smooth:
-            from .bingham import IsotropicBingham
-
             jitter = IsotropicBingham(Q.identity(), self._kappa).sample(n, rng=gen)
-            out = Q.canonical(Q._raw_multiply(out, jitter))
+            out = Q.canonical(Q.hamilton_product(out, jitter))
         return out
 
     def resample(self, n=None, rng=None, smooth: bool = False) -> "Particles":
@@ -347,7 +344,7 @@ class Particles(Distribution):
         """
         left = as_rotation_or_identity(left, "left")
         right = as_rotation_or_identity(right, "right")
-        q = Q._raw_multiply(Q._raw_multiply(left, self._q), right)
+        q = Q.hamilton_product(Q.hamilton_product(left, self._q), right)
         # the rule of thumb is rotation invariant: keep the bandwidth in use
         return Particles._trusted(Q.canonical(q), self._w, self._bandwidth_arg, self._kappa)
 
@@ -358,59 +355,27 @@ class Particles(Distribution):
         obj._init(q, w, bandwidth_arg, kappa)
         return obj
 
-    def compose(self, other: Distribution, rng=None) -> Distribution:
-        """Particles ``q_i ⊗ d_i`` with one independent draw ``d_i ~ other`` per particle.
+    def tempered(self, power) -> "Particles":
+        """``p^power`` for a unimodal cloud: particles moved away from (``power < 1``) or
+        towards (``power > 1``) the weighted mean rotation by ``1 / sqrt(power)`` in tangent
+        space, weights kept, kernel concentration times ``power``.
 
-        Weights are kept; an automatic bandwidth is recomputed. Composition with
-        :class:`~orienttrack.distributions.Uniform` returns ``Uniform()``.
-
-        Parameters
-        ----------
-        other : Distribution
-        rng : None, int or numpy.random.Generator
+        Exact for a Gaussian cloud in tangent space (tempering scales its covariance by
+        ``1 / power``) and so for concentrated unimodal beliefs; it can widen a belief, which
+        reweighting the particles cannot. Not meant for multimodal clouds (the mean lies
+        between the modes): temper their components (e.g. a :class:`Mixture`) instead.
         """
-        from .uniform import Uniform
-
-        if not isinstance(other, Distribution):
-            raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
-        if isinstance(other, Uniform):
-            return Uniform()
-        draws = Q.as_quaternion(other.sample(len(self), rng=as_rng(rng)), "draws")
-        return Particles._trusted(Q.canonical(Q._raw_multiply(self._q, draws)), self._w, self._bandwidth_arg)
-
-    def _compose_left(self, left: Distribution, rng=None) -> Distribution:
-        """Particles ``d_i ⊗ q_i`` with ``d_i ~ left`` (called by ``left.compose(self)``)."""
-        from .uniform import Uniform
-
-        if not isinstance(left, Distribution):
-            raise TypeError(f"left must be a Distribution, got {type(left).__name__}")
-        if isinstance(left, Uniform):
-            return Uniform()
-        draws = Q.as_quaternion(left.sample(len(self), rng=as_rng(rng)), "draws")
-        return Particles._trusted(Q.canonical(Q._raw_multiply(draws, self._q)), self._w, self._bandwidth_arg)
-
-    def multiply(self, other: Distribution) -> "Particles":
-        """Bayes update: weights ``w_i · other.prob(q_i)``, renormalised (log space).
-
-        Raises
-        ------
-        ValueError
-            If every new weight is zero.
-        """
-        from .uniform import Uniform
-
-        if isinstance(other, Uniform):
+        power = check_power(power)
+        if power == 1.0:
             return self
-        if not isinstance(other, Distribution):
-            raise TypeError(f"other must be a Distribution, got {type(other).__name__}")
-        with np.errstate(divide="ignore"):
-            lw = np.log(self._w) + np.asarray(other.log_prob(self._q), dtype=float)
-        if np.any(np.isnan(lw)) or np.all(lw == -np.inf):
-            raise ValueError(
-                f"the product with {type(other).__name__} gives every particle zero weight"
-            )
-        w = np.exp(lw - lw.max())
-        return Particles._trusted(self._q, w / w.sum(), self._bandwidth_arg)
+        mean = Q.average(self._q, self._w)
+        v = Q.to_rotvec(Q.canonical(Q.hamilton_product(Q.conjugate(mean), self._q)))
+        moved = Q.canonical(Q.hamilton_product(mean, Q.from_rotvec(v / math.sqrt(power))))
+        return Particles._trusted(moved, self._w, max(power * self._kappa, _KAPPA_MIN))
+
+    def scatter(self) -> np.ndarray:
+        """Weighted second-moment matrix ``Σ w_i q_i q_iᵀ`` of the particles, (4, 4)."""
+        return (self._q * self._w[:, None]).T @ self._q
 
     # ---------------------------------------------------------- serialisation
     def _state(self) -> dict:
@@ -427,3 +392,35 @@ class Particles(Distribution):
 
     def __repr__(self) -> str:
         return f"Particles(n={len(self)}, n_eff={self.effective_sample_size():.4g}, kappa={self._kappa:.4g})"
+
+
+# ------------------------------------------------------------------ algebra rules
+@rule("compose", Particles, Distribution, level=POINTWISE)
+def _compose_particles_left(a: Particles, b: Distribution, options) -> Particles:
+    """Particles ``q_i ⊗ d_i`` with one independent draw ``d_i ~ b`` per particle (weights
+    kept; an automatic bandwidth recomputed)."""
+    draws = Q.as_quaternion(b.sample(len(a), rng=as_rng(options.rng)), "draws")
+    return Particles._trusted(Q.canonical(Q.hamilton_product(a.quats, draws)), a.weights, a._bandwidth_arg)
+
+
+@rule("compose", Distribution, Particles, level=POINTWISE)
+def _compose_particles_right(a: Distribution, b: Particles, options) -> Particles:
+    """Particles ``d_i ⊗ q_i`` with ``d_i ~ a`` (world-frame noise)."""
+    draws = Q.as_quaternion(a.sample(len(b), rng=as_rng(options.rng)), "draws")
+    return Particles._trusted(Q.canonical(Q.hamilton_product(draws, b.quats)), b.weights, b._bandwidth_arg)
+
+
+@rule("multiply", Particles, Distribution, level=POINTWISE)
+def _multiply_particles_left(a: Particles, b: Distribution) -> Particles:
+    """Bayes update: weights ``w_i · b.prob(q_i)``, renormalised (log space)."""
+    with np.errstate(divide="ignore"):
+        lw = np.log(a.weights) + np.asarray(b.log_prob(a.quats), dtype=float)
+    if np.any(np.isnan(lw)) or np.all(lw == -np.inf):
+        raise ValueError(f"the product with {type(b).__name__} gives every particle zero weight")
+    w = np.exp(lw - lw.max())
+    return Particles._trusted(a.quats, w / w.sum(), a._bandwidth_arg)
+
+
+@rule("multiply", Distribution, Particles, level=POINTWISE)
+def _multiply_particles_right(a: Distribution, b: Particles) -> Particles:
+    return _multiply_particles_left(b, a)

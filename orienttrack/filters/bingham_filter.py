@@ -56,7 +56,6 @@ from .. import quaternion as Q
 from .._validation import as_positive_int, as_real_array, as_real_number
 from ..distributions.base import Distribution
 from ..distributions.bingham import Bingham
-from ..distributions.mixture import Mixture
 from ..distributions.uniform import Uniform
 from .base import Filter, as_delta
 
@@ -295,27 +294,23 @@ def _compose_left_operator(S_w):
 
 
 def _isotropic_noise_moment(noise):
-    """``E[w0²]`` if ``noise`` is an isotropic Bingham about the identity, else ``None``."""
-    if not isinstance(noise, Bingham):
+    """``E[w0²]`` if ``noise`` is one isotropic Bingham term about the identity, else ``None``."""
+    terms = noise.bingham_terms()
+    if terms is None or len(terms[0]) != 1:
         return None
-    Z = noise.Z
+    Z, M = np.linalg.eigh(terms[1][0])
+    Z = Z - Z[-1]
     if np.ptp(Z[:3]) > 1e-12 * max(1.0, abs(Z[0])):
         return None
-    if abs(abs(noise.M[0, -1]) - 1.0) > 1e-12:
+    if abs(abs(M[0, -1]) - 1.0) > 1e-12:
         return None
     return float(_moments(Z)[-1])
 
 
 def _noise_scatter(noise) -> np.ndarray:
-    """Scatter matrix of process noise (Bingham or mixture of Binghams)."""
-    if isinstance(noise, Bingham):
-        return _scatter(noise.M, noise.Z)
-    if isinstance(noise, Mixture) and all(isinstance(c, Bingham) for c in noise.components):
-        return sum(w * _scatter(c.M, c.Z) for w, c in zip(noise.weights, noise.components))
-    raise TypeError(
-        "BinghamFilter process noise must be a Bingham, a mixture of Binghams, Uniform or None, "
-        f"got {type(noise).__name__}"
-    )
+    """Scatter matrix ``E[w wᵀ]`` of process noise (any distribution: the composition keeps
+    the exact second moments whatever the noise's kind)."""
+    return np.asarray(noise.scatter(), dtype=float)
 
 
 def sigma_points(M, Z, spread: float = 0.4):
@@ -368,8 +363,9 @@ class BinghamFilter(Filter):
         Initial belief: one distribution for every track, or one per track (then
         ``n_tracks`` is its length). ``Uniform()`` (the default) is the Bingham with
         ``Z = 0``.
-    noise : Bingham, Mixture of Bingham, or Uniform, optional
-        Default process noise ``w``; typically an
+    noise : Distribution, optional
+        Default process noise ``w`` (any kind: the prediction matches its exact second
+        moments, :meth:`~orienttrack.distributions.Distribution.scatter`); typically an
         :class:`~orienttrack.distributions.IsotropicBingham` with identity mean.
     outlier_weight : float, optional
         Default outlier weight ``eps`` in ``[0, 1)`` of :meth:`update`.
@@ -394,9 +390,8 @@ class BinghamFilter(Filter):
 
     Notes
     -----
-    With one track, :attr:`belief` is a :class:`~orienttrack.distributions.Bingham`;
-    with several it is the list of the tracks' Binghams (see also :attr:`beliefs`,
-    :meth:`modes`). Isotropic process noise is handled exactly (no special case: the
+    :attr:`belief` is the one track's :class:`~orienttrack.distributions.Bingham`;
+    :attr:`beliefs` lists every track's (see also :meth:`modes`). Isotropic process noise is handled exactly (no special case: the
     concentration fit works with repeated eigenvalues).
     """
 
@@ -450,16 +445,16 @@ class BinghamFilter(Filter):
 
     @staticmethod
     def _prior_arrays(prior, name):
-        if isinstance(prior, Uniform):
-            return np.eye(4), np.zeros(4)
-        if isinstance(prior, Bingham):
-            return np.array(prior.M), np.array(prior.Z)
-        raise TypeError(f"{name} must be a Bingham or Uniform, got {type(prior).__name__}")
+        terms = prior.bingham_terms() if isinstance(prior, Distribution) else None
+        if terms is None or len(terms[0]) != 1:
+            raise TypeError(f"{name} must be a Bingham or Uniform, got {type(prior).__name__}")
+        Z, M = np.linalg.eigh(terms[1][0])
+        return M, Z - Z[-1]
 
     @staticmethod
     def _check_noise_kind(noise):
-        if not isinstance(noise, Uniform):
-            _noise_scatter(noise)
+        if not isinstance(noise, Distribution):
+            raise TypeError(f"noise must be a Distribution, got {type(noise).__name__}")
 
     # ----------------------------------------------------------------- state
     @property
@@ -483,11 +478,17 @@ class BinghamFilter(Filter):
         return [Bingham(M, Z) for M, Z in zip(self._M, self._Z)]
 
     @property
-    def belief(self):
-        """The belief: a Bingham for a single-track filter, the list of ``B`` Binghams otherwise."""
-        if not self._batched:
-            return Bingham(self._M[0], self._Z[0])
-        return self.beliefs
+    def belief(self) -> Bingham:
+        """The belief of a filter of one track, a :class:`~orienttrack.distributions.Bingham`.
+
+        Raises
+        ------
+        ValueError
+            For a filter of several tracks: their beliefs are :attr:`beliefs`.
+        """
+        if self.n_tracks != 1:
+            raise ValueError(f"this filter holds {self.n_tracks} tracks: read their beliefs from .beliefs")
+        return Bingham(self._M[0], self._Z[0])
 
     def modes(self) -> np.ndarray:
         """Modes of the tracks' beliefs, shape ``(B, 4)`` (``(4,)`` for one track), canonical sign."""
@@ -506,7 +507,7 @@ class BinghamFilter(Filter):
         ----------
         delta : None, array_like of shape (4,) or (B, 4), or scipy Rotation
             Known relative rotation, one for all tracks or one per track.
-        noise : Bingham, Mixture of Bingham or Uniform, optional
+        noise : Distribution, optional
             Process noise (default: the filter's ``noise``; ``None`` there means none).
         frame : {"body", "world"}, optional
             ``q ⊗ delta ⊗ w`` (body) or ``w ⊗ delta ⊗ q`` (world).
@@ -524,10 +525,6 @@ class BinghamFilter(Filter):
             T = Q.right_matrix(d) if frame == "body" else Q.left_matrix(d)
             self._M = np.matmul(T, self._M)
         if noise is None:
-            return
-        if isinstance(noise, Uniform):
-            self._M = np.repeat(np.eye(4)[None], self.n_tracks, axis=0)
-            self._Z = np.zeros((self.n_tracks, 4))
             return
         iso = self._cached(("iso", id(noise)), noise, lambda: _isotropic_noise_moment(noise))
         if iso is not None:
@@ -571,7 +568,9 @@ class BinghamFilter(Filter):
             * ``None`` or ``Uniform``: a missing frame (nothing changes);
             * a :class:`Bingham`: exact product (with ``eps > 0``: exact two-component
               posterior collapsed by moment matching, see the module notes);
-            * a :class:`Mixture` of Binghams: exact mixture posterior, collapsed;
+            * a :class:`Mixture` of Binghams: exact mixture posterior, collapsed (any
+              distribution whose :meth:`~orienttrack.distributions.Distribution.bingham_terms`
+              are not ``None`` is taken this way);
             * any other distribution: the unscented (sigma-point) update;
             * for a batched filter, a sequence of ``B`` Binghams or ``None`` (one per
               track), or an array ``(B, 4, 4)`` of likelihood exponent matrices ``A_b``
@@ -580,18 +579,16 @@ class BinghamFilter(Filter):
             ``eps`` in ``[0, 1)``; defaults to the filter's ``outlier_weight``.
         """
         eps = self._eps(outlier_weight)
-        if measurement is None or isinstance(measurement, Uniform):
+        if measurement is None:
             return
-        if isinstance(measurement, Bingham):
-            A = measurement.exponent_matrix[None, None]
-            self._update_mixture(A, np.zeros((1, 1)), eps)
-        elif isinstance(measurement, Mixture) and all(isinstance(c, Bingham) for c in measurement.components):
-            A = np.stack([c.exponent_matrix for c in measurement.components])[None]
-            with np.errstate(divide="ignore"):
-                logw = np.log(measurement.weights)[None]
-            self._update_mixture(A, logw, eps)
-        elif isinstance(measurement, Distribution):
-            self._update_unscented(measurement, eps)
+        if isinstance(measurement, Distribution):
+            terms = measurement.bingham_terms()
+            if terms is None:
+                self._update_unscented(measurement, eps)
+            elif np.any(terms[1]):
+                logw, A = terms
+                self._update_mixture(A[None], logw[None], eps)
+            # else: a uniform likelihood (every exponent zero) leaves the belief unchanged
         elif isinstance(measurement, np.ndarray):
             if measurement.ndim <= 2 and measurement.shape[-1:] == (4,):
                 raise TypeError(
@@ -627,11 +624,12 @@ class BinghamFilter(Filter):
             raise ValueError(f"measurement must have one entry per track ({self.n_tracks}), got {len(measurements)}")
         A = np.zeros((self.n_tracks, 4, 4))
         for b, z in enumerate(measurements):
-            if z is None or isinstance(z, Uniform):
+            if z is None:
                 continue
-            if not isinstance(z, Bingham):
+            terms = z.bingham_terms() if isinstance(z, Distribution) else None
+            if terms is None or len(terms[0]) != 1:
                 raise TypeError(f"measurement[{b}] must be a Bingham, Uniform or None, got {type(z).__name__}")
-            A[b] = z.exponent_matrix
+            A[b] = terms[1][0]
         self._update_mixture(A[:, None], np.zeros((self.n_tracks, 1)), eps)
 
     def _update_mixture(self, A_like, logw_like, eps):

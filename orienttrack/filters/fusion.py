@@ -21,17 +21,14 @@ from __future__ import annotations
 
 from .. import quaternion as Q
 from ..distributions.base import Distribution
-from ..distributions.bingham import Bingham
-from ..distributions.mixture import Mixture
 from ..distributions.uniform import Uniform
 
 __all__ = ["fuse_views", "to_world"]
 
 
 def _is_exact_kind(d) -> bool:
-    if isinstance(d, (Bingham, Uniform)):
-        return True
-    return isinstance(d, Mixture) and all(isinstance(c, Bingham) for c in d.components)
+    """Whether products with ``d`` stay closed-form (Binghams, their mixtures, the uniform)."""
+    return d.bingham_terms() is not None
 
 
 def to_world(measurements, camera_to_world) -> list:
@@ -100,13 +97,13 @@ def fuse_views(measurements, camera_to_world, prior=None) -> Distribution:
     factors = ([prior] if prior is not None else []) + world
     exact = [d for d in factors if _is_exact_kind(d)]
     other = [d for d in factors if not _is_exact_kind(d)]
-    result: Distribution = Uniform()
+    result = None
     for d in exact:
-        result = d if isinstance(result, Uniform) else result.multiply(d)
+        result = d if result is None else result.multiply(d)
     if other:
         head = other[0]
         for d in other[1:]:
             head = head.multiply(d)
-        result = head if isinstance(result, Uniform) else head.multiply(result)
-    return result
+        result = head if result is None else head.multiply(result)
+    return Uniform() if result is None else result
 

@@ -283,7 +283,7 @@ class GtsamSmoother:
     def _tangent(b):
         """(mode, covariance) with an isotropic covariance as a float variance."""
         if isinstance(b, IsotropicBingham):
-            return b.mean, (2.0 / b.kappa if b.kappa > 0 else 1e12)
+            return b.mean(), (2.0 / b.kappa if b.kappa > 0 else 1e12)
         return bingham_tangent_covariance(b)
 
     @staticmethod

@@ -145,9 +145,9 @@ class HistogramFilter(Filter):
     def _support(self, left, right):
         v = self.grid.vertices
         if not _is_identity(left):
-            v = Q._raw_multiply(left, v)
+            v = Q.hamilton_product(left, v)
         if not _is_identity(right):
-            v = Q._raw_multiply(v, right)
+            v = Q.hamilton_product(v, right)
         return v
 
     @property
@@ -341,7 +341,7 @@ class HistogramFilter(Filter):
         V = self.grid.vertices[path]
         left = np.stack([f[0] for f in frames])
         right = np.stack([f[1] for f in frames])
-        return Q.canonical(Q._raw_multiply(Q._raw_multiply(left, V), right))
+        return Q.canonical(Q.hamilton_product(Q.hamilton_product(left, V), right))
 
     def run(self, measurements, deltas=None) -> list:
         """Filter a whole sequence; returns the filtered ``GridHistogram`` of every frame."""

@@ -169,7 +169,7 @@ def _angle_table(kappa: float):
 
 
 def _is_isotropic_noise(noise) -> bool:
-    return isinstance(noise, IsotropicBingham) and abs(abs(float(noise.mean[0])) - 1.0) < 1e-15
+    return isinstance(noise, IsotropicBingham) and abs(abs(float(noise.mean()[0])) - 1.0) < 1e-15
 
 
 def _moved(q, noise, delta, body: bool, gen) -> np.ndarray:

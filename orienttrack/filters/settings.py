@@ -91,7 +91,7 @@ def tempered(distribution, power: float):
     from ..distributions.particles import Particles
 
     if isinstance(distribution, IsotropicBingham):
-        return IsotropicBingham(distribution.mean, p * distribution.kappa)
+        return IsotropicBingham(distribution.mean(), p * distribution.kappa)
     if isinstance(distribution, Bingham):
         return Bingham(distribution.M, p * np.asarray(distribution.Z))
     if isinstance(distribution, GridHistogram):

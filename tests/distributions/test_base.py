@@ -32,7 +32,7 @@ def _arrays(d):
     if isinstance(d, GridHistogram):
         return [d.probabilities, d.grid.vertices, d._left, d._right]
     if isinstance(d, IsotropicBingham):
-        return [d.mean, np.array(d.kappa), d.M, d.Z]
+        return [d.mean(), np.array(d.kappa), d.M, d.Z]
     if isinstance(d, Bingham):
         return [d.M, d.Z]
     return []

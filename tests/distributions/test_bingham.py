@@ -110,7 +110,7 @@ def test_rotate_is_exact_pushforward():
     np.testing.assert_allclose(r.log_prob(moved), a.log_prob(q), atol=1e-12)
     iso = IsotropicBingham(Q.identity(), 4.0).rotate(left=L)
     assert isinstance(iso, IsotropicBingham)
-    np.testing.assert_allclose(iso.mean, Q.canonical(L), atol=1e-12)
+    np.testing.assert_allclose(iso.mean(), Q.canonical(L), atol=1e-12)
 
 
 @pytest.mark.parametrize("Z", [(-0.1, -0.1, -0.1, 0), (-30, -10, -2, 0), (-1e3, -1e3, -1e3, 0), (-2e4, -500, -500, 0)])
@@ -134,7 +134,7 @@ def test_isotropic_samples_follow_density_ks():
 
     kappa = 50.0
     d = IsotropicBingham(Q.random(rng=19), kappa)
-    ang = Q.angle(d.sample(5000, rng=20), d.mean)
+    ang = Q.angle(d.sample(5000, rng=20), d.mean())
     dens = lambda t: np.exp(kappa * (np.cos(t / 2) ** 2 - 1)) * np.sin(t / 2) ** 2
     grid = np.linspace(0, np.pi, 20001)
     cdf = sint.cumulative_trapezoid(dens(grid), grid, initial=0)
@@ -160,8 +160,8 @@ def test_fit_equal_concentrations_is_isotropic():
     np.testing.assert_allclose(fitted.Z[:3], -40.0, rtol=0.05)
     iso = IsotropicBingham.fit(x)
     assert iso.kappa == pytest.approx(40.0, rel=0.03)
-    assert Q.angle(iso.mean, truth.mean) < 0.02
-    fixed = IsotropicBingham.fit(x, mode=truth.mean)
+    assert Q.angle(iso.mean(), truth.mean()) < 0.02
+    fixed = IsotropicBingham.fit(x, mode=truth.mean())
     assert fixed.kappa == pytest.approx(40.0, rel=0.03)
 
 
@@ -186,9 +186,9 @@ def test_compose_isotropic_matches_monte_carlo_concentration():
     b = IsotropicBingham(Q.random(rng=30), 100.0)
     c = a.compose(b)
     assert isinstance(c, IsotropicBingham)
-    np.testing.assert_allclose(c.mean, Q.canonical(Q.multiply(a.mean, b.mean)), atol=1e-12)
+    np.testing.assert_allclose(c.mean(), Q.canonical(Q.multiply(a.mean(), b.mean())), atol=1e-12)
     x = Q.multiply(a.sample(50_000, rng=31), b.sample(50_000, rng=32))
-    mc = IsotropicBingham.fit(x, mode=c.mean)
+    mc = IsotropicBingham.fit(x, mode=c.mean())
     assert c.kappa == pytest.approx(mc.kappa, rel=0.03)
     # small-noise limit: variances add, 2/k = 2/k1 + 2/k2
     assert c.kappa == pytest.approx(1 / (1 / 200 + 1 / 100), rel=0.05)

@@ -73,7 +73,7 @@ def _average(seq, power, noise):
     """A static Bingham 'filter': the product of the first t tempered measurements (closed form)."""
     beliefs, acc = [], np.zeros((4, 4))
     for z in seq.measurements:
-        acc = acc + power * z.kappa * np.outer(z.mean, z.mean) * noise
+        acc = acc + power * z.kappa * np.outer(z.mean(), z.mean()) * noise
         w, v = np.linalg.eigh(acc)
         beliefs.append(Bingham(v, w - w.max()))
     return beliefs

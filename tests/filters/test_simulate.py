@@ -14,7 +14,7 @@ def test_same_seed_same_sequence():
     b = simulate_sequence(20, rng=4)
     assert np.array_equal(a.truth, b.truth) and np.array_equal(a.deltas, b.deltas)
     assert np.array_equal(a.missing, b.missing) and np.array_equal(a.kappas, b.kappas)
-    assert all((x is None and y is None) or np.allclose(x.mean, y.mean) for x, y in zip(a.measurements, b.measurements))
+    assert all((x is None and y is None) or np.allclose(x.mean(), y.mean()) for x, y in zip(a.measurements, b.measurements))
 
 
 def test_odometry_model_holds_exactly():

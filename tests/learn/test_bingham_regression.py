@@ -59,7 +59,7 @@ def test_predictions_agree_with_vectorised_log_likelihood(data, iso_softplus):
     dists = iso_softplus.predict(sub)
     assert all(isinstance(d, IsotropicBingham) for d in dists)
     np.testing.assert_allclose([d.kappa for d in dists], iso_softplus.concentration(sub))
-    np.testing.assert_allclose([d.mean for d in dists], np.where(sub.point[:, :1] < 0, -sub.point, sub.point))
+    np.testing.assert_allclose([d.mean() for d in dists], np.where(sub.point[:, :1] < 0, -sub.point, sub.point))
     ref = [float(d.log_prob(t)) for d, t in zip(dists, sub.truth)]
     np.testing.assert_allclose(iso_softplus.log_likelihood(sub), ref, rtol=1e-10)
 
