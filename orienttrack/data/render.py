@@ -50,6 +50,11 @@ __all__ = [
     "canonical_pose",
     "resolve_backend",
     "gl_available",
+    "random_background",
+    "random_light",
+    "random_distractors",
+    "child_rngs",
+    "upsample",
 ]
 
 log = logging.getLogger(__name__)
@@ -239,11 +244,14 @@ def _primitives() -> list:
     return _PRIMITIVES
 
 
-def _child_rngs(rng: np.random.Generator, n: int) -> list:
+def child_rngs(rng: np.random.Generator, n: int) -> list:
+    """``n`` independent generators seeded from ``rng`` (one draw of ``n`` seeds), so that
+    each part of a scene has its own stream whatever the others consume."""
     return [np.random.default_rng(s) for s in rng.integers(0, 2**63 - 1, size=n)]
 
 
-def _random_light(gen: np.random.Generator) -> Light:
+def random_light(gen: np.random.Generator) -> Light:
+    """A random directional light on the camera side (intensity 0.5-1.1, ambient 0.15-0.45)."""
     d = gen.standard_normal(3)
     d /= np.linalg.norm(d)
     d[2] = -abs(d[2]) - 0.3  # keep the light on the camera side
@@ -264,7 +272,7 @@ def _pixel_centres(size: int):
     return yy, xx
 
 
-def _upsample(low: np.ndarray, size: int) -> np.ndarray:
+def upsample(low: np.ndarray, size: int) -> np.ndarray:
     """Bilinear upsampling of a (k, k, c) array to (size, size, c)."""
     i0, w = _upsample_weights(low.shape[0], size)
     rows = low[i0] * (1 - w[..., None]) + low[i0 + 1] * w[..., None]
@@ -289,11 +297,13 @@ def random_background(size: int, rng) -> np.ndarray:
         c0, c1 = (int(np.clip(np.ceil(v * size - 0.5), 0, size)) for v in (x0, x0 + w))
         r0, r1 = (int(np.clip(np.ceil(v * size - 0.5), 0, size)) for v in (y0, y0 + h))
         img[r0:r1, c0:c1] = gen.uniform(0.05, 0.95, 3)
-    img = img + _upsample(gen.normal(0, 0.08, (6, 6, 3)), size)
+    img = img + upsample(gen.normal(0, 0.08, (6, 6, 3)), size)
     return np.clip(img, 0, 1).astype(np.float32)
 
 
-def _random_distractors(obj: SyntheticObject, camera: Camera, gen, n_max: int) -> list:
+def random_distractors(obj: SyntheticObject, camera: Camera, gen, n_max: int) -> list:
+    """Up to ``n_max`` random primitive shapes placed behind ``obj`` as clutter (their count
+    drawn from ``gen`` too), as a list of posed, labelled :class:`Instance` meshes."""
     if n_max <= 0:
         return []
     k = int(gen.integers(0, n_max + 1))
@@ -324,7 +334,7 @@ def _random_occluder(obj: SyntheticObject, camera: Camera, gen, settings: Render
     phi = np.sort(gen.uniform(0, 2 * np.pi, k))
     rad = radius * gen.uniform(0.7, 1.3, k)
     poly = centre + np.stack([rad * np.cos(phi), rad * np.sin(phi)], 1)
-    tex = gen.uniform(0.05, 0.95, 3) + _upsample(gen.normal(0, 0.12, (4, 4, 3)), S)
+    tex = gen.uniform(0.05, 0.95, 3) + upsample(gen.normal(0, 0.12, (4, 4, 3)), S)
     return poly, np.clip(tex, 0, 1).astype(np.float32)
 
 
@@ -347,14 +357,14 @@ def sample_scene(obj, camera: Camera, rng, settings: RenderSettings | None = Non
     obj = get_object(obj)
     st = RenderSettings() if settings is None else settings
     gen = as_rng(rng)
-    g_light, g_bg, g_clutter, g_occ, g_noise = _child_rngs(gen, 5)
+    g_light, g_bg, g_clutter, g_occ, g_noise = child_rngs(gen, 5)
     S = camera.size
-    light = _random_light(g_light) if st.lighting == "random" else Light.headlight()
+    light = random_light(g_light) if st.lighting == "random" else Light.headlight()
     if st.background == "random":
         bg = random_background(S, g_bg)
     else:
         bg = np.full((S, S, 3), 0.5, dtype=np.float32)
-    distractors = _random_distractors(obj, camera, g_clutter, st.distractors)
+    distractors = random_distractors(obj, camera, g_clutter, st.distractors)
     poly, tex = _random_occluder(obj, camera, g_occ, st)
     noise = (g_noise.normal(0, st.noise, (S, S, 3)).astype(np.float32) if st.noise > 0 else None)
     return SceneParams(light, bg, distractors, poly, tex, noise)
@@ -485,7 +495,7 @@ def render_full(obj, quaternions, size: int = 64, rng=None, *, backend: str = "a
     batch = q.shape[:-1]
     flat = q.reshape(-1, 4)
     camera = camera_for(size)
-    gens = _child_rngs(as_rng(rng), len(flat))
+    gens = child_rngs(as_rng(rng), len(flat))
     scenes = [sample_scene(obj, camera, g, st) for g in gens]
     res = render_scenes(obj, flat, scenes, size=size, backend=backend,
                         canonical_symmetry=canonical_symmetry, progress=progress)

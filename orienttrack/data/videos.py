@@ -22,9 +22,8 @@ import numpy as np
 from ..trajectory import random_trajectory
 from . import cache as _cache
 from .objects import get_object
-from .render import (RenderSettings, SceneParams, _child_rngs, _random_distractors, _random_light,
-                     _upsample, camera_for, object_distance, random_background, render_scenes,
-                     resolve_backend)
+from .render import (RenderSettings, SceneParams, camera_for, child_rngs, object_distance, random_background,
+                     random_distractors, random_light, render_scenes, resolve_backend, upsample)
 from .scene import Light
 
 __all__ = ["GyroReadings", "Video", "gyro_readings", "make_video", "occlusion_schedule"]
@@ -108,7 +107,7 @@ def _event_polygons(obj, camera, start, stop, gen):
     travel = 2.2 * r_obj
     s = np.linspace(-1.0, 1.0, stop - start)
     centres = camera.center + offset + s[:, None] * travel * d
-    tex = gen.uniform(0.05, 0.95, 3) + _upsample(gen.normal(0, 0.12, (4, 4, 3)), camera.size)
+    tex = gen.uniform(0.05, 0.95, 3) + upsample(gen.normal(0, 0.12, (4, 4, 3)), camera.size)
     return [c + shape for c in centres], np.clip(tex, 0, 1).astype(np.float32)
 
 
@@ -157,7 +156,7 @@ def make_video(obj, n_frames: int = 100, seed: int = 0, size: int = 64, *, angul
               "occlusion_events": int(occlusion_events), "occlusion_length": [int(x) for x in occlusion_length],
               "settings": st.as_dict(), "backend": used}
     gen = np.random.default_rng(int(seed))
-    g_traj, g_scene, g_occ, g_noise = _child_rngs(gen, 4)
+    g_traj, g_scene, g_occ, g_noise = child_rngs(gen, 4)
     traj = random_trajectory(int(n_frames), g_traj, angular_speed=angular_speed, smoothness=smoothness)
     events = occlusion_schedule(int(n_frames), int(occlusion_events), occlusion_length, g_occ)
     if cache:
@@ -166,10 +165,10 @@ def make_video(obj, n_frames: int = 100, seed: int = 0, size: int = 64, *, angul
             return Video(o.name, hit["frames"], traj.quaternions, traj.deltas, traj.angular_velocities,
                          hit["visible_fraction"], hit["occluded"], params)
     camera = camera_for(size)
-    g_light, g_bg, g_clutter = _child_rngs(g_scene, 3)
-    light = _random_light(g_light) if st.lighting == "random" else Light.headlight()
+    g_light, g_bg, g_clutter = child_rngs(g_scene, 3)
+    light = random_light(g_light) if st.lighting == "random" else Light.headlight()
     bg = random_background(size, g_bg) if st.background == "random" else np.full((size, size, 3), 0.5, np.float32)
-    distractors = _random_distractors(o, camera, g_clutter, st.distractors)
+    distractors = random_distractors(o, camera, g_clutter, st.distractors)
     polys: list = [None] * int(n_frames)
     texs: list = [None] * int(n_frames)
     occluded = np.zeros(int(n_frames), dtype=bool)
