@@ -316,7 +316,7 @@ def refined_peak(centre, points, values, max_step: float) -> np.ndarray:
     use = rel >= 1e-6
     if int(use.sum()) < 10:
         return c.copy()
-    d = Q.canonical(Q._raw_multiply(np.array([c[0], -c[1], -c[2], -c[3]]), np.asarray(points, float)[use]))
+    d = Q.canonical(Q.hamilton_product(np.array([c[0], -c[1], -c[2], -c[3]]), np.asarray(points, float)[use]))
     e = Q.to_rotvec(d)
     l = np.log(rel[use])
     w = np.sqrt(rel[use])
@@ -333,7 +333,7 @@ def refined_peak(centre, points, values, max_step: float) -> np.ndarray:
     step = np.linalg.solve(H, g)
     if not np.linalg.norm(step) <= max_step:
         return c.copy()
-    return Q._raw_multiply(c, Q.from_rotvec(step))
+    return Q.hamilton_product(c, Q.from_rotvec(step))
 
 
 @register

@@ -127,7 +127,7 @@ class MotionModel(ABC):
 
 
 def _moved(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    out = Q._raw_multiply(np.asarray(q, dtype=float), Q.from_rotvec(v))
+    out = Q.hamilton_product(np.asarray(q, dtype=float), Q.from_rotvec(v))
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 

@@ -25,6 +25,7 @@ bandwidth); :attr:`state_mean` is the weighted mean state.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -83,9 +84,15 @@ class MotionParticleFilter:
         self._w = np.full(self.n_particles, 1.0 / self.n_particles)
 
     @property
-    def particles(self) -> np.ndarray:
-        """Orientations (n, 4) (a copy)."""
+    def quats(self) -> np.ndarray:
+        """Orientations (n, 4) (a copy), as :attr:`Particles.quats <orienttrack.distributions.Particles.quats>`."""
         return self._q.copy()
+
+    @property
+    def particles(self) -> np.ndarray:
+        """Deprecated name of :attr:`quats`."""
+        warnings.warn("particles is deprecated; use quats", DeprecationWarning, stacklevel=2)
+        return self.quats
 
     @property
     def states(self) -> np.ndarray:
@@ -147,7 +154,7 @@ class MotionParticleFilter:
         if self.roughening > 0:
             scale = self.roughening * n ** (-1.0 / 3.0)
             step = Q.from_rotvec(scale * q_spread * self.rng.standard_normal((n, 3)))
-            q = Q._raw_multiply(q, step)
+            q = Q.hamilton_product(q, step)
             q /= np.linalg.norm(q, axis=1, keepdims=True)
             if self.motion.has_state:
                 s = s + scale * s_spread * self.rng.standard_normal((n, 3))

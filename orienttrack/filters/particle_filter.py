@@ -44,6 +44,7 @@ densities are w.r.t. the rotation measure of total volume ``pi**2``.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -266,18 +267,25 @@ class ParticleFilter(Filter):
 
     # ----------------------------------------------------------------- state
     @property
-    def particles(self) -> np.ndarray:
-        """Particle rotations (n, 4) (a copy)."""
+    def quats(self) -> np.ndarray:
+        """Particle rotations (n, 4) (a copy), as :attr:`Particles.quats <orienttrack.distributions.Particles.quats>`."""
         return self._q.copy()
+
+    @property
+    def particles(self) -> np.ndarray:
+        """Deprecated name of :attr:`quats`."""
+        warnings.warn("ParticleFilter.particles is deprecated; use ParticleFilter.quats", DeprecationWarning,
+                      stacklevel=2)
+        return self.quats
 
     @property
     def weights(self) -> np.ndarray:
         """Normalised weights (n,) (a copy)."""
         return self._w.copy()
 
-    @property
     def effective_sample_size(self) -> float:
-        """``1 / Σ w_i²``."""
+        """Kish's effective sample size ``1 / Σ w_i²`` (a method, as on
+        :meth:`Particles.effective_sample_size <orienttrack.distributions.Particles.effective_sample_size>`)."""
         return float(1.0 / np.dot(self._w, self._w))
 
     @property

@@ -306,3 +306,33 @@ def test_tempered_validates_power(kind):
             d.tempered(bad)
     with pytest.raises(TypeError, match="power must be a real number"):
         d.tempered("2")
+
+
+@pytest.mark.parametrize("kind", sorted(KINDS))
+def test_every_kind_has_the_same_computed_quantities(kind):
+    d = KINDS[kind]
+    S = d.scatter()
+    assert S.shape == (4, 4) and np.allclose(S, S.T) and math.isclose(np.trace(S), 1.0, rel_tol=1e-9)
+    # the scatter against the law's own draws
+    np.testing.assert_allclose(S, _result_scatter(d, np.random.default_rng(31)), atol=0.02)
+    m = d.mean()
+    assert m.shape == (4,) and math.isclose(np.linalg.norm(m), 1.0, rel_tol=1e-12)
+    if kind != "uniform":  # the uniform's mean is the identity by convention
+        principal = np.linalg.eigh(S)[1][:, -1]
+        assert abs(float(principal @ m)) > 1 - 1e-6
+    terms = d.bingham_terms()
+    if kind in ("bingham", "isotropic", "mixture", "uniform"):
+        logw, A = terms
+        q = Q.random(20, rng=3)
+        # the terms reproduce the density up to one constant per term
+        dens = sum(np.exp(lw) * np.exp(np.einsum("ni,ij,nj->n", q, a, q)) for lw, a in zip(logw, A))
+        assert kind == "mixture" or np.ptp(np.log(dens) - d.log_prob(q)) < 1e-9
+    else:
+        assert terms is None
+
+
+def test_isotropic_mean_is_a_method_like_every_kinds():
+    iso = IsotropicBingham(_rotation(4), 3.0)
+    assert callable(iso.mean)
+    np.testing.assert_array_equal(iso.mean(), iso.mode())
+    np.testing.assert_allclose(Bingham(iso.M, iso.Z).mean(), iso.mean(), atol=1e-12)

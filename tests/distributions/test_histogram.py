@@ -477,7 +477,7 @@ def test_compose_matches_exact_scatter(hist):
     out = hist.compose(noise)
     assert isinstance(out, GridHistogram) and out.grid is hist.grid
     np.testing.assert_allclose(out.scatter(), compose_scatter(hist.scatter(), noise.scatter()), atol=2e-3)
-    left = noise.compose(hist)  # routed to hist._compose_left
+    left = noise.compose(hist)  # the histogram rule, world-frame side
     assert isinstance(left, GridHistogram)
     np.testing.assert_allclose(left.scatter(), compose_scatter(noise.scatter(), hist.scatter()), atol=2e-3)
 

@@ -199,7 +199,7 @@ def test_compose_right_and_left(cloud):
     np.testing.assert_allclose(right.weights, big.weights)
     S = compose_scatter(_scatter(big), noise.scatter())
     np.testing.assert_allclose(_scatter(right), S, atol=1e-2)
-    left = noise.compose(big)  # routed to big._compose_left
+    left = noise.compose(big)  # the particles rule, world-frame side
     assert isinstance(left, Particles)
     np.testing.assert_allclose(_scatter(left), compose_scatter(noise.scatter(), _scatter(big)), atol=1e-2)
     # same seed, same draws

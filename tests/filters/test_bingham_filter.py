@@ -359,3 +359,23 @@ def test_mode_of_a_gravity_only_belief_warns_that_heading_is_arbitrary():
         m = f.belief.mode()
     # the representative still has the measured tilt
     np.testing.assert_allclose(Q.rotate_vectors(m, [0.0, 0.0, 1.0]), [0, 0, 1], atol=1e-9)
+
+
+def test_belief_is_always_one_distribution():
+    one = BinghamFilter(prior=IsotropicBingham(Q.random(rng=1), 10.0))
+    assert isinstance(one.belief, Bingham) and len(one.beliefs) == 1
+    single_batch = BinghamFilter(prior=IsotropicBingham(Q.random(rng=1), 10.0), n_tracks=1)
+    assert isinstance(single_batch.belief, Bingham)
+    many = BinghamFilter(n_tracks=3)
+    assert [type(b) for b in many.beliefs] == [Bingham] * 3
+    with pytest.raises(ValueError, match="holds 3 tracks: read their beliefs from .beliefs"):
+        many.belief
+
+
+def test_any_noise_kind_is_moment_matched():
+    # process noise of any kind: the prediction keeps the exact second moments of q ⊗ w
+    prior = Bingham(Q.left_matrix(Q.random(rng=5)), [-30.0, -20.0, -5.0, 0.0])
+    noise = IsotropicBingham(Q.identity(), 50.0).to_histogram(so3_grid(2))
+    f = BinghamFilter(prior=prior, noise=noise)
+    f.predict()
+    np.testing.assert_allclose(f.belief.scatter(), compose_scatter(prior.scatter(), noise.scatter()), atol=1e-7)

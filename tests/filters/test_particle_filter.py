@@ -67,10 +67,10 @@ def test_predict_moves_every_particle_by_the_motion_model():
     d = Q.from_rotvec([0.3, 0.0, -0.1])
     for frame in ("body", "world"):
         pf = ParticleFilter(prior, n_particles=50, rng=0)
-        q0 = pf.particles
+        q0 = pf.quats
         pf.predict(d, frame=frame)
         expect = Q.multiply(q0, d) if frame == "body" else Q.multiply(d, q0)
-        assert np.allclose(np.abs(np.sum(pf.particles * expect, axis=1)), 1.0)
+        assert np.allclose(np.abs(np.sum(pf.quats * expect, axis=1)), 1.0)
     # with noise: the particles' scatter matches the exact composition (Monte Carlo)
     noise = IsotropicBingham(Q.identity(), 100.0)
     pf = ParticleFilter(prior, n_particles=20000, noise=noise, rng=1)
@@ -84,7 +84,7 @@ def test_update_reweights_and_ess_triggers_resampling():
     prior = IsotropicBingham(Q.identity(), 5.0)
     z = IsotropicBingham(Q.from_rotvec([0.2, 0, 0]), 40.0)
     pf = ParticleFilter(prior, n_particles=2000, ess_threshold=0.0, rng=2)
-    q = pf.particles
+    q = pf.quats
     pf.update(z)
     w = z.prob(q)
     assert np.allclose(pf.weights, w / w.sum()) and pf.n_resamples == 0
@@ -100,8 +100,8 @@ def test_roughening_spreads_duplicates():
     rough = ParticleFilter(prior, n_particles=1000, ess_threshold=1.0, roughening=0.2, rng=3)
     plain.update(z)
     rough.update(z)
-    assert len(np.unique(plain.particles.round(12), axis=0)) < 500
-    assert len(np.unique(rough.particles.round(12), axis=0)) == 1000
+    assert len(np.unique(plain.quats.round(12), axis=0)) < 500
+    assert len(np.unique(rough.quats.round(12), axis=0)) == 1000
     # roughening is small: the cloud's mean barely moves
     assert np.degrees(Q.angle(plain.mean(), rough.mean())) < 1.0
 
@@ -110,7 +110,7 @@ def test_belief_is_particles_and_prior_particles_are_taken_as_is():
     q = Q.random(30, rng=0)
     prior = Particles(q, np.arange(30) + 1.0)
     pf = ParticleFilter(prior, n_particles=30, rng=0)
-    assert np.allclose(pf.weights, prior.weights) and np.allclose(np.abs(np.sum(pf.particles * prior.quats, 1)), 1)
+    assert np.allclose(pf.weights, prior.weights) and np.allclose(np.abs(np.sum(pf.quats * prior.quats, 1)), 1)
     assert isinstance(pf.belief, Particles)
 
 
@@ -149,7 +149,7 @@ def test_missing_frame_is_a_pure_predict():
     out = a.run([None, None], deltas=[d])
     b = ParticleFilter(n_particles=100, noise=noise, rng=7)
     b.predict(d)
-    assert np.allclose(out[1].quats, Particles(b.particles).quats) and np.allclose(out[1].weights, b.weights)
+    assert np.allclose(out[1].quats, Particles(b.quats).quats) and np.allclose(out[1].weights, b.weights)
 
 
 def test_bad_input():
@@ -224,7 +224,7 @@ def test_filter_results_do_not_depend_on_the_thread_count():
             pf.predict(Q.from_rotvec([0.02, -0.01, 0.03]), frame="body" if t % 2 else "world")
             pf.update(like, outlier_weight=0.05 * (t % 2))
         pf.resample()
-        return pf.particles, pf.weights, pf.n_resamples
+        return pf.quats, pf.weights, pf.n_resamples
 
     before = numba.get_num_threads()
     try:
@@ -258,13 +258,25 @@ def test_predict_with_noise_composes_particle_increment_and_noise(frame):
     noise = IsotropicBingham(Q.identity(), 300.0)
     d = Q.from_rotvec([0.2, -0.1, 0.3])
     pf = ParticleFilter(prior, n_particles=5000, noise=noise, rng=7)
-    q0 = pf.particles
+    q0 = pf.quats
     state = pf.rng.bit_generator.state
     w = pfm.sample_isotropic_noise(noise.kappa, 5000, rng=pf.rng)  # the draws predict makes
     pf.rng.bit_generator.state = state
     pf.predict(d, frame=frame)
     expect = Q.multiply(Q.multiply(q0, d), w) if frame == "body" else Q.multiply(Q.multiply(w, d), q0)
-    np.testing.assert_allclose(np.abs(np.sum(pf.particles * expect, axis=1)), 1.0, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(np.linalg.norm(pf.particles, axis=1), 1.0, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(np.abs(np.sum(pf.quats * expect, axis=1)), 1.0, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(np.linalg.norm(pf.quats, axis=1), 1.0, rtol=0, atol=1e-15)
 
 
+
+
+def test_state_names_match_the_particles_distribution():
+    pf = ParticleFilter(prior=IsotropicBingham(Q.random(rng=3), 20.0), n_particles=500, rng=2)
+    pf.update(IsotropicBingham(Q.random(rng=4), 5.0))
+    b = pf.belief
+    np.testing.assert_array_equal(pf.quats, b.quats)
+    np.testing.assert_allclose(pf.weights, b.weights, rtol=1e-12)
+    assert pf.effective_sample_size() == pytest.approx(b.effective_sample_size(), rel=1e-12)
+    assert 1.0 <= pf.effective_sample_size() < 500
+    with pytest.warns(DeprecationWarning, match="use ParticleFilter.quats"):
+        np.testing.assert_array_equal(pf.particles, pf.quats)
