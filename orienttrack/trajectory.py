@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import quaternion as quat
-from ._validation import as_rng
+from ._validation import as_real_array, as_rng
 
 __all__ = ["Trajectory", "random_trajectory", "integrate_angular_velocities", "speed_to_sigma"]
 
@@ -117,7 +117,7 @@ def integrate_angular_velocities(start, angular_velocities) -> tuple[np.ndarray,
     q0 = quat.as_quaternion(start, name="start")
     if q0.shape != (4,):
         raise ValueError(f"start must be a single quaternion of shape (4,), got shape {q0.shape}")
-    w = np.asarray(angular_velocities, dtype=np.float64)
+    w = as_real_array(angular_velocities, "angular_velocities")
     if w.ndim != 2 or w.shape[1] != 3:
         raise ValueError(f"angular_velocities must have shape (T-1, 3), got shape {w.shape}")
     if not np.all(np.isfinite(w)):

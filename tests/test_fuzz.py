@@ -445,3 +445,32 @@ def test_angular_error(case, which):
 def test_log_likelihood_metric(case):
     dists = [DISTS["isotropic"]] * 3
     _check(lambda t: metrics.log_likelihood(dists, t), case[1], ("truth", "q"), log=True)
+
+
+# ------------------------------------------------------------ other real-array arguments
+def _real_array_calls():
+    from orienttrack.distributions.bingham import compose_scatter
+    from orienttrack.distributions.measurements import davenport_matrix
+    from orienttrack.distributions.particles import rule_of_thumb_bandwidth
+    from orienttrack.trajectory import integrate_angular_velocities
+
+    S = np.eye(4) / 4
+    return {
+        "Bingham.from_scatter": (lambda v: Bingham.from_scatter(v), ("scatter",), S),
+        "compose_scatter a": (lambda v: compose_scatter(v, S), ("scatter_a",), S),
+        "compose_scatter b": (lambda v: compose_scatter(S, v), ("scatter_b",), S),
+        "rule_of_thumb_bandwidth": (lambda v: rule_of_thumb_bandwidth(_Q3, v), ("weights",), np.ones(3) / 3),
+        "davenport_matrix body": (lambda v: davenport_matrix(v, [0.0, 0.0, 1.0]), ("body",), np.array([0.0, 0, 1])),
+        "davenport_matrix world": (lambda v: davenport_matrix([0.0, 0.0, 1.0], v), ("world",), np.array([0.0, 0, 1])),
+        "integrate_angular_velocities": (lambda v: integrate_angular_velocities(_I, v), ("angular_velocities",),
+                                         np.zeros((2, 3))),
+        "angular_auc": (lambda v: metrics.angular_auc(v), ("angles", "errors"), np.ones(3)),
+    }
+
+
+@pytest.mark.parametrize("dtype", [complex, bool, object, str])
+def test_real_array_arguments_refuse_other_dtypes(dtype):
+    for name, (call, names, good) in _real_array_calls().items():
+        with pytest.raises(TypeError) as info:
+            call(np.asarray(good).astype(dtype))
+        assert any(n in str(info.value) for n in names), (name, str(info.value))

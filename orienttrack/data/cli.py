@@ -173,7 +173,11 @@ def main(argv=None) -> int:
         return int(exc.code or 0)
     except UsageError as exc:
         return report_usage_error("orienttrack data", str(exc))
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except OSError as exc:  # the cache folder or a file in it
+        print(f"orienttrack data: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -54,8 +54,8 @@ def compose_scatter(scatter_a, scatter_b) -> np.ndarray:
     -------
     numpy.ndarray of shape (..., 4, 4)
     """
-    Sa = np.asarray(scatter_a, dtype=float)
-    Sb = np.asarray(scatter_b, dtype=float)
+    Sa = as_real_array(scatter_a, "scatter_a")
+    Sb = as_real_array(scatter_b, "scatter_b")
     if Sa.shape == Sb.shape == (4, 4):
         # the bilinear map as one (16, 16 * 16) tensor: two matrix-vector products
         return (Sb.reshape(16) @ (Sa.reshape(16) @ _COMPOSE_TENSOR).reshape(16, 16)).reshape(4, 4)
@@ -371,10 +371,7 @@ def _eigh(S: np.ndarray):
 
 def _check_scatter(scatter, psd: bool = True) -> np.ndarray:
     """Validated symmetric scatter (4, 4); ``psd=False`` leaves the eigenvalue check to the caller."""
-    try:
-        S = np.asarray(scatter, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"scatter must be a numeric array, got {type(scatter).__name__}") from exc
+    S = as_real_array(scatter, "scatter")
     if S.shape != (4, 4):
         raise ValueError(f"scatter must have shape (4, 4), got {S.shape}")
     rows = S.tolist()

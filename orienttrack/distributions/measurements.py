@@ -35,7 +35,7 @@ import math
 import numpy as np
 
 from .. import quaternion as Q
-from .._validation import as_finite_array
+from .._validation import as_finite_array, as_real_array
 
 __all__ = ["davenport_matrix", "direction_bingham", "directions_bingham", "tangent_bingham",
            "concentration_from_std"]
@@ -74,8 +74,8 @@ def davenport_matrix(body, world) -> np.ndarray:
         ``K = [[σ, zᵀ], [z, S - σ I]]`` with ``B = w bᵀ``, ``S = B + Bᵀ``, ``σ = tr B``,
         ``z = b × w``; for unit vectors its eigenvalues are ``(-1, -1, 1, 1)``.
     """
-    b = np.asarray(body, dtype=float)
-    w = np.asarray(world, dtype=float)
+    b = as_real_array(body, "body")
+    w = as_real_array(world, "world")
     B = w[..., :, None] * b[..., None, :]
     sigma = np.einsum("...ii->...", B)
     z = np.cross(b, w)

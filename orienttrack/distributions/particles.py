@@ -72,7 +72,7 @@ def rule_of_thumb_bandwidth(quats, weights) -> float:
         multimodal ones (pass ``bandwidth=`` then).
     """
     q = Q.as_quaternion(quats, "quats")
-    w = np.asarray(weights, dtype=float)
+    w = as_real_array(weights, "weights")
     scatter = (q * w[:, None]).T @ q
     mean = np.linalg.eigh(0.5 * (scatter + scatter.T))[1][:, -1]
     c = np.minimum(np.abs(q @ mean), 1.0)

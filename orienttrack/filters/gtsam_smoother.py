@@ -34,7 +34,7 @@ import math
 import numpy as np
 
 from .. import quaternion as Q
-from .._validation import as_positive_int, as_real_number
+from .._validation import as_positive_int, as_real_array, as_real_number
 from ..distributions.base import Distribution
 from ..distributions.bingham import Bingham, IsotropicBingham
 from ..distributions.uniform import Uniform
@@ -81,7 +81,7 @@ def covariance_to_bingham(mode, covariance, full: bool = False) -> Bingham:
     ``full=False``: ``IsotropicBingham(mode, 2 / (trace / 3))``; ``full=True``: the Bingham
     with exponent ``dᵀ diag(0, -2 Sigma⁻¹) d`` in the mode's frame (``q = mode ⊗ d``).
     """
-    C = np.asarray(covariance, dtype=float)
+    C = as_real_array(covariance, "covariance")
     if C.shape != (3, 3) or not np.all(np.isfinite(C)):
         raise ValueError(f"covariance must be a finite (3, 3) matrix, got shape {C.shape}")
     mode = Q.as_quaternion(mode, "mode")

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_finite_array
+from .._validation import as_finite_array, as_real_array
 from .constants import ADD_MAX_THRESHOLD, ANGLE_MAX_THRESHOLD, UNIFORM_DENSITY
 from .inputs import as_errors, as_positive_float
 
@@ -145,7 +145,7 @@ def confidence_filtering(log_density, errors, multiples=(None, 1.0, 10.0, 50.0, 
     list of FilterRow
         One row per multiple, in the given order.
     """
-    ld = np.asarray(log_density, dtype=np.float64)
+    ld = as_real_array(log_density, "log_density")
     if ld.ndim != 1:
         raise ValueError(f"log_density must have shape (n,), got {ld.shape}")
     if np.any(np.isnan(ld)):
@@ -157,7 +157,7 @@ def confidence_filtering(log_density, errors, multiples=(None, 1.0, 10.0, 50.0, 
         errors = {"error": errors}
     errs = {}
     for name, e in errors.items():
-        a = np.asarray(e, dtype=np.float64)
+        a = as_real_array(e, f"errors[{name!r}]")
         if a.shape != (n,):
             raise ValueError(f"errors[{name!r}] must have shape ({n},), got {a.shape}")
         errs[str(name)] = a

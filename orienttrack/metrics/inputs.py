@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import quaternion as quat
 from .. import symmetry as sym
-from .._validation import as_finite_array
+from .._validation import as_finite_array, as_real_array
 
 
 def is_distribution(d) -> bool:
@@ -72,10 +72,7 @@ def as_model_points(points, name: str = "points") -> np.ndarray:
 
 
 def as_errors(errors, name: str = "errors") -> np.ndarray:
-    try:
-        e = np.asarray(errors, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be a numeric array, got {type(errors).__name__}") from exc
+    e = as_real_array(errors, name)
     if e.ndim != 1:
         e = e.reshape(-1)
     if np.any(np.isnan(e)):
