@@ -30,7 +30,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from .components import get_method, require
+from .. import data
+from .components import get_method
 from .pipeline import Progress, torch_threads
 from .report import Report
 from .tracking import (
@@ -117,7 +118,6 @@ def run_demo(out="orienttrack-demo", frames: int | None = None, tiny: bool = Fal
 
 
 def _run_demo(out, frames, tiny, seed, progress, cache, videos) -> dict:
-    data = require("orienttrack.data", "orienttrack demo")
     log = Progress(progress)
     size = demo_size(tiny, seed)
     n_frames = int(frames) if frames is not None else size.frames

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .components import require
+from .. import plot
 
 __all__ = ["heatmap_figure", "grouped_bar_figure", "filtering_figure"]
 
@@ -45,7 +45,6 @@ def heatmap_figure(distributions: dict, truth, path, title: str, level: int = 2)
     -------
     pathlib.Path
     """
-    plot = require("orienttrack.plot", "the heat-map figures")
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(4.2 * len(distributions), 4.4))

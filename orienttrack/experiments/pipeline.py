@@ -27,8 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import metrics
-from .components import Method, require
+from .. import data, grids, metrics
+from ..data import cache as data_cache
+from ..data.render import RenderSettings, resolve_backend
+from ..learn.record import EstimatorInputs, GridFeatures
+from .components import Method
 
 __all__ = ["Progress", "torch_threads", "BaseEstimatorSettings", "base_estimator", "estimator_inputs", "grid_features",
            "fit_method", "predict_method", "evaluate_method", "fast_modes", "MethodResult", "models_dir", "SCENES",
@@ -143,18 +146,16 @@ def scene_settings(scene: str):
     ``"realistic"``: the renderer's defaults. ``"simple"``: plain background, no clutter,
     an occluder in 15% of the images, pixel noise 0.01, random light.
     """
-    rs = require("orienttrack.data.render:RenderSettings", "the scene settings")
     if scene == "realistic":
-        return rs()
+        return RenderSettings()
     if scene == "simple":
-        return rs(background="plain", distractors=0, occlusion=0.15, noise=0.01, lighting="random")
+        return RenderSettings(background="plain", distractors=0, occlusion=0.15, noise=0.01, lighting="random")
     raise ValueError(f"scene must be one of {', '.join(SCENES)}, got {scene!r}")
 
 
 def models_dir() -> Path:
     """Folder of cached trained base estimators: ``<orienttrack cache>/models``."""
-    cache = require("orienttrack.data.cache", "caching the base pose estimator")
-    return cache.cache_dir().parent / "models"
+    return data_cache.cache_dir().parent / "models"
 
 
 def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, progress: Progress | None = None,
@@ -179,12 +180,10 @@ def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, 
         ``epochs``, ``stopped_by`` and the settings.
     """
     log = progress or Progress(False)
-    data = require("orienttrack.data", "the base pose estimator")
-    pose_net = require("orienttrack.data.pose_net", "the base pose estimator")
-    cache_mod = require("orienttrack.data.cache", "caching the base pose estimator")
-    params = {"object": str(obj), **settings.as_dict(), "backend": require(
-        "orienttrack.data.render:resolve_backend", "rendering")("auto")}
-    path = models_dir() / f"posenet-{obj}-{cache_mod.cache_key(params)}"
+    from ..data import pose_net  # imports torch
+
+    params = {"object": str(obj), **settings.as_dict(), "backend": resolve_backend("auto")}
+    path = models_dir() / f"posenet-{obj}-{data_cache.cache_key(params)}"
     if cache and path.with_suffix(".pt").exists() and path.with_suffix(".json").exists():
         try:
             net = pose_net.load_pose_net(path)
@@ -236,9 +235,8 @@ def estimator_inputs(net, images, truth=None, *, mc_dropout: int = 0, seed: int 
         ``features``, ``point``, ``hypotheses``, ``confidences``, ``truth`` and, with
         ``mc_dropout``, ``dropout_samples``.
     """
-    record = require("orienttrack.learn.record:EstimatorInputs", "the estimators' input records")
     out = net.predict(images, mc_dropout=int(mc_dropout), seed=seed)
-    return record(features=out["features"], point=out["quaternion"], hypotheses=out["hypotheses"],
+    return EstimatorInputs(features=out["features"], point=out["quaternion"], hypotheses=out["hypotheses"],
                   confidences=out["confidences"], truth=truth, dropout_samples=out.get("mc_quaternions"))
 
 
@@ -249,13 +247,10 @@ def grid_features(net, obj, level: int, size: int):
     -------
     GridFeatures
     """
-    data = require("orienttrack.data", "the rendered grid of the comparison methods")
-    gf_cls = require("orienttrack.learn.record:GridFeatures", "the comparison methods")
-    grids = require("orienttrack.grids", "the comparison methods")
     renders = data.render_grid(obj, level=level, size=size, progress=False)
     grid = grids.so3_grid(level)
     feats = net.predict(renders.images)["features"]
-    return gf_cls(grid, feats)
+    return GridFeatures(grid, feats)
 
 
 def fit_method(method: Method, train, val, *, grid_features_train=None, time_budget_s: float | None = None,
