@@ -10,8 +10,8 @@ IMU samples the orientation moves by a fraction of a degree and every measuremen
 near-linear function of a small ``δθ``, so the tangent Gaussian is accurate where the
 filter runs, it carries the orientation–bias correlation that a Rao-Blackwellised particle
 filter would need hundreds of particles for, and one step is a few hundred floating-point
-operations — a compiled loop runs a sample in about a microsecond, against tens of
-microseconds for a Bingham–Gauss filter's normaliser and moment fits per step. The
+operations — a compiled loop runs a sample in 1.5-12 µs (``benchmarks/bench_imu.py``),
+where a Bingham–Gauss filter would need a normaliser and a moment fit per step. The
 Bingham enters where its exactness matters: each belief is returned as the Bingham whose
 log density matches the tangent Gaussian near the mode (:meth:`Bingham.from_information`),
 and without a magnetometer the heading has zero information, so the belief is an exact
@@ -204,7 +204,7 @@ class AttitudeFilter:
     >>> est[-1].mode(), f.bias                            # doctest: +SKIP
     """
 
-    def __init__(self, gyro_noise: float = 0.01, bias_noise: float = 2e-4, accel_noise: float = 0.5,
+    def __init__(self, gyro_noise: float = 0.02, bias_noise: float = 2e-4, accel_noise: float = 0.5,
                  mag_noise: float | None = None, *, accel_correlation_time: float = 0.25,
                  mag_correlation_time: float = 1.0, gravity: float = GRAVITY, gate: float = 3.0,
                  accel_reject: float = 0.5, mag_reject: float = 0.3, mag_reference_time: float = 10.0,
