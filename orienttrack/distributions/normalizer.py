@@ -79,7 +79,7 @@ def _gauss_legendre_01(n: int = _N_NODES):
 
 
 @lru_cache(maxsize=None)
-def _asymptotic_coefficients(nu_weights: tuple, n_terms: int = 12) -> np.ndarray:
+def asymptotic_coefficients(nu_weights: tuple, n_terms: int = 12) -> np.ndarray:
     """Coefficients ``b_k`` with ``Σ_ν c_ν e^{-x} I_ν(x) ~ (2 pi x)^{-1/2} Σ_k b_k x^{-k}``."""
     b = np.zeros(n_terms)
     for nu, weight in nu_weights:
@@ -92,7 +92,7 @@ def _asymptotic_coefficients(nu_weights: tuple, n_terms: int = 12) -> np.ndarray
 
 
 def _asymptotic(x: np.ndarray, nu_weights: tuple, n_terms: int = 12) -> np.ndarray:
-    b = _asymptotic_coefficients(nu_weights, n_terms)
+    b = asymptotic_coefficients(nu_weights, n_terms)
     inv = 1.0 / x
     acc = np.full_like(x, b[-1])
     for coef in b[-2::-1]:
@@ -1106,7 +1106,7 @@ def _asymptotic_one(x: float, nu_weights: tuple, n_terms: int) -> float:
     """:func:`_asymptotic` for one float."""
     acc = 0.0
     inv = 1.0 / x
-    for coef in _asymptotic_coefficients(nu_weights, n_terms).tolist()[::-1]:
+    for coef in asymptotic_coefficients(nu_weights, n_terms).tolist()[::-1]:
         acc = acc * inv + coef
     return acc / math.sqrt(2.0 * math.pi * x)
 

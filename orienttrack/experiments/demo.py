@@ -43,7 +43,7 @@ from .tracking import (
     evaluate_object,
     rows_table,
 )
-from .tracking_settings import _track_size, _TrackSize
+from .tracking_settings import track_size, TrackSize
 
 __all__ = ["DEMO_OBJECTS", "DEMO_ROWS", "DEMO_VIDEOS", "READING_TEXT", "demo_size", "run_demo"]
 
@@ -66,7 +66,7 @@ READING_TEXT = (
     "the standard errors are wide: only the differences named below exceed them.")
 
 
-def demo_size(tiny: bool = False, seed: int = 0) -> _TrackSize:
+def demo_size(tiny: bool = False, seed: int = 0) -> TrackSize:
     """Data, training and filter sizes of the demo (``tiny``: a seconds-long smoke run).
 
     The same base estimator and estimator settings as ``orienttrack track`` (so the two share
@@ -74,7 +74,7 @@ def demo_size(tiny: bool = False, seed: int = 0) -> _TrackSize:
     object (2 each with ``tiny``), 1,000 particles and the first two candidates of each row
     setting (``row_candidates=2``; ``orienttrack track`` searches the whole grid).
     """
-    size = _track_size(tiny, seed)
+    size = track_size(tiny, seed)
     settings = replace(size.settings, n_particles=300 if tiny else 1000,
                        row_candidates=1 if tiny else 2)
     return replace(size, frames=8 if tiny else 60, validation_frames=8 if tiny else 60, settings=settings)

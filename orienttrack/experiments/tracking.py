@@ -54,7 +54,7 @@ import numpy as np
 from .components import FILTERS, get_method, require
 from .pipeline import Progress, torch_threads
 from .report import Report
-from .tracking_settings import (VALIDATION_SEED_OFFSET, VIDEO_SEED_OFFSET, TrackingSettings, _track_size,
+from .tracking_settings import (VALIDATION_SEED_OFFSET, VIDEO_SEED_OFFSET, TrackingSettings, track_size,
                                 default_method, noise_concentration, per_frame_distributions,
                                 prepare_estimator, render_video, temper)
 from .tracking_variants import (BINGHAM_NOT_APPLICABLE, TrackingResult, ValidationChoice, Variant,
@@ -252,7 +252,7 @@ def evaluate_object(obj_name: str, *, method: str | None = None, size=None, vide
     obj_name : str
     method : str, optional
         Per-frame estimator key (default :func:`default_method`).
-    size : _TrackSize, optional
+    size : TrackSize, optional
         Data, training and filter sizes (default those of ``orienttrack track``).
     videos, validation_videos, frames : int
     rows : sequence of str, optional
@@ -269,7 +269,7 @@ def evaluate_object(obj_name: str, *, method: str | None = None, size=None, vide
     data = require("orienttrack.data", "the tracking experiments")
     o = data.get_object(obj_name)
     log = progress or Progress(False)
-    size = size or _track_size(False, seed)
+    size = size or track_size(False, seed)
     method = method or default_method(o)
     row_list = rows_for(o, rows)
     t0 = time.perf_counter()
@@ -440,7 +440,7 @@ def _run_track(obj, videos, frames, out, method, filters, tiny, seed, progress, 
     data = require("orienttrack.data", "orienttrack track")
     o = data.get_object(obj)
     log = Progress(progress)
-    size = _track_size(tiny, seed)
+    size = track_size(tiny, seed)
     n_frames = int(frames) if frames is not None else size.frames
     _check_counts(videos, validation_videos, n_frames)
     known = {f.key for f in FILTERS}

@@ -6,7 +6,7 @@
   (:func:`orienttrack.filters.tempered`);
 * :func:`prepare_estimator`, :func:`render_video`, :func:`per_frame_distributions` -- the
   base estimator, a fitted per-frame estimator, and rendered videos with one distribution per
-  frame; ``_track_size`` the sizes of ``orienttrack track`` and the demo.
+  frame; ``track_size`` the sizes of ``orienttrack track`` and the demo.
 """
 
 from __future__ import annotations
@@ -151,7 +151,14 @@ def default_method(obj) -> str:
 
 
 @dataclass(frozen=True)
-class _TrackSize:
+class TrackSize:
+    """Sizes of one ``orienttrack track`` or demo run (shared by the two commands).
+
+    Attributes: the base estimator's settings, the number of images and seconds for fitting
+    the per-frame estimator, the frames per video, the filters' settings, the fit's epochs
+    and the frames of the validation video.
+    """
+
     base: BaseEstimatorSettings
     n_fit: int
     fit_budget_s: float
@@ -161,17 +168,17 @@ class _TrackSize:
     validation_frames: int = 60
 
 
-def _track_size(tiny: bool, seed: int) -> _TrackSize:
+def track_size(tiny: bool, seed: int) -> TrackSize:
     """Sizes of ``orienttrack track`` and the demo (``tiny``: a seconds-long smoke run)."""
     if tiny:
-        return _TrackSize(BaseEstimatorSettings(n_train=64, image_size=32, time_budget_s=1.5, epochs=1, width=8,
+        return TrackSize(BaseEstimatorSettings(n_train=64, image_size=32, time_budget_s=1.5, epochs=1, width=8,
                                                 feature_dim=32, seed=seed),
                           n_fit=64, fit_budget_s=1.0, frames=8,
                           settings=TrackingSettings(histogram_level=1, n_particles=300, hdr_samples=50,
                                                     power_candidates=(0.3, 1.0), noise_scale_candidates=(1.0, 4.0),
                                                     inflation_candidates=(0.5, 1.0), row_candidates=1),
                           fit_epochs=2, validation_frames=8)
-    return _TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=50.0, epochs=30, width=16,
+    return TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=50.0, epochs=30, width=16,
                                             feature_dim=128, seed=seed, scene="simple"),
                       n_fit=1200, fit_budget_s=10.0, frames=100,
                       settings=TrackingSettings(histogram_level=2, n_particles=1500, hdr_samples=200,
@@ -189,7 +196,7 @@ def prepare_estimator(obj_name: str, method_key: str, size, *, seed: int = 0, ca
         Object name.
     method_key : str
         Key of :data:`~.components.PAPER_METHODS`.
-    size : _TrackSize
+    size : TrackSize
         Data, training and filter sizes (see :func:`orienttrack.experiments.demo.demo_size`).
     seed : int
     cache : bool
@@ -238,7 +245,7 @@ def render_video(obj_name: str, n_frames: int, size, net, estimator, method_key:
     ----------
     obj_name : str
     n_frames : int
-    size : _TrackSize
+    size : TrackSize
         Image size and scene.
     net, estimator, method_key, grid_features_eval
         As for :func:`per_frame_distributions`.

@@ -131,7 +131,12 @@ def resolve_device(device) -> torch.device:
     return dev
 
 
-def _check_fit_args(epochs, time_budget_s, seed):
+def check_fit_args(epochs, time_budget_s, seed):
+    """Validate the arguments every estimator's ``fit`` takes (shared by the estimator modules).
+
+    Raises ``ValueError`` unless ``epochs`` is a positive integer and ``time_budget_s`` a
+    non-negative number of seconds or ``None``, ``TypeError`` unless ``seed`` is an int.
+    """
     if isinstance(epochs, bool) or not isinstance(epochs, (int, np.integer)) or epochs < 1:
         raise ValueError(f"epochs must be a positive integer, got {epochs!r}")
     if time_budget_s is not None and not (
@@ -142,12 +147,15 @@ def _check_fit_args(epochs, time_budget_s, seed):
         raise TypeError(f"seed must be an int, got {type(seed).__name__}")
 
 
-def _grid_to_state(grid, prefix: str, state: dict, meta: dict) -> None:
+def grid_to_state(grid, prefix: str, state: dict, meta: dict) -> None:
+    """Store ``grid`` in an estimator's saved state: its vertices as the float64 tensor
+    ``state[prefix + "vertices"]``, its name and level in ``meta[prefix + "grid"]``."""
     state[prefix + "vertices"] = torch.as_tensor(np.array(grid.vertices), dtype=torch.float64)
     meta[prefix + "grid"] = {"name": grid.name, "level": grid.level}
 
 
-def _grid_from_state(prefix: str, state: dict, meta: dict):
+def grid_from_state(prefix: str, state: dict, meta: dict):
+    """The :class:`~orienttrack.grids.Grid` stored by :func:`grid_to_state` under ``prefix``."""
     from ..grids import Grid
 
     g = meta[prefix + "grid"]
@@ -446,7 +454,7 @@ class TorchEstimator(Estimator):
         (:func:`validation_split`).
         """
         train = self._check_batch(train, "train", need_truth=True)
-        _check_fit_args(epochs, time_budget_s, seed)
+        check_fit_args(epochs, time_budget_s, seed)
         if val is None:
             train, val = validation_split(train, seed=seed)
         else:

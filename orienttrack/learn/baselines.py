@@ -37,13 +37,13 @@ from ..distributions.uniform import Uniform
 from .base import (
     Estimator,
     TorchEstimator,
-    _check_fit_args,
-    _grid_from_state,
-    _grid_to_state,
+    check_fit_args,
+    grid_from_state,
+    grid_to_state,
     register_estimator,
     validation_split,
 )
-from .comparison import _check_grid_features, histograms_from_log_values
+from .comparison import check_grid_features, histograms_from_log_values
 from .heads import HistogramNet
 from .losses import (
     grid_log_likelihood,
@@ -114,7 +114,7 @@ class _NonNeuralEstimator(Estimator):
 
     def _start_fit(self, train, val, epochs, time_budget_s, seed):
         train = self._check_batch(train, "train", need_truth=True)
-        _check_fit_args(epochs, time_budget_s, seed)
+        check_fit_args(epochs, time_budget_s, seed)
         if val is None:
             return validation_split(train, seed=seed)
         return train, self._check_batch(val, "val", need_truth=True)
@@ -405,11 +405,11 @@ class ConfusionMatrixHistogram(_NonNeuralEstimator):
 
     def _get_state(self):
         tensors, meta = {"counts": torch.as_tensor(self.counts)}, {"epsilon": self.epsilon}
-        _grid_to_state(self.grid, "", tensors, meta)
+        grid_to_state(self.grid, "", tensors, meta)
         return tensors, meta
 
     def _set_state(self, tensors, meta):
-        self.grid = _grid_from_state("", tensors, meta)
+        self.grid = grid_from_state("", tensors, meta)
         self.counts = tensors["counts"].numpy()
         self.epsilon = float(meta["epsilon"])
 
@@ -487,12 +487,12 @@ class DirectHistogramRegression(TorchEstimator):
 
     def _get_state(self):
         tensors, meta = super()._get_state()
-        _grid_to_state(self.grid, "", tensors, meta)
+        grid_to_state(self.grid, "", tensors, meta)
         meta["n_features"] = self._n_features
         return tensors, meta
 
     def _set_state(self, tensors, meta):
-        self.grid = _grid_from_state("", tensors, meta)
+        self.grid = grid_from_state("", tensors, meta)
         self._n_features = meta["n_features"]
         super()._set_state(tensors, meta)
 
@@ -520,12 +520,12 @@ class _CosineBase(_NonNeuralEstimator):
     def __init__(self, grid_features: GridFeatures | None = None, k: int = 4):
         super().__init__()
         if grid_features is not None:
-            _check_grid_features(grid_features)
+            check_grid_features(grid_features)
         self.grid_features = grid_features
         self.k = int(k)
 
     def _resolve(self, grid_features, frames=None):
-        gf = self.grid_features if grid_features is None else _check_grid_features(grid_features)
+        gf = self.grid_features if grid_features is None else check_grid_features(grid_features)
         if gf is None:
             raise ValueError(f"{type(self).__name__} needs grid_features (GridFeatures)")
         if frames is not None and gf.n_features != frames.n_features:
@@ -553,12 +553,12 @@ class _CosineBase(_NonNeuralEstimator):
     def _features_state(self, tensors, meta):
         if self.grid_features is not None:
             tensors["grid_features"] = torch.as_tensor(np.array(self.grid_features.features))
-            _grid_to_state(self.grid_features.grid, "", tensors, meta)
+            grid_to_state(self.grid_features.grid, "", tensors, meta)
         return tensors, meta
 
     def _restore_features(self, tensors, meta):
         if "grid_features" in tensors:
-            self.grid_features = GridFeatures(_grid_from_state("", tensors, meta), tensors["grid_features"].numpy())
+            self.grid_features = GridFeatures(grid_from_state("", tensors, meta), tensors["grid_features"].numpy())
 
 
 @register_estimator

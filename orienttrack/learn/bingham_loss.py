@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from ..distributions.normalizer import (
-    _asymptotic_coefficients,
+    asymptotic_coefficients,
     bingham_log_normalizer,
     bingham_moment_hessian,
     bingham_moments,
@@ -110,7 +110,7 @@ def bingham_log_normalizer_torch(Z: torch.Tensor) -> torch.Tensor:
 
 # ------------------------------------------------------------- isotropic Bingham
 def _asym(x: torch.Tensor, nu_weights: tuple) -> torch.Tensor:
-    b = _asymptotic_coefficients(nu_weights, 12)
+    b = asymptotic_coefficients(nu_weights, 12)
     inv = 1.0 / x
     acc = torch.full_like(x, float(b[-1]))
     for coef in b[-2::-1]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .base import TorchEstimator, _grid_from_state, _grid_to_state, register_estimator
+from .base import TorchEstimator, grid_from_state, grid_to_state, register_estimator
 from .heads import ComparisonNet
 from .losses import (
     grid_log_likelihood,
@@ -40,7 +40,8 @@ def histograms_from_log_values(grid, log_values, k: int = 4) -> list:
     return [GridHistogram(grid, v, k=k) for v in values]
 
 
-def _check_grid_features(gf, name="grid_features") -> GridFeatures:
+def check_grid_features(gf, name="grid_features") -> GridFeatures:
+    """``gf`` if it is a :class:`GridFeatures`, else ``TypeError`` naming ``name``."""
     if not isinstance(gf, GridFeatures):
         raise TypeError(f"{name} must be a GridFeatures, got {type(gf).__name__}")
     return gf
@@ -78,7 +79,7 @@ class LearnedComparisonHistogram(TorchEstimator):
                  patience: int = 10, device=None):
         super().__init__(lr=lr, weight_decay=weight_decay, batch_size=batch_size, patience=patience, device=device)
         if grid_features is not None:
-            _check_grid_features(grid_features)
+            check_grid_features(grid_features)
         if isinstance(hidden, bool) or not isinstance(hidden, (int, np.integer)) or hidden < 1:
             raise ValueError(f"hidden must be a positive integer, got {hidden!r}")
         if not 0.0 <= float(dropout) < 1.0:
@@ -138,7 +139,7 @@ class LearnedComparisonHistogram(TorchEstimator):
     # -------------------------------------------------------------- inference
     def _resolve(self, grid_features):
         self._check_fitted()
-        gf = self.grid_features if grid_features is None else _check_grid_features(grid_features)
+        gf = self.grid_features if grid_features is None else check_grid_features(grid_features)
         if gf.n_features != self.grid_features.n_features:
             raise ValueError(
                 f"grid_features have {gf.n_features} features, the estimator was trained with "
@@ -187,13 +188,13 @@ class LearnedComparisonHistogram(TorchEstimator):
         tensors["vertex_mean"] = self._vert_mean
         tensors["vertex_std"] = self._vert_std
         tensors["grid_features"] = torch.as_tensor(np.array(self.grid_features.features))
-        _grid_to_state(self.grid_features.grid, "train_", tensors, meta)
+        grid_to_state(self.grid_features.grid, "train_", tensors, meta)
         meta["n_features"] = self._n_features
         return tensors, meta
 
     def _set_state(self, tensors, meta):
         self._n_features = meta["n_features"]
-        grid = _grid_from_state("train_", tensors, meta)
+        grid = grid_from_state("train_", tensors, meta)
         self.grid_features = GridFeatures(grid, tensors["grid_features"].numpy())
         self._vert_mean = tensors["vertex_mean"]
         self._vert_std = tensors["vertex_std"]
