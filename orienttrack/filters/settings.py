@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import quaternion as Q
+from ..distributions.base import Distribution
 
 __all__ = ["FittedSettings", "ValidationSequence", "fit_settings", "integrated_autocorrelation", "tempered",
            "METHODS"]
@@ -51,18 +52,10 @@ INFLATIONS = (0.15, 0.25, 0.35, 0.5, 0.7, 0.85, 1.0)
 def tempered(distribution, power: float):
     """``p(q)**power``, renormalised: a likelihood counted ``power`` times, or an inflated belief.
 
-    Uses the distribution's own ``tempered`` method when it has one; otherwise, for the
-    kinds the filters and estimators produce:
-
-    * Bingham: concentrations ``power * Z`` (exact); an isotropic Bingham keeps its mean
-      with ``power * kappa``;
-    * GridHistogram: vertex values ``p_i ** power`` on the same grid (the vertex values are
-      tempered, not the interpolant between them);
-    * Particles: every particle moved away from the weighted mean rotation by
-      ``1 / sqrt(power)`` in tangent space and the kernel concentration times ``power``
-      (exact for a Gaussian cloud, whose covariance tempering scales by ``1 / power``);
-    * Mixture: each component tempered, weights kept (the components of a symmetrised belief
-      do not overlap, where this is exact).
+    :meth:`Distribution.tempered <orienttrack.distributions.Distribution.tempered>` of
+    ``distribution`` (every kind has it: exact for Binghams, vertex values for a grid
+    histogram, tangent-space scaling about the mean for particles, componentwise for
+    mixtures), with this module's validation.
 
     Parameters
     ----------
@@ -75,40 +68,15 @@ def tempered(distribution, power: float):
     ValueError
         For a power that is not positive and finite.
     TypeError
-        For another kind of distribution.
+        For something that is not a distribution.
     """
     p = float(power)
     if not (math.isfinite(p) and p > 0):
         raise ValueError(f"power must be a positive finite number, got {power!r}")
-    if p == 1.0:
-        return distribution
-    own = getattr(distribution, "tempered", None)
-    if callable(own):
-        return own(p)
-    from ..distributions.bingham import Bingham, IsotropicBingham
-    from ..distributions.histogram import GridHistogram
-    from ..distributions.mixture import Mixture
-    from ..distributions.particles import Particles
-
-    if isinstance(distribution, IsotropicBingham):
-        return IsotropicBingham(distribution.mean(), p * distribution.kappa)
-    if isinstance(distribution, Bingham):
-        return Bingham(distribution.M, p * np.asarray(distribution.Z))
-    if isinstance(distribution, GridHistogram):
-        v = np.asarray(distribution.values, dtype=np.float64)
-        out = GridHistogram(distribution.grid, np.exp(p * (np.log(np.maximum(v, 1e-300)) - np.log(v.max()))),
-                            k=distribution.k)
-        return out.rotate(left=distribution.left, right=distribution.right)
-    if isinstance(distribution, Particles):
-        q, w = distribution.quats, distribution.weights
-        mean = Q.average(q, w)
-        v = Q.to_rotvec(Q.canonical(Q.multiply(Q.conjugate(mean), q)))
-        moved = Q.multiply(mean, Q.from_rotvec(v / math.sqrt(p)))
-        return Particles(moved, w, bandwidth=max(p * distribution.bandwidth, 1e-6))
-    if isinstance(distribution, Mixture):
-        return Mixture([tempered(c, p) for c in distribution.components], distribution.weights)
-    raise TypeError(f"tempered supports Bingham, GridHistogram, Particles and Mixture, "
-                    f"got {type(distribution).__name__}")
+    if not isinstance(distribution, Distribution):
+        raise TypeError(f"tempered supports Bingham, GridHistogram, Particles, Mixture and every other "
+                        f"Distribution, got {type(distribution).__name__}")
+    return distribution.tempered(p)
 
 
 def integrated_autocorrelation(errors, max_lag: int = 20) -> float:
