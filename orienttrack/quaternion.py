@@ -278,7 +278,7 @@ def angle(p, q) -> np.ndarray:
     """
     p = as_quaternion(p, "p")
     q = as_quaternion(q, "q")
-    rel = _raw_multiply(p * np.array([1.0, -1.0, -1.0, -1.0]), q)
+    rel = hamilton_product(p * np.array([1.0, -1.0, -1.0, -1.0]), q)
     return 2.0 * np.arctan2(np.linalg.norm(rel[..., 1:], axis=-1), np.abs(rel[..., 0]))
 
 

@@ -116,7 +116,7 @@ def test_rotate_vectors_matches_product():
     q = Q.random(10, rng=4)
     v = np.random.default_rng(5).standard_normal((10, 3))
     pure = np.concatenate([np.zeros((10, 1)), v], axis=-1)
-    ref = Q._raw_multiply(Q._raw_multiply(q, pure), Q.conjugate(q))[..., 1:]
+    ref = Q.hamilton_product(Q.hamilton_product(q, pure), Q.conjugate(q))[..., 1:]
     np.testing.assert_allclose(Q.rotate_vectors(q, v), ref, atol=1e-12)
 
 

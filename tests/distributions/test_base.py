@@ -30,7 +30,7 @@ def _arrays(d):
     if isinstance(d, Mixture):
         return [d.weights] + [a for c in d.components for a in _arrays(c)]
     if isinstance(d, GridHistogram):
-        return [d.probabilities, d.grid.vertices, d._left, d._right]
+        return [d.probabilities, d.grid.vertices, d.left, d.right]
     if isinstance(d, IsotropicBingham):
         return [d.mean(), np.array(d.kappa), d.M, d.Z]
     if isinstance(d, Bingham):

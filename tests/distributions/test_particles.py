@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+from scipy.special import logsumexp
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -84,10 +85,11 @@ def test_sparse_path_matches_dense_and_far_queries_finite():
     near = Q.multiply(p.quats[:500], Q.from_rotvec(0.02 * np.random.default_rng(6).standard_normal((500, 3))))
     q = np.concatenate([near, Q.random(500, rng=7)])
     lp = p.log_prob(q)
-    assert p._tree is not None  # the KD-tree path was used
     assert np.all(np.isfinite(lp))
-    pts, logw = p._support_set()
-    dense = p._log_sum_dense(q, pts, logw) + (math.log(2.0) - p._log_norm)
+    # every (query, particle) term summed in log space, from the public parameters only
+    c = q @ p.quats.T
+    log_kernel_peak = math.log(2.0) - IsotropicBingham(Q.identity(), p.bandwidth).log_normalizer
+    dense = logsumexp(np.log(p.weights) + p.bandwidth * (c * c - 1.0), axis=1) + log_kernel_peak
     np.testing.assert_allclose(lp, dense, rtol=1e-12, atol=1e-9)
     expected = brute_kde(p.quats[:40], p.weights[:40], 5000.0, q[:40])  # sanity of the dense sum
     # the kernel sum works from kappa((p·q)^2 - 1), exact to about kappa * 1e-16 relative

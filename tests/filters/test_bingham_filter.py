@@ -189,6 +189,14 @@ def test_missing_frame_is_a_pure_predict():
     _same_bingham(beliefs[1], b.belief, z_rtol=1e-12)
 
 
+class _Opaque(IsotropicBingham):
+    """An isotropic Bingham that does not offer its Bingham terms: updates take the
+    sigma-point path, as for any likelihood without a closed-form product."""
+
+    def bingham_terms(self):
+        return None
+
+
 @pytest.mark.parametrize("kappa", [8.0, 30.0])
 def test_progressive_sigma_point_update_close_to_exact_product(kappa):
     prior = IsotropicBingham(Q.identity(), 60.0)
@@ -196,7 +204,7 @@ def test_progressive_sigma_point_update_close_to_exact_product(kappa):
     ref = prior.multiply(exact_like)
     # the exact Bingham likelihood forced through the sigma-point path
     f = BinghamFilter(prior)
-    f._update_unscented(exact_like, 0.0)
+    f.update(_Opaque(exact_like.mean(), exact_like.kappa))
     assert np.degrees(Q.angle(f.belief.mode(), ref.mode())) < 0.1
     assert np.allclose(f.belief.Z, ref.Z, rtol=0.05)
     # a histogram likelihood takes that path through update()
@@ -211,7 +219,7 @@ def test_one_step_sigma_point_update_is_the_plain_unscented_reweighting():
     prior = IsotropicBingham(Q.identity(), 60.0)
     like = IsotropicBingham(Q.from_rotvec([0.05, 0.0, 0.0]), 8.0)
     f = BinghamFilter(prior, max_progressive_steps=1)
-    f._update_unscented(like, 0.0)
+    f.update(_Opaque(like.mean(), like.kappa))
     pts, w = bf.sigma_points(prior.M[None], prior.Z[None])
     w = w[0] * like.prob(pts[0])
     ref = Bingham.fit(pts[0], w)
