@@ -51,7 +51,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .components import FILTERS, get_method, require
+from .. import data, plot, plot_beliefs
+from .components import FILTERS, get_method
 from .pipeline import Progress, torch_threads
 from .report import Report
 from .tracking_settings import (VALIDATION_SEED_OFFSET, VIDEO_SEED_OFFSET, TrackingSettings, track_size,
@@ -155,7 +156,6 @@ def tracking_table(results) -> str:
 
 def tracking_figure(result: TrackingResult, path) -> Path:
     """Save error and log-likelihood over time (one line per estimate) to ``path`` (PNG)."""
-    plot = require("orienttrack.plot", "the tracking figure")
     names = {n: result.labels.get(n, n) for n in result.evaluations}
     names["per-frame"] = f"per-frame ({result.method})"
     errors = {names[n]: ev.mode_error for n, ev in result.evaluations.items()}
@@ -199,7 +199,6 @@ def video_records(obj_name: str, n_videos: int, n_frames: int, size, net, estima
     -------
     list of VideoRecord
     """
-    data = require("orienttrack.data", "the tracking experiments")
     out = []
     for k in range(int(n_videos)):
         video, dists = render_video(obj_name, n_frames, size, net, estimator, method_key,
@@ -266,7 +265,6 @@ def evaluate_object(obj_name: str, *, method: str | None = None, size=None, vide
     ObjectEvaluation
     """
     _check_counts(videos, validation_videos, frames)
-    data = require("orienttrack.data", "the tracking experiments")
     o = data.get_object(obj_name)
     log = progress or Progress(False)
     size = size or track_size(False, seed)
@@ -342,8 +340,6 @@ FIGURE_ROWS = ("bingham", "histogram", "particle velocity", "bingham gyro", "his
 
 def belief_figure(ev: ObjectEvaluation, path, frame: int | None = None) -> Path:
     """Mollweide panels of the per-frame belief and two fused beliefs at one frame of the first video."""
-    plot_beliefs = require("orienttrack.plot_beliefs", "the belief figure")
-    data = require("orienttrack.data", "the belief figure")
     o = data.get_object(ev.object_name)
     rec = ev.first_video
     t = _pick_frame(rec.occluded, len(rec.truth)) if frame is None else int(frame)
@@ -369,7 +365,6 @@ def _pick_frame(occluded, n: int) -> int:
 
 def error_figure(ev: ObjectEvaluation, path) -> Path:
     """Error and log-likelihood over time on the first evaluated video, one line per row."""
-    plot = require("orienttrack.plot", "the tracking figure")
     names = ["per-frame"] + [n for n in ev.per_video if n != "per-frame"]
     errors = {n: ev.per_video[n][0]["errors_deg"] for n in names}
     lls = {n: ev.per_video[n][0]["log_likelihoods"] for n in names}
@@ -437,7 +432,6 @@ def run_track(obj: str = "box", videos: int = 3, frames: int | None = None, out=
 
 
 def _run_track(obj, videos, frames, out, method, filters, tiny, seed, progress, cache, validation_videos) -> dict:
-    data = require("orienttrack.data", "orienttrack track")
     o = data.get_object(obj)
     log = Progress(progress)
     size = track_size(tiny, seed)

@@ -40,7 +40,12 @@ import numpy as np
 
 from .. import metrics
 from .. import quaternion as quat
-from .components import require
+from .. import filters as flt
+from ..distributions.bingham import Bingham, IsotropicBingham
+from ..filters.gtsam_fixed_lag import FixedLagSmoother
+from ..filters.settings import ValidationSequence, fit_settings, tempered
+from ..grids import so3_grid
+from ..symmetry import symmetrize
 from .pipeline import Progress, fast_modes
 from .tracking_variants import is_symmetric, lag_frames
 
@@ -144,7 +149,6 @@ def rows_for(obj, names=None) -> list:
 
 
 def _likelihoods(record, power):
-    tempered = require("orienttrack.filters.settings:tempered", "the tracking rows")
     return [None if z is None else tempered(z, power) for z in record.measurements]
 
 
@@ -166,8 +170,6 @@ def run_row(row: Row, record: VideoRecord, *, settings, seed: int = 0, symmetry=
     -------
     list of T Distributions
     """
-    flt = require("orienttrack.filters", "the tracking rows")
-    iso = require("orienttrack.distributions.bingham:IsotropicBingham", "the tracking rows")
     zs = _likelihoods(record, params["power"])
     sigma = _axis_sigma(record.angular_speed)
     eps = settings.outlier_weight
@@ -182,23 +184,19 @@ def run_row(row: Row, record: VideoRecord, *, settings, seed: int = 0, symmetry=
                              bias_walk=math.radians(params.get("bias_walk", 0.0)))
             rates = record.gyro if row.motion == "gyro" else record.angular_velocities
         pf = flt.MotionParticleFilter(model, n_particles=settings.n_particles, outlier_weight=eps, rng=seed)
-        fit = require("orienttrack.distributions.bingham:Bingham", "the particle rows").fit
-        beliefs = [fit(b.quats, b.weights) for b in pf.run(zs, rates=rates)]
+        beliefs = [Bingham.fit(b.quats, b.weights) for b in pf.run(zs, rates=rates)]
         if is_symmetric(symmetry):
-            sym = require("orienttrack.symmetry:symmetrize", "reading a particle belief modulo the symmetry")
-            beliefs = [sym(b, symmetry) for b in beliefs]
+            beliefs = [symmetrize(b, symmetry) for b in beliefs]
         return beliefs
     if row.filter == "gtsam":
-        lag = require("orienttrack.filters.gtsam_fixed_lag:FixedLagSmoother", "the gtsam fixed-lag row")
-        return lag(params["noise"] * sigma, params["accel"] * sigma, initial_velocity_sigma=sigma,
+        return FixedLagSmoother(params["noise"] * sigma, params["accel"] * sigma, initial_velocity_sigma=sigma,
                    power=1.0).run(zs)
     if row.filter == "bingham":
         f = flt.BinghamFilter(outlier_weight=eps)
     else:
-        grids = require("orienttrack.grids", "the histogram filter")
-        f = flt.HistogramFilter(grid=grids.so3_grid(settings.histogram_level), outlier_weight=eps)
+        f = flt.HistogramFilter(grid=so3_grid(settings.histogram_level), outlier_weight=eps)
     if not row.causal:
-        noise = iso(quat.identity(), flt.motion.sigma_to_kappa(params["noise"] * sigma))
+        noise = IsotropicBingham(quat.identity(), flt.motion.sigma_to_kappa(params["noise"] * sigma))
         f.noise = noise
         return list(f.smooth(zs))
     if row.motion == "none":
@@ -231,8 +229,7 @@ def point_estimates(beliefs) -> np.ndarray:
 
 
 def _sequence(record: VideoRecord, symmetry):
-    vs = require("orienttrack.filters.settings:ValidationSequence", "the tracking rows")
-    return vs(record.measurements, record.truth, rates=record.gyro, symmetry=symmetry)
+    return ValidationSequence(record.measurements, record.truth, rates=record.gyro, symmetry=symmetry)
 
 
 def fit_rows(rows, validation, *, settings, seed: int = 0, symmetry=None, progress=None) -> dict:
@@ -243,7 +240,6 @@ def fit_rows(rows, validation, *, settings, seed: int = 0, symmetry=None, progre
     dict
         ``row name -> FittedSettings``.
     """
-    fit_settings = require("orienttrack.filters.settings:fit_settings", "the tracking rows")
     log = progress or Progress(False)
     records, seqs = {}, []
     for r in validation:
@@ -303,7 +299,6 @@ def evaluate_rows(rows, fitted: dict, videos, obj, *, settings, seed: int = 0, p
         ``name -> list of per-video metric dicts`` (``"per-frame"`` first), plus
         ``"_beliefs" -> {name: [beliefs of video 0, ...]}``.
     """
-    tempered = require("orienttrack.filters.settings:tempered", "the tracking rows")
     log = progress or Progress(False)
     symmetry = getattr(obj, "symmetry", None)
     out = {"per-frame": []}

@@ -14,7 +14,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .components import get_method, require
+from .. import data
+from ..filters.settings import tempered
+from .components import get_method
 from .pipeline import (
     BaseEstimatorSettings,
     Progress,
@@ -114,7 +116,6 @@ def temper(distribution, power: float):
     """
     if not 0.0 < float(power) <= 1.0:
         raise ValueError(f"power must be in (0, 1], got {power!r}")
-    tempered = require("orienttrack.filters.settings:tempered", "likelihood tempering")
     return tempered(distribution, power)
 
 
@@ -210,7 +211,6 @@ def prepare_estimator(obj_name: str, method_key: str, size, *, seed: int = 0, ca
         a comparison method (else ``None``) and a dict of training information.
     """
     log = progress or Progress(False)
-    data = require("orienttrack.data", "the tracking experiments")
     net, info = base_estimator(obj_name, size.base, cache=cache, progress=log)
     method = get_method(method_key)
     ds = data.make_dataset(obj_name, size.n_fit, seed=seed + 1, size=size.base.image_size, progress=False,
@@ -260,7 +260,6 @@ def render_video(obj_name: str, n_frames: int, size, net, estimator, method_key:
     -------
     (Video, list of Distributions)
     """
-    data = require("orienttrack.data", "the tracking experiments")
     offset = VALIDATION_SEED_OFFSET if validation else VIDEO_SEED_OFFSET
     video = data.make_video(obj_name, n_frames=int(n_frames), seed=seed + offset, size=size.base.image_size,
                             occlusion_events=1 if n_frames >= 20 else 0, settings=scene_settings(size.base.scene),

@@ -23,7 +23,10 @@ import numpy as np
 
 from .. import metrics
 from .. import quaternion as quat
-from .components import FILTERS, MissingComponentError, require
+from ..distributions.bingham import IsotropicBingham
+from ..grids import so3_grid
+from ..symmetry import symmetrize
+from .components import FILTERS, MissingComponentError
 from .pipeline import Progress, fast_modes
 from .tracking_settings import TrackingSettings, noise_concentration, temper
 
@@ -55,13 +58,11 @@ def make_filter(key: str, kappa: float, settings: TrackingSettings, seed: int = 
     if key not in specs:
         raise ValueError(f"unknown filter {key!r}; known: {', '.join(specs)}")
     cls = specs[key].load()
-    iso = require("orienttrack.distributions.bingham:IsotropicBingham", "the filters' process noise")
-    noise = iso(quat.identity(), kappa)
+    noise = IsotropicBingham(quat.identity(), kappa)
     if key == "bingham":
         return cls(noise=noise, outlier_weight=settings.outlier_weight)
     if key == "histogram":
-        grids = require("orienttrack.grids", "the histogram filter")
-        return cls(grid=grids.so3_grid(settings.histogram_level), noise=noise,
+        return cls(grid=so3_grid(settings.histogram_level), noise=noise,
                    outlier_weight=settings.outlier_weight)
     return cls(n_particles=settings.n_particles, noise=noise, outlier_weight=settings.outlier_weight, rng=seed)
 
@@ -207,8 +208,7 @@ def as_symmetric_estimate(beliefs, variant: Variant, symmetry) -> list:
     """
     if variant.filter != "particle" or not is_symmetric(symmetry):
         return beliefs
-    sym = require("orienttrack.symmetry:symmetrize", "reading a particle belief modulo the symmetry")
-    return [sym(b, symmetry) for b in beliefs]
+    return [symmetrize(b, symmetry) for b in beliefs]
 
 
 @dataclass(frozen=True)
