@@ -39,7 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import metrics
+from .. import data, grids, metrics
+from ..learn.resampling import resample_uniform_coverage
 from .components import FILTERS, PAPER_METHODS, get_method, require
 from .figures import filtering_figure, grouped_bar_figure, heatmap_figure
 from .pipeline import (BaseEstimatorSettings, Progress, base_estimator, estimator_inputs, evaluate_method,
@@ -245,7 +246,6 @@ class ObjectResult:
 
 def method_options(method, profile: Profile, device=None) -> dict:
     """Constructor arguments of one method under a profile (grids, widths, patience, device)."""
-    grids = require("orienttrack.grids", "orienttrack reproduce")
     opts = {}
     if method.neural:
         opts["patience"] = profile.patience
@@ -270,9 +270,6 @@ def run_object(name: str, group: str, profile: Profile, methods, *, seed: int = 
     (the paper's scheme); every histogram method works on ``so3_grid(profile.eval_grid_level)``.
     """
     log = progress or Progress(False)
-    data = require("orienttrack.data", "orienttrack reproduce")
-    grids = require("orienttrack.grids", "orienttrack reproduce")
-    resample = require("orienttrack.learn.resampling:resample_uniform_coverage", "orienttrack reproduce")
     obj = data.get_object(name)
     t0 = time.perf_counter()
     base = BaseEstimatorSettings(**{**profile.base.as_dict(), "seed": seed})
@@ -288,7 +285,7 @@ def run_object(name: str, group: str, profile: Profile, methods, *, seed: int = 
     test = estimator_inputs(net, test_ds.images, test_ds.quaternions, mc_dropout=profile.mc_dropout, seed=seed + 1)
     n_val = max(1, len(fit_rec) // 5)
     train, val = fit_rec[: len(fit_rec) - n_val], fit_rec[len(fit_rec) - n_val:]
-    train = resample(train, grids.so3_grid(profile.resample_grid_level), seed=seed)
+    train = resample_uniform_coverage(train, grids.so3_grid(profile.resample_grid_level), seed=seed)
     point_err = np.degrees(metrics.symmetric_angular_error(test.point, test.truth, obj))
     info = {**info, "test_point_error_median_deg": float(np.median(point_err)),
             "test_point_error_mean_deg": float(np.mean(point_err)),
@@ -370,7 +367,7 @@ def _filtering(results, group, key, multiples):
         if r.group != group or key not in r.methods:
             continue
         ev = r.methods[key].evaluation
-        obj = require("orienttrack.data:get_object", "confidence filtering")(r.name)
+        obj = data.get_object(r.name)
         ld.append(ev.point_log_density)
         ang.append(np.degrees(ev.point_error))
         d = (metrics.add_s if ev.symmetric else metrics.add)(r.test.point, r.test.truth, obj)
@@ -849,7 +846,6 @@ def _video_caveat(results, tracking_results) -> str:
 
 
 def _tracking_section(results, profile: Profile, seed: int, cache: bool, log: Progress) -> list:
-    data = require("orienttrack.data", "the tracking section")
     from .pipeline import predict_method
 
     out = []
@@ -920,7 +916,6 @@ def _run_reproduce(profile, out, objects, seed, progress, cache, n_seeds=None, d
     if n_seeds is not None:
         prof = Profile(**{**prof.__dict__, "seeds": tuple(range(n_seeds))})
     if objects:
-        data = require("orienttrack.data", "orienttrack reproduce")
         nonsym, sym_ = [], []
         for name in objects:
             o = data.get_object(name)
