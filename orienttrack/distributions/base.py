@@ -172,7 +172,7 @@ class Distribution(ABC):
         """The density raised to ``power`` and renormalised, ``p(q)^power / ∫ p^power``.
 
         Each kind documents how exact its tempering is (exact for Binghams and the uniform,
-        on the vertices for a grid histogram, by importance reweighting for particles,
+        on the vertices for a grid histogram, by scaling the cloud about its mean for particles,
         componentwise for mixtures).
 
         Parameters
