@@ -8,7 +8,12 @@ Run ``python benchmarks/bench_normalizer.py``. Prints markdown tables:
    pyrecest extrapolated from its per-call time);
 3. the MLE concentration fit for an isotropic target;
 4. sampling 10^5 draws at kappa = 0.1 and 1e3 (pyrecest's sampler is a Metropolis–Hastings
-   chain with uniform proposals; it is timed on fewer draws and reported per sample).
+   chain with uniform proposals; it is timed on fewer draws and reported per sample);
+5. the first use of each compiled kernel in a fresh process: compiling it (empty on-disk
+   cache) and loading it from the cache.
+
+Run with ``NUMBA_NUM_THREADS=1`` for the one-core figures (batches of 64 rows or more are
+otherwise spread over the cores).
 
 pyrecest caches its normaliser per ``Z``; the uncached function is timed here.
 ``--timer cpu`` measures process CPU time instead of wall-clock time (both libraries are
@@ -18,9 +23,13 @@ single-threaded here), which is steadier on a loaded machine.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 import warnings
 
@@ -29,13 +38,9 @@ os.environ.setdefault("PYRECEST_BACKEND", "numpy")
 import mpmath as mp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from orienttrack.distributions import normalizer as _normalizer  # noqa: E402
 from orienttrack.distributions.bingham_sampling import sample_bingham  # noqa: E402
-from orienttrack.distributions.normalizer import (  # noqa: E402
-    bingham_log_normalizer,
-    bingham_moments,
-    fit_bingham_concentrations,
-)
+from orienttrack.distributions.concentration_fit import fit_bingham_concentrations  # noqa: E402
+from orienttrack.distributions.normalizer import bingham_log_normalizer, bingham_moments  # noqa: E402
 
 try:
     from pyrecest.distributions import BinghamDistribution
@@ -95,6 +100,53 @@ def fmt_t(s):
     return f"{s:.2f} s"
 
 
+_FIRST_USE = """
+import json, time
+t0 = time.perf_counter()
+import numpy as np
+from orienttrack._kernels import bingham as K
+out = {"import (the package, numpy, scipy, numba; compiles nothing)": (time.perf_counter() - t0, time.process_time())}
+one = np.array([[0.0, -2.0, -10.0, -30.0]])
+batch = np.ascontiguousarray(np.tile(one, (100, 1)))
+s1 = np.array([[0.7, 0.2, 0.07, 0.03]])
+sb = np.ascontiguousarray(np.tile(s1, (100, 1)))
+calls = [
+    ("log F, moments, Hessian: one row", lambda: K.moment_hessian(one)),
+    ("log F, moments, Hessian: batch (threaded)", lambda: K.moment_hessian(batch)),
+    ("moment fit, one row", lambda: K.fit_rows(s1.copy(), -1e6, 1e-12, 100)),
+    ("moment fit, batch", lambda: K.fit_rows(sb.copy(), -1e6, 1e-12, 100)),
+    ("scatter fit (eigendecomposition and moment fit)", lambda: K.scatter_fit(np.diag(s1[0]), -1e6, 1e-12, 100)),
+    ("sampler (envelope and proposals)", lambda: K.sample_acg(np.array([0.0, 1.0, 2.0, 3.0]),
+        K.envelope_parameter(np.array([0.0, 1.0, 2.0, 3.0])), 10, np.random.default_rng(0), np.empty((10, 4)))),
+]
+for name, fn in calls:
+    t0, c0 = time.perf_counter(), time.process_time()
+    fn()
+    out[name] = (time.perf_counter() - t0, time.process_time() - c0)
+print(json.dumps(out))
+"""
+
+
+def first_use():
+    """First use of each kernel in fresh processes: with an empty cache, then from the cache."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": root}
+        runs = [json.loads(subprocess.run([sys.executable, "-c", _FIRST_USE], env=env, check=True,
+                                          capture_output=True, text=True).stdout) for _ in range(3)]
+    print("\n## First use of each kernel in a fresh process (wall clock / process CPU time)\n")
+    print("| step | compile (empty cache) | load from the on-disk cache (two processes) |")
+    print("|---|---|---|")
+
+    def cell(t):
+        return f"{fmt_t(t[0])} / {fmt_t(t[1])}"
+
+    for key in runs[0]:
+        print(f"| {key} | {cell(runs[0][key])} | {cell(runs[1][key])}, {cell(runs[2][key])} |")
+    total = [[sum(v[j] for k, v in r.items() if not k.startswith("import")) for j in (0, 1)] for r in runs]
+    print(f"| all kernels | {cell(total[0])} | {cell(total[1])}, {cell(total[2])} |")
+
+
 def accuracy_cases(rng):
     named = [
         (0, 0, 0, 0), (1, 1, 1, 1), (0, -1e-9, -2e-9, -1), (-3, -2, -1, 0), (5, 3, -2, -7),
@@ -110,7 +162,11 @@ def main():
     global CLOCK
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--timer", choices=("wall", "cpu"), default="wall")
+    parser.add_argument("--first-use", action="store_true", help="only the first-use table")
     args = parser.parse_args()
+    if args.first_use:
+        first_use()
+        return
     CLOCK = time.process_time if args.timer == "cpu" else time.perf_counter
     rng = np.random.default_rng(0)
     cases = accuracy_cases(rng)
@@ -145,11 +201,6 @@ def main():
     z1 = np.array([-30.0, -10.0, -2.0, 0.0])
     t_ours = median_time(lambda: bingham_log_normalizer(z1), 15, 200)
 
-    def cold():  # the first call in a bucket of Z builds its quadrature rule
-        _normalizer._one_rule.cache_clear()
-        bingham_log_normalizer(z1)
-
-    t_cold = median_time(cold, 15, 50)
     t_ours_m = median_time(lambda: bingham_moments(z1), 15, 200)
     Zbatch = np.concatenate([np.zeros((100_000, 1)), -(10.0 ** rng.uniform(-2, 5, size=(100_000, 3)))], axis=1)
     t_batch = median_time(lambda: bingham_log_normalizer(Zbatch), 5)
@@ -161,8 +212,6 @@ def main():
         zt = tuple(np.sort(z1))
         t_pr = median_time(lambda: _pr_F_dF(zt), 15, 5)
         print(f"| log F, one Z | {fmt_t(t_ours)} | {fmt_t(t_pr)} (F and dF together, uncached) | {t_pr / t_ours:.0f}x |")
-        print(f"| log F, one Z, its quadrature rule not cached (first call in a bucket of Z) | {fmt_t(t_cold)} | "
-              f"{fmt_t(t_pr)} | {t_pr / t_cold:.0f}x |")
         print(f"| log F and moments, one Z | {fmt_t(t_ours_m)} | {fmt_t(t_pr)} | {t_pr / t_ours_m:.0f}x |")
         # one call per Z over the accuracy spread (those pyrecest can evaluate), medians over Z
         spread = [z for z, v in zip(cases, pr) if np.isfinite(v)]
@@ -225,6 +274,7 @@ def main():
         else:
             print(f"| {kappa:g} | {fmt_t(t_s)} | {fmt_t(t_s / 1e5)} | n/a | |")
     print("\npyrecest's draws are a Metropolis–Hastings chain (correlated, approximate); ours are exact i.i.d.")
+    first_use()
 
 
 if __name__ == "__main__":

@@ -10,10 +10,9 @@ from .normalizer import (
     bingham_log_normalizer,
     bingham_moment_hessian,
     bingham_moments,
-    fit_bingham_concentrations,
-    fit_isotropic_concentration,
     isotropic_bingham_log_normalizer,
 )
+from .concentration_fit import fit_bingham_concentrations, fit_isotropic_concentration
 from .bingham_sampling import sample_bingham
 from .bingham import AmbiguousModeWarning, Bingham, IsotropicBingham
 from .mixture import Mixture

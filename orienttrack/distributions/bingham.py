@@ -6,19 +6,19 @@ import math
 import warnings
 
 import numpy as np
-from scipy.linalg.lapack import dsyevd
 
 from .. import quaternion as Q
+from .._kernels import bingham as _kernel
 from .._validation import as_finite_array, as_real_array, as_real_number, as_shape
 from .algebra import check_power, rule
 from .base import Distribution, as_rotation_or_identity, register
 from .bingham_sampling import sample_bingham
-from .normalizer import (
-    bingham_log_normalizer,
-    bingham_moments,
-    fit_descending_one,
+from .concentration_fit import (
+    MAX_CONCENTRATION,
     fit_isotropic_concentration,
+    isotropic_concentration_from_small_moment,
 )
+from .normalizer import MAX_SPREAD, bingham_log_normalizer, bingham_moments
 
 __all__ = ["AmbiguousModeWarning", "Bingham", "IsotropicBingham", "compose_scatter", "scatter_matrix"]
 
@@ -67,6 +67,8 @@ def scatter_matrix(q, weights=None) -> np.ndarray:
     q = Q.as_quaternion(q, "samples")
     if q.ndim != 2:
         raise ValueError(f"samples must have shape (n, 4), got {q.shape}")
+    if len(q) == 0:
+        raise ValueError("samples must hold at least one quaternion, got shape (0, 4)")
     if weights is None:
         w = np.full(len(q), 1.0 / len(q))
     else:
@@ -284,17 +286,10 @@ class Bingham(Distribution):
             Symmetric positive semi-definite with trace 1 (within 1e-6).
         """
         S = _check_scatter(scatter, psd=False)
-        evals, evecs = _eigh(S)
-        e0, e1, e2, e3 = evals.tolist()  # ascending
-        if e0 < -1e-8:
+        status, M, Z = _kernel.scatter_fit(S, -MAX_CONCENTRATION, 1e-12, 100)  # eigh and fit, compiled
+        if status != _kernel.OK:
             raise ValueError("scatter must be positive semi-definite")
-        e0, e1, e2 = (e if e > 0.0 else 0.0 for e in (e0, e1, e2))  # rounding below 0
-        total = e0 + e1 + e2 + e3
-        z3, z2, z1, z0 = fit_descending_one([e3 / total, e2 / total, e1 / total, e0 / total])
-        Z = np.array([z0, z1, z2, z3])
-        if z0 <= z1 <= z2 <= z3 == 0.0:  # ascending moments give ascending Z (the MLE is monotone)
-            return Bingham._from_sorted(evecs, Z)
-        return Bingham(evecs, Z)
+        return Bingham._from_sorted(M, Z)
 
     @classmethod
     def fit(cls, samples, weights=None) -> "Bingham":
@@ -359,16 +354,6 @@ class Bingham(Distribution):
         return f"Bingham(mode={np.round(Q.canonical(self._M[:, -1]), 4).tolist()}, Z={np.round(self._Z, 4).tolist()})"
 
 
-def _eigh(S: np.ndarray):
-    """Eigenvalues (ascending) and eigenvectors (columns) of a symmetric 4 x 4 matrix: LAPACK's
-    ``dsyevd`` called directly (``numpy.linalg.eigh`` spends most of its time on argument
-    handling at this size)."""
-    w, v, info = dsyevd(S, lower=1)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"eigenvalue decomposition did not converge (dsyevd info {info})")
-    return w, v
-
-
 def _check_scatter(scatter, psd: bool = True) -> np.ndarray:
     """Validated symmetric scatter (4, 4); ``psd=False`` leaves the eigenvalue check to the caller."""
     S = as_real_array(scatter, "scatter")
@@ -400,8 +385,9 @@ class IsotropicBingham(Bingham):
     mean : array_like of shape (4,), Rotation or None
         The mode (either sign; stored canonical); ``None`` is the identity.
     kappa : float
-        Concentration ``>= 0``; ``0`` is uniform. Near the mode the rotation-vector error is
-        approximately Gaussian with variance ``2 / kappa`` per axis (radians^2).
+        Concentration in ``[0, 1e300]`` (the range where the normaliser is exact); ``0`` is
+        uniform. Near the mode the rotation-vector error is approximately Gaussian with
+        variance ``2 / kappa`` per axis (radians^2).
 
     Notes
     -----
@@ -413,7 +399,7 @@ class IsotropicBingham(Bingham):
 
     def __init__(self, mean, kappa):
         mean = Q.canonical(as_rotation_or_identity(mean, "mean"))
-        kappa = as_real_number(kappa, "kappa", minimum=0.0)
+        kappa = as_real_number(kappa, "kappa", minimum=0.0, maximum=MAX_SPREAD)
         self._mean = mean
         self._kappa = kappa
         # columns of L(mean) are mean ⊗ e_i: an orthonormal frame whose first column is mean;
@@ -434,6 +420,11 @@ class IsotropicBingham(Bingham):
     def mean(self) -> np.ndarray:
         """The mean rotation (the mode), shape (4,), canonical sign."""
         return self._mean.copy()
+
+    def _small_moment(self) -> float:
+        """``E[(e·q)²]`` for any unit ``e`` orthogonal to the mean (relative to itself however
+        concentrated)."""
+        return float(self.moments()[0])
 
     def tangent_std(self) -> float:
         """Approximate per-axis standard deviation (radians) of the rotation-vector error, ``sqrt(2/kappa)``."""
@@ -510,15 +501,20 @@ class IsotropicBingham(Bingham):
 @rule("compose", Bingham, Bingham)
 def _compose_binghams(a: Bingham, b: Bingham, options) -> Bingham:
     """The exact scatter matrix of ``q_a ⊗ q_b`` refitted as a Bingham by maximum likelihood
-    (second-moment matching; the product of two Binghams is not a Bingham in general)."""
+    (second-moment matching; the product of two Binghams is not a Bingham in general), its
+    concentrations capped at
+    :data:`~orienttrack.distributions.concentration_fit.MAX_CONCENTRATION` (1e6)."""
     return Bingham.from_scatter(compose_scatter(a.scatter(), b.scatter()))
 
 
 @rule("compose", IsotropicBingham, IsotropicBingham)
 def _compose_isotropic(a: IsotropicBingham, b: IsotropicBingham, options) -> IsotropicBingham:
-    """Two isotropic Binghams compose to an isotropic one about ``mean_a ⊗ mean_b``."""
-    S = compose_scatter(a.scatter(), b.scatter())
-    return IsotropicBingham.from_scatter(S, mode=Q.multiply(a.mean(), b.mean()))
+    """Two isotropic Binghams compose to an isotropic one about ``mean_a ⊗ mean_b`` whose
+    moment orthogonal to the mean is exactly ``t = t_a + t_b - 4 t_a t_b``, fitted exactly for
+    concentrations up to ``MAX_SPREAD`` (1e300; no cap at ``MAX_CONCENTRATION``)."""
+    ta, tb = a._small_moment(), b._small_moment()
+    kappa = isotropic_concentration_from_small_moment(ta + tb - 4.0 * ta * tb, MAX_SPREAD)
+    return IsotropicBingham(Q.multiply(a.mean(), b.mean()), float(kappa))
 
 
 def _exponent_eigh(a: Bingham, b: Bingham):

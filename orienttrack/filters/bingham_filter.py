@@ -23,13 +23,11 @@ estimation involving 180 degree symmetry", 2014; as in libDirectional):
   point. Checked against the exact product: within 3% in the concentrations for
   likelihoods up to half the prior's concentration, about 9% at five times it.
 
-Speed
------
-Concentrated beliefs (every ``|z_i| >= 50``) use an asymptotic series for the normaliser and
-its moments (exact to about 1e-7, see ``_series_terms``), which costs microseconds per track
-instead of a quadrature; broader ones use the exact normaliser
-(:mod:`orienttrack.distributions.normalizer`). Isotropic noise about the identity keeps the
-axes, so its prediction needs no eigendecomposition.
+Normaliser, moments and fits are the exact ones of
+:mod:`orienttrack.distributions.normalizer` and
+:mod:`orienttrack.distributions.concentration_fit` (compiled row kernels, one call for all
+tracks). Isotropic noise about the identity keeps the axes, so its prediction needs no
+eigendecomposition.
 
 ``B`` independent tracks are filtered as one vectorised filter: the state is the arrays
 ``M`` of shape ``(B, 4, 4)`` and ``Z`` of shape ``(B, 4)`` (ascending, ``Z[:, -1] == 0``,
@@ -56,6 +54,8 @@ from .. import quaternion as Q
 from .._validation import as_positive_int, as_real_array, as_real_number
 from ..distributions.base import Distribution
 from ..distributions.bingham import Bingham
+from ..distributions.concentration_fit import fit_bingham_concentrations
+from ..distributions.normalizer import bingham_log_normalizer, bingham_moments
 from ..distributions.uniform import Uniform
 from .base import Filter, as_delta
 
@@ -71,184 +71,8 @@ _EXACT_WEIGHT = 1.0 - 1e-12
 _PROGRESSIVE_RATIO = 0.8
 # smallest scatter eigenvalue handed to the concentration fit (caps |Z| near 1e9)
 _MIN_MOMENT = 1e-10
-
-
-def _normalizer():
-    from ..distributions import normalizer
-
-    return normalizer
-
-
-# ---------------------------------------------------------------------------------------
-# Concentrated Binghams: an asymptotic series that is exact to ~1e-7 and costs microseconds.
-#
-# With Z = (-l1, -l2, -l3, 0) (l_i >= _ASYMPTOTIC_FROM) the mass sits near the mode; with
-# y the three minor coordinates and the two hemispheres, F = 2 ∫ exp(-Σ l_i y_i²) / sqrt(1-|y|²) dy.
-# Expanding (1 - r²)^(-1/2) = Σ_n binom(2n, n) (r²/4)^n and integrating against the Gaussian
-# y_i ~ N(0, 1/(2 l_i)) (exponentially small error) gives
-#     F = 2 pi^(3/2) (l1 l2 l3)^(-1/2) · Σ_n binom(2n, n) E[r^(2n)] / 4^n,
-# with the raw moments of r² = Σ σ_i² χ²_1 from its cumulants k_n = 2^(n-1) (n-1)! Σ σ_i^(2n).
-# Five terms: |error| below 1e-7 (relative, in the moments) for l_i >= 50, checked against the
-# exact normaliser in the tests.
-_ASYMPTOTIC_FROM = 50.0
-_LOG_GAUSS = _LOG2 + 1.5 * math.log(math.pi)
-
-
-def _series_terms(t1, t2, t3, moments: bool, log):
-    """The series for per-axis variances ``t_i = 1 / (2 l_i)``: plain arithmetic, so it runs
-    on numpy arrays (a batch) and on Python floats (one track, without array overhead)."""
-    a1, a2, a3 = t1 * t1, t2 * t2, t3 * t3
-    b1, b2, b3 = a1 * t1, a2 * t2, a3 * t3
-    c1, c2, c3 = a1 * a1, a2 * a2, a3 * a3
-    k1 = t1 + t2 + t3
-    k2 = 2.0 * (a1 + a2 + a3)
-    k3 = 8.0 * (b1 + b2 + b3)
-    k4 = 48.0 * (c1 + c2 + c3)
-    k5 = 384.0 * (c1 * t1 + c2 * t2 + c3 * t3)
-    k1s = k1 * k1
-    m2 = k2 + k1s
-    m3 = k3 + 3.0 * k2 * k1 + k1s * k1
-    m4 = k4 + 4.0 * k3 * k1 + 3.0 * k2 * k2 + 6.0 * k2 * k1s + k1s * k1s
-    m5 = (k5 + 5.0 * k4 * k1 + 10.0 * k3 * k2 + 10.0 * k3 * k1s + 15.0 * k2 * k2 * k1
-          + 10.0 * k2 * k1s * k1 + k1s * k1s * k1)
-    S = 1.0 + 0.5 * k1 + 0.375 * m2 + 0.3125 * m3 + 0.2734375 * m4 + 0.24609375 * m5
-    if not moments:
-        return log(S), None
-    # dS/dk_n, then dk_n/dt_i = b_n n t_i^(n-1) with b = (1, 2, 8, 48, 384)
-    d1 = (0.5 + 0.75 * k1 + 0.3125 * (3.0 * k2 + 3.0 * k1s)
-          + 0.2734375 * (4.0 * k3 + 12.0 * k2 * k1 + 4.0 * k1s * k1)
-          + 0.24609375 * (5.0 * k4 + 20.0 * k3 * k1 + 15.0 * k2 * k2 + 30.0 * k2 * k1s + 5.0 * k1s * k1s))
-    d2 = (0.375 + 0.9375 * k1 + 0.2734375 * (6.0 * k2 + 6.0 * k1s)
-          + 0.24609375 * (10.0 * k3 + 30.0 * k2 * k1 + 10.0 * k1s * k1))
-    d3 = 0.3125 + 0.2734375 * 4.0 * k1 + 0.24609375 * (10.0 * k2 + 10.0 * k1s)
-    d4 = 0.2734375 + 0.24609375 * 5.0 * k1
-    d5 = 0.24609375
-    out = []
-    for t, a, b, c in ((t1, a1, b1, c1), (t2, a2, b2, c2), (t3, a3, b3, c3)):
-        dS = d1 + 4.0 * d2 * t + 24.0 * d3 * a + 192.0 * d4 * b + 1920.0 * d5 * c
-        # E[y_i²] = -d log F / d l_i = t_i - (dS/dt_i)(dt_i/dl_i)/S with dt/dl = -2 t²
-        out.append(t + 2.0 * a * dS / S)
-    return log(S), out
-
-
-def _series(lam, moments: bool):
-    """``log S`` (...) and, if asked, ``E[y_i²]`` (..., 3) of the series above."""
-    if lam.shape[0] == 1 and lam.ndim == 2:  # one track: Python floats are ~20x faster
-        l1, l2, l3 = (float(v) for v in lam[0])
-        logS, m = _series_terms(0.5 / l1, 0.5 / l2, 0.5 / l3, moments, math.log)
-        return np.array([logS]), (None if m is None else np.array([m]))
-    t = 0.5 / lam
-    logS, m = _series_terms(t[..., 0], t[..., 1], t[..., 2], moments, np.log)
-    return logS, (None if m is None else np.stack(m, axis=-1))
-
-
-def _asymptotic_log_normalizer(lam):
-    """``log F(-l1, -l2, -l3, 0)`` for concentrated ``lam`` (..., 3)."""
-    return _LOG_GAUSS - 0.5 * np.log(lam).sum(-1) + _series(lam, False)[0]
-
-
-def _asymptotic_moments(lam):
-    """``E[y_i²]`` (..., 3) along the three minor axes for concentrated ``lam`` (..., 3)."""
-    return _series(lam, True)[1]
-
-
-def _log_normalizer(Z):
-    """``log F(Z)`` (...) for any real ``Z`` (..., 4) sorted ascending (shifted internally)."""
-    Z = np.asarray(Z, dtype=float)
-    top = Z[..., -1]
-    Z = Z - top[..., None]
-    lam = -Z[..., :3]
-    fast = np.all(lam >= _ASYMPTOTIC_FROM, axis=-1)
-    out = np.empty(Z.shape[:-1])
-    if np.any(fast):
-        out[fast] = _asymptotic_log_normalizer(lam[fast])
-    slow = ~fast
-    if np.any(slow):
-        out[slow] = _rows(_normalizer().bingham_log_normalizer, Z[slow])
-    return out + top
-
-
-def _moments(Z):
-    """``E[(M_iᵀ q)^2]`` (..., 4) for concentrations ``Z`` (..., 4) sorted ascending."""
-    Z = np.asarray(Z, dtype=float)
-    if Z.shape == (1, 4):  # one track: the same arithmetic on floats
-        return np.array([_moments_one(Z[0].tolist())])
-    Z = Z - Z[..., -1:]
-    lam = -Z[..., :3]
-    fast = np.all(lam >= _ASYMPTOTIC_FROM, axis=-1)
-    out = np.empty(Z.shape)
-    if np.any(fast):
-        m = _asymptotic_moments(lam[fast])
-        out[fast, :3] = m
-        out[fast, 3] = 1.0 - m.sum(-1)
-    slow = ~fast
-    if np.any(slow):
-        out[slow] = _rows(lambda z: _normalizer().bingham_moments(z)[1], Z[slow])
-    return out
-
-
-def _moments_one(z: list) -> list:
-    """:func:`_moments` of one ascending row ``z`` (four floats)."""
-    top = z[3]
-    l1, l2, l3 = top - z[0], top - z[1], top - z[2]
-    if l1 >= _ASYMPTOTIC_FROM and l2 >= _ASYMPTOTIC_FROM and l3 >= _ASYMPTOTIC_FROM:
-        m = _series_terms(0.5 / l1, 0.5 / l2, 0.5 / l3, True, math.log)[1]
-        return [m[0], m[1], m[2], 1.0 - (m[0] + m[1] + m[2])]
-    return _normalizer().bingham_moments(np.array([z[0] - top, z[1] - top, z[2] - top, 0.0]))[1].tolist()
-
-
-def _fit_concentrations_one(s: list) -> list:
-    """:func:`_fit_concentrations` of one ascending row ``s`` (four floats)."""
-    t = s[:3]
-    lam = [0.5 / (v if v > 1e-300 else 1e-300) for v in t]
-    if min(lam) >= 0.8 * _ASYMPTOTIC_FROM:
-        for _ in range(4):
-            m = _series_terms(0.5 / lam[0], 0.5 / lam[1], 0.5 / lam[2], True, math.log)[1]
-            lam = [lam[0] * m[0] / t[0], lam[1] * m[1] / t[1], lam[2] * m[2] / t[2]]
-        if min(lam) >= _ASYMPTOTIC_FROM:
-            m = _series_terms(0.5 / lam[0], 0.5 / lam[1], 0.5 / lam[2], True, math.log)[1]
-            if max(abs(m[0] / t[0] - 1.0), abs(m[1] / t[1] - 1.0), abs(m[2] / t[2] - 1.0)) < 1e-9:
-                return [-lam[0], -lam[1], -lam[2], 0.0]
-    return _normalizer().fit_bingham_concentrations(np.array(s)).tolist()
-
-
-def _fit_concentrations(s):
-    """Maximum-likelihood ``Z`` (..., 4), ascending, ``Z[..., -1] = 0``, for ascending moments ``s``.
-
-    Concentrated cases solve the asymptotic moment equations by the multiplicative
-    fixed point ``l <- l · m(l) / s`` (from ``l = 1/(2 s)``; contraction ``O(1/l)``); the
-    rest, and any case that does not converge to 1e-9, use the exact Newton fit.
-    """
-    s = np.asarray(s, dtype=float)
-    if s.shape == (1, 4):  # one track: the same iteration on floats
-        return np.array([_fit_concentrations_one(s[0].tolist())])
-    Z = np.empty(s.shape)
-    lam0 = 0.5 / np.maximum(s[..., :3], 1e-300)
-    fast = np.all(lam0 >= 0.8 * _ASYMPTOTIC_FROM, axis=-1)
-    if np.any(fast):
-        target = s[fast, :3]
-        lam = lam0[fast]
-        for _ in range(4):
-            lam = lam * _asymptotic_moments(lam) / target
-        with np.errstate(invalid="ignore"):
-            resid = np.max(np.abs(_asymptotic_moments(np.maximum(lam, 1.0)) / target - 1.0), axis=-1)
-        ok = (resid < 1e-9) & np.all(lam >= _ASYMPTOTIC_FROM, axis=-1)
-        idx = np.flatnonzero(fast)
-        Z[idx[ok], :3] = -lam[ok]
-        Z[idx[ok], 3] = 0.0
-        fast[idx[~ok]] = False
-    slow = ~fast
-    if np.any(slow):
-        Z[slow] = _rows(_normalizer().fit_bingham_concentrations, s[slow])
-    return Z
-
-
-def _rows(fn, X: np.ndarray) -> np.ndarray:
-    """``fn`` over the rows ``X`` (k, 4): a single row through the normaliser's one-row path
-    (scalar control flow, tens of microseconds instead of a batch pass)."""
-    if X.shape[0] == 1:
-        return np.asarray(fn(np.ascontiguousarray(X[0])))[None]
-    return fn(X)
+# relative tolerance of the refit moments: far below the moment matching's own approximation
+_FIT_TOL = 1e-9
 
 
 def _fit(S):
@@ -260,7 +84,7 @@ def _fit(S):
     evals, evecs = np.linalg.eigh(S)
     evals = np.clip(evals, _MIN_MOMENT, None)
     evals = evals / evals.sum(axis=-1, keepdims=True)
-    return _sorted(evecs, _fit_concentrations(evals))
+    return _sorted(evecs, fit_bingham_concentrations(evals, tol=_FIT_TOL))
 
 
 def _sorted(M, Z):
@@ -273,7 +97,7 @@ def _sorted(M, Z):
 
 def _scatter(M, Z):
     """Scatter matrices ``M diag(E[(M_iᵀq)^2]) Mᵀ`` (..., 4, 4)."""
-    m = _moments(Z)
+    m = bingham_moments(Z)[1]
     return np.einsum("...ik,...k,...jk->...ij", M, m, M)
 
 
@@ -304,7 +128,7 @@ def _isotropic_noise_moment(noise):
         return None
     if abs(abs(M[0, -1]) - 1.0) > 1e-12:
         return None
-    return float(_moments(Z)[-1])
+    return float(bingham_moments(Z)[1][-1])
 
 
 def _noise_scatter(noise) -> np.ndarray:
@@ -339,7 +163,7 @@ def sigma_points(M, Z, spread: float = 0.4):
         Positive, summing to 1.
     """
     M = np.asarray(M, dtype=float)
-    s = _moments(Z)[..., :3]
+    s = bingham_moments(Z)[1][..., :3]
     lam = np.minimum(spread, 1.0 - 3.0 * s.max(axis=-1))
     lam = np.clip(lam, 0.0, None)
     sin2 = np.clip(3.0 * s / (1.0 - lam)[..., None], 0.0, 1.0)
@@ -533,8 +357,8 @@ class BinghamFilter(Filter):
             # are kept and only the moments move.
             a = iso
             b = (1.0 - a) / 3.0
-            s = (a - b) * _moments(self._Z) + b
-            self._Z = _fit_concentrations(s)
+            s = (a - b) * bingham_moments(self._Z)[1] + b
+            self._Z = fit_bingham_concentrations(s, tol=_FIT_TOL)
             return
         op = self._operator(noise, frame)
         S = _scatter(self._M, self._Z).reshape(-1, 16) @ op
@@ -651,8 +475,8 @@ class BinghamFilter(Filter):
             return
         # evidence of each component: 2 F(A_prior + A_k) / (F_prior F_k), w.r.t. the pi^2 measure
         Zk = np.linalg.eigvalsh(A_like)
-        logF_prior = _log_normalizer(self._Z)
-        log_ev = _LOG2 + _log_normalizer(Zp) - logF_prior[:, None] - _log_normalizer(Zk)
+        logF_prior = bingham_log_normalizer(self._Z)
+        log_ev = _LOG2 + bingham_log_normalizer(Zp) - logF_prior[:, None] - bingham_log_normalizer(Zk)
         logw = np.broadcast_to(logw_like, (B, K)) + log_ev
         Zp = Zp - Zp[..., -1:]
         S = _scatter(Mp, Zp)  # (B, K, 4, 4)

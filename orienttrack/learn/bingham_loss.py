@@ -19,8 +19,8 @@ import math
 import numpy as np
 import torch
 
+from .._kernels.bingham import asymptotic_coefficients
 from ..distributions.normalizer import (
-    asymptotic_coefficients,
     bingham_log_normalizer,
     bingham_moment_hessian,
     bingham_moments,

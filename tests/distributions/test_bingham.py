@@ -247,3 +247,33 @@ def test_isotropic_bad_input():
         IsotropicBingham(Q.identity(), "big")
     with pytest.raises(ValueError, match="trace"):
         Bingham.from_scatter(np.eye(4))
+
+
+def test_huge_concentration_density_is_exact():
+    # exp(kappa ((mu·q)² - 1)) with kappa = 1e300: log density 2/F at the mode, where
+    # F = 2 pi² e^{-x}(I0 - I1)(x), x = kappa/2, has the exact asymptotic form below
+    kappa = 1e300
+    d = IsotropicBingham(Q.identity(), kappa)
+    x = kappa / 2
+    log_F = math.log(2 * math.pi**2) - 0.5 * math.log(2 * math.pi * x) + math.log(0.5 / x)
+    assert float(d.log_prob(Q.identity())) == pytest.approx(math.log(2.0) - log_F, rel=1e-14)
+    assert float(d.log_prob(np.array([0.6, 0.8, 0.0, 0.0]))) == pytest.approx(-0.64 * kappa, rel=1e-14)
+    with pytest.raises(ValueError, match=r"kappa.*1e\+300"):
+        IsotropicBingham(Q.identity(), 2e300)
+
+
+@pytest.mark.parametrize("kappa", [1e6, 1e8, 1e12, 1e200])
+def test_compose_of_very_concentrated_isotropic_binghams(kappa):
+    # the small moments compose exactly: t = 1/(2 kappa - 1) of each (Gaussian limit) gives
+    # t_c = 2t - 4t², i.e. kappa_c = (1/t_c + 1)/2 = kappa/2 + 3/4 up to O(1/kappa)
+    a = IsotropicBingham(Q.identity(), kappa)
+    c = a.compose(a)
+    assert isinstance(c, IsotropicBingham)
+    assert c.kappa == pytest.approx(kappa / 2 + 0.75, rel=1e-9)
+
+
+def test_fit_of_no_samples_raises():
+    with pytest.raises(ValueError, match="at least one"):
+        Bingham.fit(np.zeros((0, 4)))
+    with pytest.raises(ValueError, match="at least one"):
+        IsotropicBingham.fit(np.zeros((0, 4)))

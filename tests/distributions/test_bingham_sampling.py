@@ -13,11 +13,8 @@ from scipy import integrate, stats
 from scipy.special import betainc, betaln, gammainc, gammaln, i0e
 from scipy.spatial.transform import Rotation
 
+from orienttrack._kernels.bingham import envelope_parameter, sample_acg
 from orienttrack.distributions.bingham_sampling import (
-    _iso_envelope,
-    _iso_round,
-    _isotropic_split,
-    _kgm,
     kgm_acceptance_rate,
     kgm_envelope_parameter,
     sample_bingham,
@@ -98,73 +95,25 @@ def test_isotropic_projection_ks(kappa):
     assert res.pvalue > 1e-3  # false alarm 0.1%
 
 
-@pytest.mark.parametrize("method", ["acg", "isotropic"])
+def _proposals(Z, n, seed):
+    """``n`` principal-frame draws of the kernel and its number of proposals."""
+    lam = np.max(Z) - np.asarray(Z, dtype=float)
+    x = np.empty((n, 4))
+    return x, sample_acg(lam, envelope_parameter(lam), n, np.random.default_rng(seed), x)
+
+
 @pytest.mark.parametrize("kappa", [0.5, 5.0, 100.0, 1e4])
-def test_isotropic_projection_ks_each_method(method, kappa):
-    # both samplers on the isotropic case: (mode.q)^2 against the exact CDF, and the
-    # direction of the remaining coordinates uniform on S^2 (z-component uniform on [-1, 1],
-    # Archimedes) in each half of r, so it is also independent of r
-    q, _, _ = _kgm(np.eye(4), np.array([kappa, 0.0, 0.0, 0.0]), 20000, np.random.default_rng(17), method)
+def test_isotropic_projection_ks(kappa):
+    # (mode.q)^2 against the exact CDF, and the direction of the remaining coordinates uniform
+    # on S^2 (z-component uniform on [-1, 1], Archimedes) in each half of r, so it is also
+    # independent of r
+    q, _ = _proposals(np.array([kappa, 0.0, 0.0, 0.0]), 20000, 17)
     t = q[:, 0] ** 2
     assert stats.kstest(t, lambda x: _iso_cdf(x, kappa)).pvalue > 1e-3  # false alarm 0.1%
     rest = q[:, 1:] / np.linalg.norm(q[:, 1:], axis=1, keepdims=True)
     small = t > np.median(t)
     for part in (rest[small, 2], rest[~small, 2]):
         assert stats.kstest(part, stats.uniform(-1, 2).cdf).pvalue > 1e-3  # false alarm 0.1% each
-
-
-def _iso_draws(kappa, n, r_cut, seed):
-    """Isotropic-case draws with the envelope split forced to ``r_cut`` (principal frame)."""
-    Z = np.array([0.0, -kappa, -kappa, -kappa])
-    env = _iso_envelope(Z, _isotropic_split(Z), r_cut=r_cut)
-    rng = np.random.default_rng(seed)
-    pieces, accepted, proposed = [], 0, 0
-    while sum(p.shape[1] for p in pieces) < n:
-        x, acc, prop = _iso_round(env, n - sum(p.shape[1] for p in pieces), rng)
-        pieces.append(x)
-        accepted, proposed = accepted + acc, proposed + prop
-    return np.concatenate(pieces, axis=1).T, env, accepted, proposed
-
-
-@pytest.mark.parametrize("kappa, r_cut", [(10.0, 0.15), (10.0, 0.4), (2.0, 0.5), (300.0, 0.015)])
-def test_isotropic_envelope_pieces_exact_for_any_split(kappa, r_cut):
-    # a split that sends many draws through the tail piece: still the exact law, and the
-    # acceptance rate the envelope predicts (which checks the two pieces' weights)
-    n = 20000
-    q, env, accepted, proposed = _iso_draws(kappa, n, r_cut, seed=3)
-    assert env.p_tail > 1e-3
-    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-14)
-    assert stats.kstest(q[:, 0] ** 2, lambda x: _iso_cdf(x, kappa)).pvalue > 1e-3  # 0.1%
-    r = 1.0 - q[:, 0] ** 2
-    tail = r > r_cut
-    assert tail.sum() > 200
-    z = q[tail, 3] / np.sqrt(r[tail])
-    assert stats.kstest(z, stats.uniform(-1, 2).cdf).pvalue > 1e-3  # tail directions, 0.1%
-    se = math.sqrt(env.rate * (1 - env.rate) / proposed)
-    assert abs(accepted / proposed - env.rate) < N_SIGMA * se
-
-
-@pytest.mark.parametrize("kappa", [5.0, 30.0, 1e3, 1e5])
-def test_isotropic_acceptance_rate_and_choice(kappa):
-    Z = np.array([0.0, -kappa, -kappa, -kappa])
-    env = _iso_envelope(Z, _isotropic_split(Z))
-    # the rate from the normaliser against a direct quadrature of h(r) = r^1/2 (1-r)^-1/2 e^{-kappa r}
-    # (r = sin^2 theta: h dr = 2 sin^2 theta e^{-kappa sin^2 theta} dtheta)
-    H = integrate.quad(lambda th: 2 * math.sin(th) ** 2 * math.exp(-kappa * math.sin(th) ** 2),
-                       0, math.pi / 2, epsabs=0, epsrel=1e-12, limit=400, points=[min(1.0, 3 / math.sqrt(kappa))])[0]
-    p_gamma = 1.0 - env.p_tail
-    rate = p_gamma * kappa**1.5 * math.sqrt(1 - env.r_cut) / math.gamma(1.5) * H
-    assert env.rate == pytest.approx(rate, rel=1e-9)
-    assert env.rate > {5.0: 0.55, 30.0: 0.8, 1e3: 0.99, 1e5: 0.999}[kappa]
-    # the sampler takes the isotropic path: its empirical rate is this one, not the ACG's
-    _, accepted, proposed = _kgm(np.eye(4), Z, 20000, np.random.default_rng(5))
-    se = math.sqrt(env.rate * (1 - env.rate) / proposed)
-    assert abs(accepted / proposed - env.rate) < N_SIGMA * se
-
-
-def test_isotropic_method_needs_isotropic_concentrations():
-    with pytest.raises(ValueError, match="three equal"):
-        _kgm(np.eye(4), np.array([0.0, -1.0, -2.0, -2.0]), 10, np.random.default_rng(0), "isotropic")
 
 
 def test_iso_cdf_reference_is_a_cdf():
@@ -215,9 +164,9 @@ def test_acceptance_rate_anisotropic_and_empirical(Z):
     Z = np.array(Z)
     rate = kgm_acceptance_rate(Z)
     assert 0.4 < rate <= 1.0
-    _, accepted, proposed = _kgm(np.eye(4), Z, 20000, np.random.default_rng(5), "acg")
+    _, proposed = _proposals(Z, 20000, 5)
     se = math.sqrt(rate * (1 - rate) / proposed)
-    assert abs(accepted / proposed - rate) < N_SIGMA * se
+    assert abs(20000 / proposed - rate) < N_SIGMA * se
 
 
 def test_envelope_parameter():

@@ -1,4 +1,4 @@
-"""Tests of the exact Bingham normaliser, its derivatives and the concentration fits."""
+"""Tests of the exact Bingham normaliser and its derivatives (public facade)."""
 
 import math
 
@@ -9,12 +9,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from orienttrack.distributions.normalizer import (
-    MAX_CONCENTRATION,
+    MAX_SPREAD,
     bingham_log_normalizer,
     bingham_moment_hessian,
     bingham_moments,
-    fit_bingham_concentrations,
-    fit_isotropic_concentration,
     isotropic_bingham_log_normalizer,
     isotropic_bingham_moment,
 )
@@ -135,7 +133,7 @@ def test_isotropic_moment_matches_general():
     _, mg, H = bingham_moment_hessian(Z)
     np.testing.assert_allclose(m, mg[:, 0], rtol=1e-12)
     np.testing.assert_allclose(var, H[:, 0, 0], rtol=1e-6, atol=1e-18)
-    assert m[1] == 0.25 and var[1] == pytest.approx(1 / 16, rel=1e-12)
+    assert m[1] == pytest.approx(0.25, rel=1e-14) and var[1] == pytest.approx(1 / 16, rel=1e-12)
 
 
 def test_batch_shapes_and_no_overflow():
@@ -148,38 +146,15 @@ def test_batch_shapes_and_no_overflow():
     assert np.all(np.isfinite(m)) and np.all(np.isfinite(H))
     extreme = np.array([[1e6, -1e6, 0, 5e5], [-1e6, -1e6, -1e6, -1e6], [0, 0, 0, -1e7]])
     assert np.all(np.isfinite(bingham_log_normalizer(extreme)))
-    # batched equals one-by-one (the single-Z path uses cached rules of its own: agreement
-    # to the quadrature's accuracy), also across the internal chunk size
-    big = rng.normal(scale=50, size=(5000, 4))
-    np.testing.assert_allclose(bingham_log_normalizer(big)[[0, 4999, 2048, 2049]],
-                               [bingham_log_normalizer(big[i]) for i in (0, 4999, 2048, 2049)],
-                               rtol=1e-14, atol=0)
+    # batched equals one-by-one, bit for bit (the same row kernel), serial and threaded drivers
+    big = rng.normal(scale=50, size=(500, 4))
+    for f in (bingham_log_normalizer, lambda z: bingham_moments(z)[1], lambda z: bingham_moment_hessian(z)[2]):
+        batch = f(big)
+        np.testing.assert_array_equal(np.stack([f(big[i]) for i in (0, 63, 64, 499)]), batch[[0, 63, 64, 499]])
+        np.testing.assert_array_equal(f(big[:10]), batch[:10])
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_single_z_path_matches_batch(seed):
-    # one Z of shape (4,) takes a dedicated small-array path with cached quadrature rules
-    # (truncation and map scale rounded to buckets, fewer nodes for a small spread); it must
-    # agree with the batch to the accuracy of either (both ~1e-13 in log F against a
-    # 160-node rule, 2e-12 relative in the smallest moments)
-    rng = np.random.default_rng(seed)
-    Z = -(10.0 ** rng.uniform(-3, 5, size=(200, 4)))
-    Z[::5, 1] = Z[::5, 2]  # exact ties
-    Z[::7] = rng.normal(scale=30, size=(Z[::7].shape[0], 4))  # positive entries too
-    L, m, H = bingham_moment_hessian(Z)
-    Lm, mm = bingham_moments(Z)
-    for i in range(Z.shape[0]):
-        Li, mi, Hi = bingham_moment_hessian(Z[i])
-        assert Li.shape == () and mi.shape == (4,) and Hi.shape == (4, 4)
-        np.testing.assert_allclose(Li, L[i], rtol=1e-14, atol=2e-13)
-        np.testing.assert_allclose(bingham_log_normalizer(Z[i]), L[i], rtol=1e-14, atol=2e-13)
-        np.testing.assert_allclose(mi, m[i], rtol=5e-12, atol=1e-300)
-        np.testing.assert_allclose(bingham_moments(Z[i])[1], mm[i], rtol=5e-12, atol=1e-300)
-        np.testing.assert_allclose(Hi, H[i], rtol=1e-10, atol=5e-14 * np.abs(H[i]).max())
-        np.testing.assert_array_equal(Hi, Hi.T)
-
-
-def test_single_z_path_rejects_bad_input():
+def test_single_z_rejects_bad_input():
     with pytest.raises(ValueError, match="finite"):
         bingham_log_normalizer(np.array([0.0, -1.0, np.nan, -2.0]))
     with pytest.raises(ValueError, match="finite"):
@@ -288,165 +263,6 @@ def test_concentrated_moments_gaussian_limit():
     np.testing.assert_allclose(m[1:], [1 / (2 * k), 1 / (4 * k), 1 / (8 * k)], rtol=2e-4)
 
 
-# -------------------------------------------------------------------------------- fits
-@settings(max_examples=25, deadline=None)
-@given(st.lists(st.floats(-5e4, 0.0, allow_nan=False), min_size=3, max_size=3), st.permutations(range(4)))
-def test_fit_round_trip(z, perm):
-    Z = np.array([0.0] + z)[list(perm)]
-    _, s = bingham_moments(Z)
-    Zf = fit_bingham_concentrations(s)
-    assert Zf.max() == 0.0
-    np.testing.assert_allclose(Zf, Z, rtol=1e-7, atol=1e-7)
-
-
-def test_fit_batched_and_special_cases():
-    s = np.array([
-        [0.25, 0.25, 0.25, 0.25],
-        [0.4, 0.2, 0.2, 0.2],
-        [0.1, 0.1, 0.1, 0.7],
-        [0.5, 0.5, 0.0, 0.0],
-        [0.1, 0.2, 0.3, 0.4],
-    ])
-    Z = fit_bingham_concentrations(s)
-    assert Z.shape == (5, 4)
-    np.testing.assert_array_equal(Z[0], 0.0)
-    assert Z[1, 1] == Z[1, 2] == Z[1, 3] < 0 and Z[1, 0] == 0
-    assert Z[2, 0] == Z[2, 1] == Z[2, 2] < 0 and Z[2, 3] == 0
-    np.testing.assert_array_equal(Z[3], [0, 0, -MAX_CONCENTRATION, -MAX_CONCENTRATION])
-    np.testing.assert_allclose(bingham_moments(Z[[1, 2, 4]])[1], s[[1, 2, 4]], atol=1e-13)
-    # isotropic pattern: the fitted Z reproduces the target (pyrecest's fsolve misses this)
-    Zi = fit_bingham_concentrations(np.array([0.7, 0.1, 0.1, 0.1]))
-    assert float(np.ptp(Zi[1:])) == 0.0
-    kappa = fit_isotropic_concentration(0.7)
-    assert -Zi[1] == pytest.approx(kappa, rel=1e-10)
-
-
-@pytest.mark.parametrize("seed", [0, 1])
-def test_fit_single_row_matches_batch(seed):
-    # one row of moments takes a scalar-control-flow Newton path; it must solve the same
-    # equations as the batch (moments reproduced relative to each target) and agree with it
-    rng = np.random.default_rng(seed)
-    Z = np.zeros((120, 4))
-    Z[:, 1:] = -(10.0 ** rng.uniform(-2, 5, size=(120, 3)))
-    Z[::4, 2] = Z[::4, 3]  # two equal
-    Z[1::4, 1:] = Z[1::4, 1:2]  # isotropic
-    Z = rng.permuted(Z, axis=1)
-    _, S = bingham_moments(Z)
-    batch = fit_bingham_concentrations(S)
-    for i in range(Z.shape[0]):
-        zi = fit_bingham_concentrations(S[i])
-        assert zi.shape == (4,) and zi.max() == 0.0
-        _, mi = bingham_moments(zi)
-        np.testing.assert_allclose(mi, S[i], rtol=1e-9, atol=1e-15)
-        np.testing.assert_allclose(zi, batch[i], rtol=1e-8, atol=1e-8)
-        np.testing.assert_allclose(zi, Z[i] - Z[i].max(), rtol=1e-7, atol=1e-7)
-    # exact ties give exactly equal concentrations; a zero moment hits the bound
-    assert float(np.ptp(fit_bingham_concentrations(np.array([0.1, 0.7, 0.1, 0.1]))[[0, 2, 3]])) == 0.0
-    np.testing.assert_array_equal(fit_bingham_concentrations(np.array([0.0, 0.5, 0.5, 0.0])),
-                                  [-MAX_CONCENTRATION, 0, 0, -MAX_CONCENTRATION])
-    np.testing.assert_array_equal(fit_bingham_concentrations(np.full(4, 0.25)), 0.0)
-
-
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(0.0, 4.0), min_size=3, max_size=3), st.permutations(range(4)))
-def test_fit_one_row_reaches_the_tolerance(log_lams, perm):
-    # the one-row Newton iteration may end on a predicted residual (quadratic convergence);
-    # the moments it reaches must still be within the fit's tolerance (1e-12 relative, plus
-    # the quadrature's own accuracy) for distinct targets from weak to concentrated
-    Z = np.r_[0.0, -(10.0 ** np.array(log_lams))][list(perm)]
-    _, s = bingham_moments(Z)
-    if np.min(np.diff(np.sort(s))) < 1e-6 * s.min():
-        return  # near-ties are covered elsewhere
-    _, m = bingham_moments(fit_bingham_concentrations(s))
-    np.testing.assert_allclose(m, s, rtol=3e-12, atol=0)
-
-
-def test_fit_very_concentrated():
-    Z = np.array([0.0, -1e5, -3e5, -9e5])
-    _, s = bingham_moments(Z)
-    np.testing.assert_allclose(fit_bingham_concentrations(s), Z, rtol=1e-8)
-
-
-def _mp_isotropic_small_moment(kappa):
-    """E[(e·q)²] for e ⟂ mean under exp(kappa (mean·q)²), by mpmath: (1 - m) / 3 with
-    m = I1(x) / (2 x (I0(x) - I1(x))), x = kappa / 2, at 50 digits."""
-    with mp.workdps(50):
-        x = mp.mpf(kappa) / 2
-        m = mp.besseli(1, x) / (2 * x * (mp.besseli(0, x) - mp.besseli(1, x)))
-        return (1 - m) / 3
-
-
-@pytest.mark.parametrize("kappa", [1e-3, 0.7, 5.0, 19.9, 39.9, 40.1, 59.8, 80.0, 399.0, 401.0,
-                                   3e3, 4.7e4, 9e5])
-def test_fit_isotropic_moments_exact_in_the_small_ones(kappa):
-    # three equal small moments take a closed-form path with no 4-D quadrature; the fitted
-    # Z must still reproduce each small moment to the fit's relative tolerance (1e-12)
-    t = _mp_isotropic_small_moment(kappa)
-    s = np.array([float(1 - 3 * t), float(t), float(t), float(t)])
-    Z = fit_bingham_concentrations(s)
-    assert Z[0] == 0.0 and Z[1] == Z[2] == Z[3]
-    assert -Z[1] == pytest.approx(kappa, rel=1e-10)
-    _, m = bingham_moments(Z)
-    np.testing.assert_allclose(m[1:], s[1:], rtol=1e-12)
-    # the same targets as eigenvalues of a rotated scatter (equal only to rounding)
-    rng = np.random.default_rng(0)
-    M = np.linalg.qr(rng.standard_normal((4, 4)))[0]
-    ev = np.linalg.eigvalsh((M * s) @ M.T)
-    Zr = fit_bingham_concentrations(ev / ev.sum())
-    _, mr = bingham_moments(Zr)
-    np.testing.assert_allclose(mr, ev / ev.sum(), rtol=1e-11, atol=1e-16)
-
-
-@pytest.mark.parametrize(
-    "bad, match",
-    [
-        ([0.5, 0.5, 0.5, -0.5], "non-negative"),
-        ([0.3, 0.3, 0.3, 0.3], "sum to 1"),
-        ([0.5, 0.5, 0.0], r"shape \(\.\.\., 4\)"),
-        ([np.nan, 0.5, 0.25, 0.25], "finite"),
-    ],
-)
-def test_fit_rejects_invalid_moments(bad, match):
-    with pytest.raises(ValueError, match=match):
-        fit_bingham_concentrations(bad)
-
-
-@settings(max_examples=30, deadline=None)
-@given(st.floats(-1e5, 1e5, allow_nan=False))
-def test_fit_isotropic_round_trip(kappa):
-    m, _ = isotropic_bingham_moment(kappa)
-    got = fit_isotropic_concentration(m, allow_negative=True)
-    assert float(got) == pytest.approx(kappa, rel=1e-8, abs=1e-8)
-
-
-def test_fit_isotropic_scalar_matches_vectorised():
-    # a scalar target takes a float-only Newton path; same answers as the array path
-    rng = np.random.default_rng(4)
-    m = np.concatenate([rng.uniform(0.0, 1.0, 200), [0.0, 0.25, 1.0, 0.2499999, 1.0 - 1e-7, 1e-9, 0.5]])
-    for neg in (False, True):
-        vec = fit_isotropic_concentration(m, allow_negative=neg)
-        one = np.array([fit_isotropic_concentration(x, allow_negative=neg) for x in m])
-        assert all(np.ndim(fit_isotropic_concentration(x, allow_negative=neg)) == 0 for x in m[:3])
-        np.testing.assert_allclose(one, vec, rtol=1e-10, atol=1e-12)
-
-
-def test_fit_isotropic_clipping_and_limits():
-    assert float(fit_isotropic_concentration(0.25)) == 0.0
-    assert float(fit_isotropic_concentration(0.1)) == 0.0  # clipped by default
-    assert float(fit_isotropic_concentration(0.1, allow_negative=True)) < 0.0
-    assert float(fit_isotropic_concentration(1.0)) == MAX_CONCENTRATION
-    k = fit_isotropic_concentration(np.array([[0.3, 0.9], [0.999, 0.25]]))
-    assert k.shape == (2, 2)
-    # concentrated limit: 1 - m ~ 3 / (2 kappa)
-    assert float(fit_isotropic_concentration(1 - 1.5e-5)) == pytest.approx(1e5, rel=1e-4)
-
-
-@pytest.mark.parametrize("bad, match", [(1.5, r"\[0, 1\]"), (-0.1, r"\[0, 1\]"), (np.nan, "finite")])
-def test_fit_isotropic_rejects(bad, match):
-    with pytest.raises(ValueError, match=match):
-        fit_isotropic_concentration(bad)
-
-
 @pytest.mark.parametrize(
     "bad, exc, match",
     [
@@ -462,3 +278,24 @@ def test_normalizer_rejects_bad_input(bad, exc, match):
         bingham_log_normalizer(bad)
     with pytest.raises(exc, match=match):
         bingham_moments(bad)
+
+
+def test_huge_concentrations_are_exact():
+    # F of the isotropic Bingham exp(-kappa (1 - (mu·q)²)): closed form 2 pi² e^{-x}(I0 - I1)(x)
+    # at x = kappa/2, whose asymptotic series ~ (2 pi x)^{-1/2} (1/(2x) + 3/(16x²)) is exact there
+    for kappa in (1e6, 1e50, 1e150, 1e300):
+        x = kappa / 2
+        if kappa < 1e10:
+            with mp.workdps(40):
+                y = mp.mpf(x)
+                ref = float(mp.log(2 * mp.pi**2 * mp.exp(-y) * (mp.besseli(0, y) - mp.besseli(1, y))))
+        else:
+            ref = LOG_2PI2 - 0.5 * math.log(2 * math.pi * x) + math.log(0.5 / x) + math.log1p(3 / (8 * x))
+        got = float(bingham_log_normalizer(np.array([-kappa, -kappa, -kappa, 0.0])))
+        assert got == pytest.approx(ref, rel=1e-14, abs=1e-12)
+        _, m = bingham_moments(np.array([-kappa, -kappa, -kappa, 0.0]))
+        np.testing.assert_allclose(m[:3], 1 / (2 * kappa - 1), rtol=1e-11)  # Gaussian limit
+    with pytest.raises(ValueError, match="1e\\+300"):
+        bingham_log_normalizer(np.array([-MAX_SPREAD * 1.5, 0.0, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="kappa"):
+        isotropic_bingham_log_normalizer(2e300)

@@ -2,11 +2,8 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from orienttrack import quaternion as Q
-from orienttrack.distributions import normalizer as N
 from orienttrack.distributions.bingham import Bingham, IsotropicBingham, compose_scatter
 from orienttrack.distributions.histogram import GridHistogram
 from orienttrack.distributions.mixture import Mixture
@@ -28,46 +25,6 @@ def _same_bingham(a, b, z_rtol=1e-6, z_atol=1e-6, deg=1e-6):
     assert np.allclose(a.Z, b.Z, rtol=z_rtol, atol=z_atol)
     assert np.degrees(Q.angle(a.mode(), b.mode())) < deg
     assert np.allclose(a.scatter(), b.scatter(), atol=max(z_atol, 1e-9) * 10)
-
-
-# ------------------------------------------------------------ concentrated series
-@settings(max_examples=40, deadline=None)
-@given(st.lists(st.floats(50.0, 1e5), min_size=3, max_size=3))
-def test_asymptotic_series_matches_exact_normalizer(lams):
-    lam = np.sort(np.array(lams))[::-1]
-    Z = np.r_[-lam, 0.0]
-    logF, m = N.bingham_moments(Z)
-    assert abs(bf._asymptotic_log_normalizer(lam[None])[0] - logF) < 1e-7
-    assert np.allclose(bf._asymptotic_moments(lam[None])[0], m[:3], rtol=2e-7, atol=0)
-    # vectorised and one-track paths agree
-    assert np.allclose(bf._asymptotic_moments(np.stack([lam, lam]))[0], bf._asymptotic_moments(lam[None])[0], rtol=1e-13)
-
-
-@settings(max_examples=30, deadline=None)
-@given(st.lists(st.floats(0.0, 3000.0), min_size=3, max_size=3))
-def test_fit_concentrations_round_trip_any_regime(lams):
-    Z = np.sort(np.r_[-np.array(lams), 0.0])
-    s = N.bingham_moments(Z)[1]
-    Zf = bf._fit_concentrations(s[None])[0]
-    assert np.allclose(Zf, Z, rtol=1e-5, atol=1e-4)
-
-
-@pytest.mark.parametrize("lams", [(60.0, 80.0, 300.0), (45.0, 52.0, 70.0), (3.0, 12.0, 40.0), (0.5, 1.0, 2.0),
-                                  (40.0, 40.0, 40.0), (1e4, 2e4, 5e4)])
-def test_one_track_float_paths_equal_the_batch(lams):
-    # one track takes float paths for the moments and the fit; a batch of two runs the arrays
-    Z = np.sort(np.r_[-np.array(lams), 0.0])
-    two = np.stack([Z, Z - 3.0])
-    np.testing.assert_allclose(bf._moments(Z[None])[0], bf._moments(two)[0], rtol=1e-9, atol=1e-15)
-    s = N.bingham_moments(Z)[1]
-    np.testing.assert_allclose(bf._fit_concentrations(s[None])[0], bf._fit_concentrations(np.stack([s, s]))[0],
-                               rtol=1e-8, atol=1e-8)
-
-
-def test_log_normalizer_hybrid_matches_exact():
-    rng = np.random.default_rng(0)
-    Z = np.sort(-np.exp(rng.uniform(0, 10, size=(50, 4))), axis=1)
-    assert np.allclose(bf._log_normalizer(Z), N.bingham_log_normalizer(Z - Z[:, -1:]) + Z[:, -1], atol=1e-7)
 
 
 # ------------------------------------------------------------------- predict

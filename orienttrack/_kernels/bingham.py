@@ -1,0 +1,605 @@
+"""Row kernels of the Bingham maths on S^3: normaliser, moments, Hessian, moment fit, sampler.
+
+One implementation of each operation, compiled with numba (``njit(cache=True)``). A kernel
+works on rows: ``Z`` and moments are C-contiguous float64 arrays of shape (n, 4), validated by
+the callers (:mod:`orienttrack.distributions.normalizer`,
+:mod:`orienttrack.distributions.concentration_fit`,
+:mod:`orienttrack.distributions.bingham_sampling`). A single ``Z`` is a batch of one row and
+runs the same per-row code; batches of at least ``PARALLEL_FROM`` rows are spread over
+threads with ``prange``, each row computed alone, so no result depends on the batch, the call
+history or the thread count.
+
+Normaliser
+----------
+Sort ``z1 >= z2 >= z3 >= z4`` and pair ``(z1, z2)``, ``(z3, z4)``. In Hopf coordinates the
+two circle integrals are Bessel functions and, with ``w = sinθ``, ``v = w²``, ``u = 1 - v``,
+``a = (z1 - z2)/2``, ``c = (z3 - z4)/2``, ``d = z1 - z3 >= 0``::
+
+    F(Z) = 2 pi² e^{z1} ∫_0^1 2w e^{-v d} i0e(u a) i0e(v c) dw,      i0e(x) = e^{-x} I0(x)
+
+(DESIGN.md's formula in ``w``). The integrand is analytic in ``w``; it is truncated where
+``e^{-v d} < e^{-36}`` (``w <= W = sqrt(36/d)``), and ``w = W sinh(μ s)/sinh(μ)`` with
+``μ = asinh(W sqrt(c) / 2.5)`` puts the nodes of a 48-point Gauss–Legendre rule in ``s`` on the
+peak of ``i0e(v c)`` (width ``~1/sqrt(c)``) at ``w = 0``. ``W²`` and the integrand's scale
+``1/sqrt(a c)`` are taken out of the sum as logarithms (and ``v/W²`` used in the moments), so
+neither ``log F`` nor the smallest moments underflow up to concentrations of 1e300. Derivatives come from
+differentiating under the integral (``I0' = I1``): the moments ``E[q_i²]`` and, with the
+fourth moments, the Hessian ``Cov(q_i², q_j²)`` (its row of the largest ``z`` from
+``Σ_j H_ij = 0``).
+
+Bessel functions
+----------------
+``e^{-x} I0``, ``e^{-x} I1``, their difference and ``2(I0 - I1) - I1/x`` (the fourth-moment
+factor) are evaluated below ``x = 25`` from their Taylor series in ``x²/4`` (positive terms,
+Horner, degree growing with ``x``) with ``e^{-x}`` folded into the node's single exponential,
+and above from their asymptotic series in ``1/x`` (6 to 27 terms; the differences from their own
+series, which start at ``1/x`` and ``1/x²``, so they keep full relative accuracy). Both are
+within a few 1e-16 of mpmath (tested).
+
+Fit and sampler
+---------------
+:func:`fit_rows` solves ``∂ log F/∂z_i = s_i`` (``max Z = 0``) per row by damped Newton on the
+convex ``log F(Z) - s·Z`` from the analytic start (Gaussian limit ``z_i ≈ -1/(2 s_i) - 1/2``
+with its first correction, linear near the uniform). :func:`sample_acg` is the exact rejection sampler of Kent,
+Ganeiber and Mardia (2013) from the angular central Gaussian envelope, drawing from a
+:class:`numpy.random.Generator`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = [
+    "PARALLEL_FROM", "OK", "NOT_FINITE", "TOO_SPREAD", "NEGATIVE", "NOT_NORMALISED",
+    "asymptotic_coefficients", "normalizer_rows", "log_normalizer", "moments", "moment_hessian",
+    "fit_rows", "scatter_fit", "envelope_parameter", "sample_acg", "bessel_factors",
+]
+
+#: Rows from which a batch is spread over threads (smaller ones run on the calling thread).
+PARALLEL_FROM = 64
+
+_LOG_2PI2 = math.log(2.0 * math.pi**2)
+_N_NODES = 48
+_SCALE = 2.5  # sinh-map scale in units of the peak width 1/sqrt(c)
+_TRUNC = 36.0  # integrate only where e^{-v d} >= e^{-36}
+_MU_MIN = 0.05
+_X_SWITCH = 25.0  # Taylor series below, asymptotic series above
+_N_ASYMPTOTIC = 27  # terms at most
+
+
+def asymptotic_coefficients(nu_weights, n_terms: int = _N_ASYMPTOTIC) -> np.ndarray:
+    """Coefficients ``b_k`` with ``Σ_ν c_ν e^{-x} I_ν(x) ~ (2 pi x)^{-1/2} Σ_k b_k x^{-k}``.
+
+    Parameters
+    ----------
+    nu_weights : sequence of (nu, c_nu) pairs
+        The combination, e.g. ``((0, 1.0), (1, -1.0))`` for ``I0 - I1``.
+    n_terms : int
+        Number of coefficients.
+
+    Returns
+    -------
+    numpy.ndarray of shape (n_terms,)
+    """
+    b = np.zeros(n_terms)
+    for nu, weight in nu_weights:
+        term = 1.0
+        b[0] += weight
+        for k in range(1, n_terms):
+            term *= -(4.0 * nu * nu - (2 * k - 1) ** 2) / (k * 8.0)
+            b[k] += weight * term
+    return b
+
+
+def _taylor_coefficients(shift: int, n: int = 41) -> np.ndarray:
+    """``1 / (k! (k + shift)!)``, ``k < n``: ``I_shift(x) = (x/2)^shift Σ_k c_k (x²/4)^k``."""
+    return np.array([1.0 / (math.factorial(k) * math.factorial(k + shift)) for k in range(n)])
+
+
+_T0 = _taylor_coefficients(0, 42)
+_T1 = _taylor_coefficients(1, 42)
+_A0 = asymptotic_coefficients(((0, 1.0),))
+_A1 = asymptotic_coefficients(((1, 1.0),))
+_AM = asymptotic_coefficients(((0, 1.0), (1, -1.0)))
+# 2 I0 - 2 I1 - I1/x = 1.5 I0 - 2 I1 + 0.5 I2 (I2 = I0 - 2 I1 / x)
+_AF = asymptotic_coefficients(((0, 1.5), (1, -2.0), (2, 0.5)))
+_GL_S, _GL_W = np.polynomial.legendre.leggauss(_N_NODES)
+_GL_S = 0.5 * (_GL_S + 1.0)
+_GL_W = 0.5 * _GL_W
+
+
+# Taylor terms needed below x = 1, 2, ..., 25 (the tail under 1e-17 of the sum, from mpmath)
+_TAYLOR_TERMS = np.array([11, 13, 15, 17, 18, 20, 21, 23, 24, 25, 26, 27, 29, 30, 31, 32, 33, 34, 35, 36,
+                          37, 38, 39, 40, 41])
+
+
+@njit(cache=True)
+def _horner(c, y, n):
+    """``Σ_{k<n} c_k y^k``."""
+    acc = c[n - 1]
+    for k in range(n - 2, -1, -1):
+        acc = acc * y + c[k]
+    return acc
+
+
+@njit(cache=True)
+def _asymptotic_terms(x, differences):
+    """Terms of the asymptotic series at ``x >= 25`` for a relative error under 2e-16 (from
+    mpmath): of ``I0`` alone, or of the differences (which start at ``1/x`` and ``1/x²``)."""
+    if x < 30.0:
+        return 27 if differences else 17
+    if x < 60.0:
+        return 22 if differences else 15
+    if x < 200.0:
+        return 15 if differences else 10
+    if x < 1000.0:
+        return 11 if differences else 7
+    return 8 if differences else 6
+
+
+@njit(cache=True)
+def _circle(x, level):
+    """Bessel factors of one Hopf circle at ``x >= 0``: ``(shift, g, i0, i1, dm, f4, r)``.
+
+    With ``G = exp(shift) g`` (the factor kept apart so that ``dm ~ 1/x`` and ``f4 ~ 1/x²``
+    stay normal numbers up to ``x = 1e300``): ``G i0 = e^{-x} I0(x)``, ``G i1 = e^{-x} I1``, ``G dm = e^{-x}(I0 - I1)``,
+    ``G f4 = e^{-x}(2 I0 - 2 I1 - I1/x)``, ``G r = e^{-x} I1/x``. ``level`` 0 computes ``i0``
+    only, 1 adds ``i1`` and ``dm``, 2 adds ``f4`` and ``r``.
+    """
+    if x < _X_SWITCH:
+        t = 0.25 * x * x
+        n = _TAYLOR_TERMS[int(x)]
+        p = _horner(_T0, t, n)
+        if level == 0:
+            return -x, 1.0, p, 0.0, 0.0, 0.0, 0.0
+        r = 0.5 * _horner(_T1, t, n)
+        i1 = x * r
+        dm = p - i1
+        return -x, 1.0, p, i1, dm, 2.0 * dm - r, r
+    y = 1.0 / x
+    scale = 1.0 / math.sqrt(2.0 * math.pi * x)
+    if level == 0:
+        return 0.0, scale, _horner(_A0, y, _asymptotic_terms(x, False)), 0.0, 0.0, 0.0, 0.0
+    n = _asymptotic_terms(x, True)
+    p = _horner(_A0, y, n)
+    i1 = _horner(_A1, y, n)
+    dm = _horner(_AM, y, n)
+    f4 = _horner(_AF, y, n) if level == 2 else 0.0
+    return 0.0, scale, p, i1, dm, f4, i1 * y
+
+
+@njit(cache=True)
+def _sort_desc(z, order):
+    """Stable descending order of the 4 values ``z`` into ``order``; returns the sorted values."""
+    for i in range(4):
+        order[i] = i
+    for i in range(1, 4):
+        j = i
+        while j > 0 and z[order[j - 1]] < z[order[j]]:
+            order[j - 1], order[j] = order[j], order[j - 1]
+            j -= 1
+    return z[order[0]], z[order[1]], z[order[2]], z[order[3]]
+
+
+@njit(cache=True)
+def _row(z, level, m, H):
+    """``log F`` of one row ``z`` (4,), any order; ``level >= 1`` writes the moments into ``m``
+    (4,), ``level == 2`` the Hessian into ``H`` (4, 4), both in the order of ``z``."""
+    order = np.empty(4, np.int64)
+    z1, z2, z3, z4 = _sort_desc(z, order)
+    a = 0.5 * (z1 - z2)
+    c = 0.5 * (z3 - z4)
+    d = z1 - z3
+    W2 = _TRUNC / d if d > _TRUNC else 1.0
+    W = math.sqrt(W2)
+    mu = max(math.asinh(W * math.sqrt(c) / _SCALE), _MU_MIN)
+    inv_sinh = 1.0 / math.sinh(mu)
+    # the integrand is ~ 1/sqrt(a c) at high concentration: scale it to ~1 (and moments
+    # ~ 1/z to normal numbers) by R = sqrt(max(a, 1) max(c, 1)), taken out of log F
+    ra = math.sqrt(max(a, 1.0))
+    rc = math.sqrt(max(c, 1.0))
+    J = s1 = s2 = s3 = s4 = 0.0
+    S11 = S22 = S33 = S23 = S12 = S13 = 0.0  # fourth moments (sorted order) but of z1's row
+    for k in range(_N_NODES):
+        e = math.exp(mu * _GL_S[k])
+        wn = 0.5 * (e - 1.0 / e) * inv_sinh  # w / W
+        w = W * wn
+        v = w * w
+        u = (1.0 - w) * (1.0 + w)
+        base = _GL_W[k] * 2.0 * wn * (0.5 * mu * (e + 1.0 / e) * inv_sinh) * ra * rc  # 2 w dw R / W²
+        sx, gx, A0, A1, Am, Af, Ar = _circle(u * a, level)
+        sy, gy, C0, C1, Cm, Cf, Cr = _circle(v * c, level)
+        f = base * gx * gy * math.exp(sx + sy - v * d)
+        J += f * A0 * C0
+        if level >= 1:
+            P1 = 0.5 * u * (A0 + A1)
+            P2 = 0.5 * u * Am
+            vn = wn * wn  # v / W², so that nothing underflows when W is tiny
+            Q3 = 0.5 * vn * (C0 + C1)
+            Q4 = 0.5 * vn * Cm
+            s1 += f * P1 * C0
+            s2 += f * P2 * C0
+            s3 += f * A0 * Q3
+            s4 += f * A0 * Q4
+            if level == 2:
+                uu = 0.25 * u * u * f * C0
+                vv = 0.25 * vn * vn * f * A0
+                S11 += uu * Af
+                S22 += vv * (2.0 * (C0 + C1) - Cr)
+                S33 += vv * Cf
+                S23 += vv * Cr
+                S12 += f * P2 * Q3
+                S13 += f * P2 * Q4
+    log_F = _LOG_2PI2 + z1 + math.log(W2) + math.log(J) - math.log(ra) - math.log(rc)
+    if level == 0:
+        return log_F
+    inv = 1.0 / J
+    ms = (s1 * inv, s2 * inv, W2 * s3 * inv, W2 * s4 * inv)
+    for i in range(4):
+        m[order[i]] = ms[i]
+    if level == 2:
+        S = np.empty((4, 4))
+        inv2 = W2 * inv
+        inv4 = W2 * inv2
+        S[1, 1], S[2, 2], S[3, 3] = S11 * inv, S22 * inv4, S33 * inv4
+        S[1, 2] = S[2, 1] = S12 * inv2
+        S[1, 3] = S[3, 1] = S13 * inv2
+        S[2, 3] = S[3, 2] = S23 * inv4
+        total = 0.0
+        for j in range(1, 4):
+            col = 0.0
+            for i in range(1, 4):
+                hij = S[i, j] - ms[i] * ms[j]
+                H[order[i], order[j]] = hij
+                col += hij
+            H[order[0], order[j]] = H[order[j], order[0]] = -col
+            total += col
+        H[order[0], order[0]] = total
+    return log_F
+
+
+#: Status codes of the drivers (the facades turn them into ValueErrors).
+OK, NOT_FINITE, TOO_SPREAD, NEGATIVE, NOT_NORMALISED = 0, 1, 2, 3, 4
+
+
+@njit(cache=True)
+def _check_rows(Z, max_spread):
+    """``OK``, or ``NOT_FINITE`` / ``TOO_SPREAD`` for the first row with a non-finite value
+    or with ``max - min > max_spread``."""
+    for i in range(Z.shape[0]):
+        lo = hi = Z[i, 0]
+        for j in range(4):
+            x = Z[i, j]
+            if not math.isfinite(x):
+                return NOT_FINITE
+            lo = min(lo, x)
+            hi = max(hi, x)
+        if hi - lo > max_spread:
+            return TOO_SPREAD
+    return OK
+
+
+@njit(cache=True)
+def _outputs(n, level):
+    k = 4 if level >= 1 else 0
+    h = 4 if level == 2 else 0
+    return np.empty(n), np.empty((n, k)), np.empty((n, h, h))
+
+
+@njit(cache=True)
+def _rows_serial(Z, level, max_spread):
+    log_F, m, H = _outputs(Z.shape[0], level)
+    status = _check_rows(Z, max_spread)
+    if status == OK:
+        for i in range(Z.shape[0]):
+            log_F[i] = _row(Z[i], level, m[i], H[i])
+    return status, log_F, m, H
+
+
+@njit(cache=True, parallel=True)
+def _rows_parallel(Z, level, max_spread):
+    log_F, m, H = _outputs(Z.shape[0], level)
+    status = _check_rows(Z, max_spread)
+    if status == OK:
+        for i in prange(Z.shape[0]):
+            log_F[i] = _row(Z[i], level, m[i], H[i])
+    return status, log_F, m, H
+
+
+def normalizer_rows(Z: np.ndarray, level: int, max_spread: float = 1e300):
+    """``(status, log F (n,), moments (n, 4), Hessian (n, 4, 4))`` of the rows ``Z`` (n, 4)
+    (C-contiguous float64): ``level`` 0 computes ``log F`` only (moments and Hessian then have
+    shape (n, 0) and (n, 0, 0)), 1 adds the moments, 2 the Hessian, all in the rows' order.
+    ``status`` is ``OK`` or the first problem found (``NOT_FINITE``, ``TOO_SPREAD``), in which
+    case nothing is computed."""
+    return (_rows_parallel if Z.shape[0] >= PARALLEL_FROM else _rows_serial)(Z, level, max_spread)
+
+
+def log_normalizer(Z: np.ndarray) -> np.ndarray:
+    """``log F`` of each row of valid ``Z`` (n, 4); returns (n,)."""
+    return normalizer_rows(Z, 0)[1]
+
+
+def moments(Z: np.ndarray):
+    """``(log F (n,), E[q_i²] (n, 4))`` of each row of valid ``Z`` (n, 4), in the rows' order."""
+    return normalizer_rows(Z, 1)[1:3]
+
+
+def moment_hessian(Z: np.ndarray):
+    """``(log F (n,), moments (n, 4), Hessian (n, 4, 4))`` of each row of valid ``Z`` (n, 4)."""
+    return normalizer_rows(Z, 2)[1:]
+
+
+@njit(cache=True)
+def _bessel_factors(x, level):
+    out = np.empty((x.shape[0], 5))
+    for i in range(x.shape[0]):
+        shift, g, i0, i1, dm, f4, r = _circle(x[i], level)
+        g *= math.exp(shift)
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4] = g * i0, g * i1, g * dm, g * f4, g * r
+    return out
+
+
+def bessel_factors(x: np.ndarray) -> np.ndarray:
+    """``e^{-x}`` times ``(I0, I1, I0 - I1, 2 I0 - 2 I1 - I1/x, I1/x)`` at ``x >= 0`` (n,): (n, 5).
+
+    The kernels' Bessel evaluation, exposed for the tests (against mpmath)."""
+    return _bessel_factors(np.ascontiguousarray(x, dtype=np.float64), 2)
+
+
+# ------------------------------------------------------------------------------ fit
+@njit(cache=True)
+def _objective(y, t, level, z, m, H):
+    """``log F(0, y) - t·y`` for the 3 free concentrations ``y``; fills ``m``, ``H`` (level 2)."""
+    z[0] = 0.0
+    z[1], z[2], z[3] = y[0], y[1], y[2]
+    return _row(z, level, m, H) - (t[0] * y[0] + t[1] * y[1] + t[2] * y[2])
+
+
+@njit(cache=True)
+def _newton_step(H, g, free, step):
+    """``step = -H⁻¹ g`` on the free variables (others 0): diagonally scaled Cholesky of the
+    free block of ``H[1:, 1:]``; a scaled gradient step if it is not numerically positive definite."""
+    sc = np.empty(3)
+    A = np.zeros((3, 3))
+    b = np.zeros(3)
+    for i in range(3):
+        sc[i] = 1.0 / math.sqrt(max(H[i + 1, i + 1], 1e-300))
+    for i in range(3):
+        if not free[i]:
+            A[i, i] = 1.0
+            continue
+        b[i] = -g[i] * sc[i]
+        for j in range(3):
+            if free[j]:
+                A[i, j] = H[i + 1, j + 1] * sc[i] * sc[j]
+    L = np.zeros((3, 3))
+    ok = True
+    for j in range(3):
+        dj = A[j, j]
+        for k in range(j):
+            dj -= L[j, k] * L[j, k]
+        if not dj > 1e-14:
+            ok = False
+            break
+        L[j, j] = math.sqrt(dj)
+        for i in range(j + 1, 3):
+            sij = A[i, j]
+            for k in range(j):
+                sij -= L[i, k] * L[j, k]
+            L[i, j] = sij / L[j, j]
+    if ok:
+        for i in range(3):  # forward
+            acc = b[i]
+            for k in range(i):
+                acc -= L[i, k] * b[k]
+            b[i] = acc / L[i, i]
+        for i in range(2, -1, -1):  # backward
+            acc = b[i]
+            for k in range(i + 1, 3):
+                acc -= L[k, i] * b[k]
+            b[i] = acc / L[i, i]
+    for i in range(3):
+        step[i] = b[i] * sc[i] if free[i] else 0.0
+
+
+@njit(cache=True)
+def _fit_row(s_in, lo, tol, max_iter, out):
+    """Concentrations (in the order of ``s_in``, ``max == 0``, ``>= lo``) for one row of moments."""
+    order = np.empty(4, np.int64)
+    s = _sort_desc(s_in, order)
+    t = np.array([s[1], s[2], s[3]])
+    thresh = tol * t + 1e-300
+    # analytic start: linear near the uniform, Gaussian limit with its first correction
+    # (z_i ≈ -1/(2 t_i) - 1/2 - t_i - Σ_j t_j / 2 over the concentrated axes) otherwise
+    y = np.empty(3)
+    half_sum = 0.0
+    for i in range(3):
+        if t[i] <= 0.2:
+            half_sum += 0.5 * t[i]
+    for i in range(3):
+        if t[i] > 0.2:
+            yi = 12.0 * (t[i] - s[0])
+        elif t[i] > 0.0:
+            yi = min(-0.5 / t[i] - 0.5 - t[i] - half_sum, 0.0)
+        else:
+            yi = lo
+        y[i] = min(max(yi, lo), 0.0)
+    z, m, H = np.empty(4), np.empty(4), np.empty((4, 4))
+    g, step, trial = np.empty(3), np.empty(3), np.empty(3)
+    free = np.empty(3, np.bool_)
+    f = _objective(y, t, 2, z, m, H)
+    for _ in range(max_iter):
+        done = True
+        for i in range(3):
+            g[i] = m[i + 1] - t[i]
+            free[i] = not (y[i] <= lo and g[i] > 0.0)
+            if free[i] and abs(g[i]) > thresh[i]:
+                done = False
+        if done:
+            break
+        _newton_step(H, g, free, step)
+        slope = g[0] * step[0] + g[1] * step[1] + g[2] * step[2]
+        accept = f + 1e-13 * abs(f)
+        for i in range(3):
+            trial[i] = max(y[i] + step[i], lo)
+        f1 = _objective(trial, t, 2, z, m, H)
+        if f1 <= accept + 1e-4 * slope:
+            y[:] = trial
+            f = f1
+            continue
+        length = 0.5
+        for _ls in range(40):  # backtracking on the objective alone
+            for i in range(3):
+                trial[i] = max(y[i] + length * step[i], lo)
+            if _objective(trial, t, 0, z, m, H) <= accept + 1e-4 * length * slope:
+                break
+            length *= 0.5
+        y[:] = trial
+        f = _objective(y, t, 2, z, m, H)
+    zs = np.array([0.0, y[0], y[1], y[2]])
+    tied = np.array([0.0, y[0], y[1], y[2]])
+    for i in range(4):  # exactly equal targets -> exactly equal concentrations (their mean)
+        total = 0.0
+        count = 0
+        for j in range(4):
+            if s[j] == s[i]:
+                total += tied[j]
+                count += 1
+        zs[i] = total / count
+    top = zs.max()
+    for i in range(4):
+        out[order[i]] = max(zs[i] - top, lo)
+
+
+@njit(cache=True)
+def _check_moments(s):
+    """``OK``, ``NOT_FINITE``, ``NEGATIVE`` (below -1e-12) or ``NOT_NORMALISED`` (a row's sum
+    off 1 by more than 1e-8); valid rows are clipped at 0 and renormalised in place."""
+    for i in range(s.shape[0]):
+        total = 0.0
+        for j in range(4):
+            x = s[i, j]
+            if not math.isfinite(x):
+                return NOT_FINITE
+            if x < -1e-12:
+                return NEGATIVE
+            total += x
+        if abs(total - 1.0) > 1e-8:
+            return NOT_NORMALISED
+    for i in range(s.shape[0]):
+        total = 0.0
+        for j in range(4):
+            s[i, j] = max(s[i, j], 0.0)
+            total += s[i, j]
+        for j in range(4):
+            s[i, j] /= total
+    return OK
+
+
+@njit(cache=True)
+def _fit_serial(s, lo, tol, max_iter):
+    out = np.empty(s.shape)
+    status = _check_moments(s)
+    if status == OK:
+        for i in range(s.shape[0]):
+            _fit_row(s[i], lo, tol, max_iter, out[i])
+    return status, out
+
+
+@njit(cache=True, parallel=True)
+def _fit_parallel(s, lo, tol, max_iter):
+    out = np.empty(s.shape)
+    status = _check_moments(s)
+    if status == OK:
+        for i in prange(s.shape[0]):
+            _fit_row(s[i], lo, tol, max_iter, out[i])
+    return status, out
+
+
+def fit_rows(s: np.ndarray, lo: float, tol: float, max_iter: int):
+    """``(status, Z (n, 4))``: maximum-likelihood concentrations for rows of moments ``s``
+    (n, 4, C-contiguous float64, renormalised in place): ``max Z = 0`` per row, ``Z >= lo``, in
+    the rows' order. ``status`` is ``OK`` or the first problem found (``NOT_FINITE``,
+    ``NEGATIVE``, ``NOT_NORMALISED``), in which case nothing is fitted."""
+    return (_fit_parallel if s.shape[0] >= PARALLEL_FROM else _fit_serial)(s, float(lo), float(tol), int(max_iter))
+
+
+@njit(cache=True)
+def scatter_fit(S, lo, tol, max_iter):
+    """``(status, M, Z)``: the maximum-likelihood Bingham of one symmetric scatter ``S`` (4, 4)
+    of trace 1: its eigenvectors ``M`` (columns) and concentrations ``Z`` sorted ascending,
+    ``Z[3] == 0``, ``Z >= lo``. ``status`` is ``NEGATIVE`` if an eigenvalue is below -1e-8."""
+    w, V = np.linalg.eigh(S)
+    if w[0] < -1e-8:
+        return NEGATIVE, V, w
+    s = np.maximum(w, 0.0)
+    s /= s.sum()
+    Z = np.empty(4)
+    _fit_row(s, lo, tol, max_iter, Z)
+    order = np.argsort(Z, kind="mergesort")  # stable; ascending moments give ascending Z
+    return OK, np.ascontiguousarray(V[:, order]), Z[order]
+
+
+# -------------------------------------------------------------------------- sampler
+@njit(cache=True)
+def envelope_parameter(lam):
+    """``b`` in ``[1, 4]`` solving ``Σ_i 1/(b + 2 λ_i) = 1`` for ``λ_i >= 0`` with ``min λ = 0``.
+
+    The left side is convex and decreasing in ``b`` and at least 1 at ``b = 1``, so Newton's
+    iterates from ``b = 1`` increase monotonically to the root; ``b = 4`` when ``λ = 0``."""
+    b = 1.0
+    for _ in range(100):
+        f = -1.0
+        df = 0.0
+        for i in range(4):
+            r = 1.0 / (b + 2.0 * lam[i])
+            f += r
+            df -= r * r
+        if f <= 0.0:
+            break
+        nb = b - f / df
+        if nb >= 4.0:
+            return 4.0
+        if nb - b <= 1e-15 * nb:
+            b = nb
+            break
+        b = nb
+    return b
+
+
+@njit(cache=True)
+def sample_acg(lam, b, n, rng, out):
+    """``n`` exact draws ``∝ exp(-Σ λ_i x_i²)`` on S^3 (principal frame) into ``out`` (n, 4).
+
+    Kent–Ganeiber–Mardia: propose ``x = y/|y|``, ``y ~ N(0, Ω⁻¹)``, ``Ω = I + 2Λ/b``, and
+    accept with probability ``e^{-xᵀΛx} (xᵀΩx)² e^{(4-b)/2} (b/4)²`` (at most 1 for any ``b``
+    in ``(0, 4]``). Returns the number of proposals.
+    """
+    sd = np.empty(4)
+    for i in range(4):
+        sd[i] = 1.0 / math.sqrt(1.0 + 2.0 * lam[i] / b)
+    inv_const = math.exp(-0.5 * (4.0 - b) - 2.0 * math.log(b / 4.0))
+    y = np.empty(4)
+    count = 0
+    proposed = 0
+    while count < n:
+        n2 = 0.0
+        quad = 0.0
+        for i in range(4):
+            y[i] = rng.standard_normal() * sd[i]
+            yy = y[i] * y[i]
+            n2 += yy
+            quad += lam[i] * yy
+        proposed += 1
+        xlx = quad / n2
+        xox = 1.0 + 2.0 * xlx / b
+        if rng.random() * inv_const < math.exp(-xlx) * xox * xox:
+            inv = 1.0 / math.sqrt(n2)
+            for i in range(4):
+                out[count, i] = y[i] * inv
+            count += 1
+    return proposed
