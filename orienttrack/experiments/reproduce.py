@@ -748,6 +748,13 @@ def _write_report(report: Report, profile: Profile, results, methods, tracking_r
                 "states the paper's claim, what this run measured, and whether they agree.")
     report.table(_claims_markdown(claims), _claims_tally(claims))
     report.text(_caveats(results, ll_grouped, keys))
+    breakdown = _ordering_breakdown(results, keys)
+    if breakdown:
+        report.heading("The learned-vs-fixed orderings object by object", 3)
+        report.table(breakdown, "Differences of mean log-likelihood per object (and seed), beside the base "
+                                "estimator's median error: where an ordering fails in a group, this shows which "
+                                "objects carry it. Bingham Regression can only add information where the base "
+                                "estimator's features say how wrong its point estimate is.")
 
     objects = {}
     for r in results:
@@ -773,6 +780,21 @@ def _write_report(report: Report, profile: Profile, results, methods, tracking_r
         "tracking": {tr.object_name: {"method": tr.method, "summary": tr.summary()} for tr in tracking_results},
         "claims": claims,
     }
+
+
+def _ordering_breakdown(results, keys) -> str | None:
+    """Per-object differences behind the target orderings (markdown), or None without the methods."""
+    pairs = [("bingham_regression", "fixed_bingham", "Reg Iso - Fixed"), ("comparison", "confusion", "Comp - Conf"),
+             ("comparison", "cosine", "Comp - Cosine"), ("comparison", "histogram_regression", "Comp - Reg")]
+    pairs = [p for p in pairs if p[0] in keys and p[1] in keys]
+    if not pairs:
+        return None
+    rows = []
+    for r in results:
+        ll = {k: m.summary["mean_log_likelihood"] for k, m in r.methods.items()}
+        rows.append([r.name, r.group, r.seed, r.base["test_point_error_median_deg"]]
+                    + [ll[a] - ll[b] if a in ll and b in ll else None for a, b, _ in pairs])
+    return markdown_table(["object", "group", "seed", "base median error (deg)"] + [p[2] for p in pairs], rows)
 
 
 def _stop_cell(summary: dict) -> str:

@@ -179,3 +179,18 @@ def test_likelihood_is_normalised():
 def test_rejects_bad_input(fn, args, exc, match):
     with pytest.raises(exc, match=match):
         fn(*args)
+
+
+def test_normalisers_follow_the_device_and_dtype_of_their_input():
+    # the torch normalisers have no device argument of their own: they run where their input lives
+    devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
+    for dev in devices:
+        for dtype in (torch.float32, torch.float64):
+            Z = torch.tensor([[-3.0, -2.0, -1.0, 0.0]], dtype=dtype, device=dev, requires_grad=True)
+            out = bingham_log_normalizer_torch(Z)
+            assert out.device.type == dev and out.dtype == dtype
+            out.sum().backward()
+            assert Z.grad.device.type == dev
+            k = torch.tensor([0.5, 50.0], dtype=dtype, device=dev)
+            iso = isotropic_bingham_log_normalizer_torch(k)
+            assert iso.device.type == dev and iso.dtype == dtype
