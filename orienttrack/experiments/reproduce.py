@@ -23,7 +23,8 @@ objects) the pipeline
 Profiles: ``quick`` (four objects, one seed, about ten minutes on two CPU cores with a warm
 data cache; coarser grids and narrower networks, listed in the report's deviations), ``full``
 (all ten objects, three seeds with mean and standard error, 48-pixel images, the paper's grids;
-hours on two cores) and ``tiny`` (a smoke test of the pipeline in about two minutes; its
+about a day on two cores, dominated by the learned comparison on 3,240 vertices, about 100 s
+per epoch and object on one core: ``device="cuda"`` is the practical way) and ``tiny`` (a smoke test of the pipeline in about two minutes; its
 numbers are meaningless). The report lists every departure from the paper with its reason.
 
 No number is made up: if a part of the library is missing the run stops before any work,
@@ -148,7 +149,7 @@ PROFILES = {
                     video_frames=100,
                     tracking=TrackingSettings(histogram_level=2, n_particles=2000, hdr_samples=300,
                                               likelihood_power=0.1),
-                    expected_minutes=360.0, seeds=(0, 1, 2)),
+                    expected_minutes=1500.0, seeds=(0, 1, 2)),
 }
 """Named profiles of :func:`run_reproduce`."""
 
@@ -230,6 +231,8 @@ class ObjectResult:
     time_s : float
     seed : int
         The seed this object's base estimator and data were made with.
+    ablations : dict
+        Extra fits that explain the orderings (:func:`_training_ablation`).
     """
 
     name: str
@@ -242,6 +245,7 @@ class ObjectResult:
     test: object = None
     time_s: float = 0.0
     seed: int = 0
+    ablations: dict = field(default_factory=dict)
 
 
 def method_options(method, profile: Profile, device=None) -> dict:
@@ -307,8 +311,27 @@ def run_object(name: str, group: str, profile: Profile, methods, *, seed: int = 
         log(f"{name}: {m.long_label:<22} loglik {r.summary['mean_log_likelihood']:7.2f}  "
             f"mode err {r.summary['median_mode_error_deg']:6.1f} deg  (fit {fit_time:.1f} s, "
             f"{r.summary['epochs']} epochs, {r.summary['stopped_by']})")
+    if "bingham_regression" in res.fitted:
+        res.ablations = _training_ablation(train, val, test, profile, seed, device)
+        log(f"{name}: ablation, Bingham Regression trained longer (lr 3e-4, patience 20): loglik "
+            f"{res.ablations['bingham_regression_long']['mean_log_likelihood']:.2f}")
     res.time_s = time.perf_counter() - t0
     return res
+
+
+#: The ablation of :func:`_training_ablation`: Bingham Regression with a lower learning rate and
+#: a longer patience, to tell under-training from what an isotropic Bingham cannot represent.
+ABLATION_LONG = {"lr": 3e-4, "patience": 20}
+
+
+def _training_ablation(train, val, test, profile: Profile, seed: int, device=None) -> dict:
+    """Bingham Regression trained longer (:data:`ABLATION_LONG`, up to 3x the epochs)."""
+    cls = require("orienttrack.learn.bingham_regression:IsotropicBinghamRegression", "the training ablation")
+    est = cls(**ABLATION_LONG, **({"device": device} if device is not None else {}))
+    est.fit(train, val, epochs=3 * profile.epochs, seed=seed, progress=False,
+            time_budget_s=profile.fit_budget_s)
+    return {"bingham_regression_long": {"mean_log_likelihood": est.mean_log_likelihood(test),
+                                        **est.training_summary(), **ABLATION_LONG}}
 
 
 # ------------------------------------------------------------------ aggregation
@@ -755,12 +778,20 @@ def _write_report(report: Report, profile: Profile, results, methods, tracking_r
                                 "estimator's median error: where an ordering fails in a group, this shows which "
                                 "objects carry it. Bingham Regression can only add information where the base "
                                 "estimator's features say how wrong its point estimate is.")
+    ablation = _ablation_table(results)
+    if ablation:
+        report.heading("Ablation: is Bingham Regression under-trained?", 3)
+        report.table(ablation, f"Mean test log-likelihood per object. 'longer' trains Bingham Regression with "
+                               f"learning rate {ABLATION_LONG['lr']:g} and patience {ABLATION_LONG['patience']} "
+                               f"(up to {3 * profile.epochs} epochs). If it stays below Full Bingham, the gap is what "
+                               "an isotropic Bingham cannot represent (errors spread along one axis, as the mug's "
+                               "flips), not training.")
 
     objects = {}
     for r in results:
         entry = objects.setdefault(r.name, {"group": r.group, "seeds": {}})
         entry["seeds"][str(r.seed)] = {
-            "base_estimator": r.base, "time_s": r.time_s,
+            "base_estimator": r.base, "time_s": r.time_s, "ablations": r.ablations,
             "methods": {k: {"summary": m.summary, "filtering": [f.as_dict() for f in m.filtering]}
                         for k, m in r.methods.items()}}
     report.results = {
@@ -795,6 +826,20 @@ def _ordering_breakdown(results, keys) -> str | None:
         rows.append([r.name, r.group, r.seed, r.base["test_point_error_median_deg"]]
                     + [ll[a] - ll[b] if a in ll and b in ll else None for a, b, _ in pairs])
     return markdown_table(["object", "group", "seed", "base median error (deg)"] + [p[2] for p in pairs], rows)
+
+
+def _ablation_table(results) -> str | None:
+    rows = []
+    for r in results:
+        ab = r.ablations.get("bingham_regression_long")
+        if ab is None:
+            continue
+        ll = {k: m.summary["mean_log_likelihood"] for k, m in r.methods.items()}
+        rows.append([r.name, r.seed, ll.get("fixed_bingham"), ll.get("bingham_regression"),
+                     ab["mean_log_likelihood"], f"{ab['epochs']} ({ab['stopped_by']})", ll.get("full_bingham")])
+    if not rows:
+        return None
+    return markdown_table(["object", "seed", "Fixed", "Reg Iso", "Reg Iso, longer", "longer: epochs", "Reg Full"], rows)
 
 
 def _stop_cell(summary: dict) -> str:

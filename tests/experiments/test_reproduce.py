@@ -149,6 +149,9 @@ def test_tiny_reproduce_writes_the_report(tmp_path, monkeypatch):
             assert m["summary"]["stopped_by"] in ("patience", "epochs", "budget", "closed_form")
             assert m["summary"]["mean_log_likelihood_unclipped"] <= m["summary"]["mean_log_likelihood"] + 1e-9
     assert "Where this run departs from the paper" in md and "How each fit stopped" in md
+    assert "Ablation: is Bingham Regression under-trained?" in md and "object by object" in md
+    assert data["objects"]["mug"]["seeds"]["0"]["ablations"]["bingham_regression_long"]["stopped_by"] in (
+        "patience", "epochs")
     assert np.isclose(data["grouped"]["mean_log_likelihood"]["All"]["uniform"], metrics.LOG_UNIFORM_DENSITY)
     assert res["profile"] == "tiny"
     assert (tmp_path / "rep" / "figures" / "loglik.png").exists()
