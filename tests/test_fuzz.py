@@ -403,6 +403,7 @@ def test_filter_constructors(filt, data):
 
 
 @pytest.mark.parametrize("filt", sorted(_FILTER_ARGS))
+@pytest.mark.filterwarnings("ignore::orienttrack.distributions.bingham.AmbiguousModeWarning")  # a uniform belief
 @_SETTINGS
 @given(case=_pool(QUATERNIONS, {"good": _Q3[0]}))
 def test_filter_steps(filt, case):
