@@ -34,7 +34,7 @@ MARGIN = 1e-9
 _BLOCK = 512
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _locate(x, m, c):
     """Cell number of ``x`` (4,); writes the unit cell centre, turned towards ``x``, into ``c``."""
     f = 0
@@ -46,11 +46,12 @@ def _locate(x, m, c):
     s = 1.0 if x[f] > 0.0 else -1.0
     cell = f
     norm2 = 1.0
+    scale = 0.5 * m / x[f]
     for j in range(4):
         if j == f:
             c[j] = 1.0
             continue
-        a = math.floor((x[j] / x[f] + 1.0) * 0.5 * m)
+        a = math.floor((x[j] + x[f]) * scale)
         a = min(max(a, 0.0), m - 1.0)
         cell = cell * m + int(a)
         c[j] = (a + 0.5) * (2.0 / m) - 1.0
@@ -61,7 +62,7 @@ def _locate(x, m, c):
     return cell
 
 
-@numba.njit(cache=True, parallel=PARALLEL)
+@numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
 def knn(queries, vertices, original, m, starts, entries, k, out_idx, out_ang):
     """The ``k`` nearest vertices of every query row, nearest first.
 
@@ -87,7 +88,7 @@ def knn(queries, vertices, original, m, starts, entries, k, out_idx, out_ang):
             _knn_one(queries[i], vertices, original, m, starts, entries, k, c, best_d2, best_j, out_idx[i], out_ang[i])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _knn_one(x, vertices, original, m, starts, entries, k, c, best_d2, best_j, out_idx, out_ang):
     """:func:`knn` for one query ``x``; ``c``, ``best_d2``, ``best_j`` are scratch space.
 
@@ -99,8 +100,9 @@ def _knn_one(x, vertices, original, m, starts, entries, k, c, best_d2, best_j, o
     cell = _locate(x, m, c)
     cr = abs(c[0] * x[0] + c[1] * x[1] + c[2] * x[2] + c[3] * x[3]) - 2e-15
     sr = math.sqrt(max(1.0 - cr * cr, 0.0)) + 1e-12
-    best_d2[:] = np.inf
-    best_j[:] = -1
+    for t in range(k):
+        best_d2[t] = np.inf
+        best_j[t] = -1
     ck = -1.0  # |<x, v>| of the current k-th nearest, for a cheap first test
     stop_cos = -1.0  # candidates with |<c, v>| below this are too far to matter
     count = 0
@@ -142,7 +144,7 @@ def _knn_one(x, vertices, original, m, starts, entries, k, c, best_d2, best_j, o
         out_ang[t] = min(4.0 * math.asin(min(half, 1.0)), math.pi)
 
 
-@numba.njit(cache=True, parallel=PARALLEL)
+@numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
 def idw(idx, ang, values, hit_tol, out):
     """Inverse-distance interpolation ``Σ w_t f_t / Σ w_t``, ``w_t = 1 / ang_t``, per row.
 
