@@ -32,6 +32,7 @@ from torch.nn import functional as F
 
 from .._files import load_torch, parse_json
 from ..errors import FormatError
+from ..learn.base import resolve_device
 
 __all__ = ["PoseNet", "torch_threads", "symmetry_loss", "rotation_loss", "train_pose_net", "evaluate_pose_net", "load_pose_net",
            "images_to_tensor"]
@@ -332,7 +333,7 @@ class PoseNet(nn.Module):
             raise ValueError(f"mc_dropout must be an int >= 0, got {mc_dropout!r}")
         was_training = self.training
         home = next(self.parameters()).device
-        dev = home if device is None else _device(device)
+        dev = home if device is None else resolve_device(device)
         self.to(dev)
         self.eval()
         outs = {k: [] for k in ("quaternion", "features", "hypotheses", "confidences")}
@@ -386,21 +387,6 @@ class PoseNet(nn.Module):
         torch.save(self.state_dict(), pt)
         js.write_text(json.dumps({"config": self.config, "metadata": self.metadata}, indent=1))
         return pt, js
-
-
-def _device(device) -> torch.device:
-    """``device`` as a torch.device (``None``: the CPU); a missing CUDA fails clearly."""
-    if device is None:
-        return torch.device("cpu")
-    if not isinstance(device, (str, torch.device)):
-        raise TypeError(f"device must be None, a str or a torch.device, got {type(device).__name__}")
-    try:
-        dev = torch.device(device)
-    except RuntimeError as exc:
-        raise ValueError(f"device must name a torch device such as 'cpu' or 'cuda', got {device!r}") from exc
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError(f"device {device!r} was asked for but CUDA is not available in this torch installation")
-    return dev
 
 
 def _augment(x: torch.Tensor, gen: torch.Generator, shift: int = 2) -> torch.Tensor:
@@ -530,7 +516,7 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
         raise ValueError(f"patience must be a positive int or None, got {patience!r}")
     if not 0.0 < float(val_fraction) < 1.0:
         raise ValueError(f"val_fraction must lie in (0, 1), got {val_fraction!r}")
-    dev = _device(device)
+    dev = resolve_device(device)
     obj = get_object(dataset.object_name)
     spec = _symmetry_spec(obj.symmetry)
     images = torch.from_numpy(np.ascontiguousarray(dataset.images))
