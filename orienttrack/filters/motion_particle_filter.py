@@ -25,7 +25,6 @@ bandwidth); :attr:`state_mean` is the weighted mean state.
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 
@@ -87,12 +86,6 @@ class MotionParticleFilter:
     def quats(self) -> np.ndarray:
         """Orientations (n, 4) (a copy), as :attr:`Particles.quats <orienttrack.distributions.Particles.quats>`."""
         return self._q.copy()
-
-    @property
-    def particles(self) -> np.ndarray:
-        """Deprecated name of :attr:`quats`."""
-        warnings.warn("particles is deprecated; use quats", DeprecationWarning, stacklevel=2)
-        return self.quats
 
     @property
     def states(self) -> np.ndarray:
