@@ -7,9 +7,24 @@ import orienttrack
 
 
 def test_import_is_light():
-    code = "import sys, orienttrack; print(','.join(m for m in ('torch', 'gtsam', 'matplotlib') if m in sys.modules))"
+    # no heavy dependency, and no compiled kernel: numba and the orienttrack._kernels modules
+    # load when a kernel is first needed
+    code = ("import sys, orienttrack\n"
+            "heavy = ('torch', 'gtsam', 'matplotlib', 'numba', 'llvmlite')\n"
+            "print(','.join(m for m in sys.modules if m.split('.')[0] in heavy\n"
+            "               or m.startswith('orienttrack._kernels.')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_kernels_load_on_first_use():
+    code = ("import sys, orienttrack\n"
+            "v = float(orienttrack.bingham_log_normalizer([0.0, -1.0, -2.0, -3.0]))\n"
+            "print('numba' in sys.modules, 'orienttrack._kernels.bingham' in sys.modules, repr(v))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    loaded_numba, loaded_kernel, value = out.stdout.split()
+    assert loaded_numba == "True" and loaded_kernel == "True"
+    assert float(value) == float(orienttrack.bingham_log_normalizer([0.0, -1.0, -2.0, -3.0]))
 
 
 def test_public_names():

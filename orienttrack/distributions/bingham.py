@@ -8,7 +8,6 @@ import warnings
 import numpy as np
 
 from .. import quaternion as Q
-from .._kernels import bingham as _kernel
 from .._validation import as_finite_array, as_real_array, as_real_number, as_shape
 from .algebra import check_power, rule
 from .base import Distribution, as_rotation_or_identity, register
@@ -285,9 +284,11 @@ class Bingham(Distribution):
         scatter : array_like of shape (4, 4)
             Symmetric positive semi-definite with trace 1 (within 1e-6).
         """
+        from .._kernels import bingham as kernels  # numba loads on first use
+
         S = _check_scatter(scatter, psd=False)
-        status, M, Z = _kernel.scatter_fit(S, -MAX_CONCENTRATION, 1e-12, 100)  # eigh and fit, compiled
-        if status != _kernel.OK:
+        status, M, Z = kernels.scatter_fit(S, -MAX_CONCENTRATION, 1e-12, 100)  # eigh and fit, compiled
+        if status != kernels.OK:
             raise ValueError("scatter must be positive semi-definite")
         return Bingham._from_sorted(M, Z)
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 import numpy as np
 
-from .._kernels import bingham as _kernel
 from .._validation import as_rng
 from .normalizer import bingham_log_normalizer
 
@@ -81,8 +80,10 @@ def kgm_envelope_parameter(Z) -> float:
     float
         ``b`` in ``[1, 4]``; exactly 4 when all ``z_i`` are equal.
     """
+    from .._kernels import bingham as kernels  # numba loads on first use
+
     lam = _check_Z(Z)
-    return float(_kernel.envelope_parameter(lam.max() - lam))
+    return float(kernels.envelope_parameter(lam.max() - lam))
 
 
 def kgm_acceptance_rate(Z) -> float:
@@ -119,9 +120,11 @@ def _kgm(M, Z, total, rng):
     """``total`` exact draws rotated by ``M``; returns (samples (total, 4), proposed).
 
     The samples have the canonical sign (first non-zero component positive)."""
+    from .._kernels import bingham as kernels  # numba loads on first use
+
     lam = Z.max() - Z
     x = np.empty((total, 4))
-    proposed = _kernel.sample_acg(lam, _kernel.envelope_parameter(lam), total, rng, x)
+    proposed = kernels.sample_acg(lam, kernels.envelope_parameter(lam), total, rng, x)
     q = x if np.array_equal(M, np.eye(4)) else x @ M.T
     lead = q[:, 0].copy()
     zero = np.flatnonzero(lead == 0.0)

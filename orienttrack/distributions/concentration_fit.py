@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._kernels import bingham as _kernel
 from .normalizer import MAX_SPREAD, concentration_rows, raise_for_status
 
 __all__ = [
@@ -71,8 +70,10 @@ def fit_bingham_concentrations(moments, *, max_concentration: float = MAX_CONCEN
         If ``moments`` has the wrong shape, is not finite, is negative or does not sum to 1, or
         ``max_concentration`` is out of range.
     """
+    from .._kernels import bingham as kernels  # numba loads on first use
+
     s, shape = concentration_rows(moments, "moments", copy=True)  # the kernel renormalises s
-    status, Z = _kernel.fit_rows(s, -_bound(max_concentration), float(tol), int(max_iter))
+    status, Z = kernels.fit_rows(s, -_bound(max_concentration), float(tol), int(max_iter))
     raise_for_status(status, "moments")
     return Z.reshape(shape + (4,))
 
@@ -96,13 +97,15 @@ def isotropic_concentration_from_small_moment(t, max_concentration: float = MAX_
     -------
     numpy.ndarray of shape (...)
     """
+    from .._kernels import bingham as kernels  # numba loads on first use
+
     t_arr = np.minimum(np.asarray(t, dtype=np.float64), 0.25)
     if not np.isfinite(t_arr).all() or np.any(t_arr < 0.0):
         raise ValueError("t must be finite and non-negative")
     rows = np.empty((t_arr.size, 4))
     rows[:, 1:] = t_arr.reshape(-1, 1)
     rows[:, 0] = 1.0 - 3.0 * t_arr.ravel()
-    Z = _kernel.fit_rows(rows, -_bound(max_concentration), 1e-13, 100)[1]
+    Z = kernels.fit_rows(rows, -_bound(max_concentration), 1e-13, 100)[1]
     return (Z[:, 0] - Z[:, 1]).reshape(t_arr.shape)
 
 
@@ -133,6 +136,8 @@ def fit_isotropic_concentration(m, *, allow_negative: bool = False,
     ValueError
         If ``m`` is not finite or outside ``[0, 1]``.
     """
+    from .._kernels import bingham as kernels  # numba loads on first use
+
     m_arr = np.asarray(m, dtype=np.float64)
     if not np.isfinite(m_arr).all():
         raise ValueError("m must be finite (found NaN or inf)")
@@ -142,6 +147,6 @@ def fit_isotropic_concentration(m, *, allow_negative: bool = False,
     rows = np.empty((target.size, 4))
     rows[:, 0] = target
     rows[:, 1:] = ((1.0 - target) / 3.0)[:, None]
-    Z = _kernel.fit_rows(rows, -_bound(max_concentration), 1e-13, 100)[1]
+    Z = kernels.fit_rows(rows, -_bound(max_concentration), 1e-13, 100)[1]
     # Z = (0, -k, -k, -k) for m >= 1/4, (-k, 0, 0, 0) for m < 1/4: kappa = z_0 - z_1 either way
     return (Z[:, 0] - Z[:, 1]).reshape(m_arr.shape)

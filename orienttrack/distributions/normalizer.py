@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._kernels import bingham as _kernel
-
 __all__ = [
     "MAX_SPREAD",
     "bingham_log_normalizer",
@@ -61,19 +59,23 @@ def concentration_rows(Z, name: str = "Z", copy: bool = False):
 def raise_for_status(status: int, name: str = "Z") -> None:
     """Raise the ``ValueError`` of a kernel status code (:mod:`orienttrack._kernels.bingham`);
     internal API."""
-    if status == _kernel.OK:
+    from .._kernels import bingham as kernels  # numba loads on first use
+
+    if status == kernels.OK:
         return
     raise ValueError({
-        _kernel.NOT_FINITE: f"{name} must be finite (found NaN or inf)",
-        _kernel.TOO_SPREAD: f"{name} must have max({name}) - min({name}) <= {MAX_SPREAD:g} in every row",
-        _kernel.NEGATIVE: f"{name} must be non-negative (eigenvalues of a scatter matrix)",
-        _kernel.NOT_NORMALISED: f"{name} must sum to 1 along the last axis (within 1e-8)",
+        kernels.NOT_FINITE: f"{name} must be finite (found NaN or inf)",
+        kernels.TOO_SPREAD: f"{name} must have max({name}) - min({name}) <= {MAX_SPREAD:g} in every row",
+        kernels.NEGATIVE: f"{name} must be non-negative (eigenvalues of a scatter matrix)",
+        kernels.NOT_NORMALISED: f"{name} must sum to 1 along the last axis (within 1e-8)",
     }[status])
 
 
 def _evaluate(Z, level, name="Z"):
+    from .._kernels import bingham as kernels  # numba loads on first use
+
     rows, shape = concentration_rows(Z, name)
-    status, log_F, m, H = _kernel.normalizer_rows(rows, level, MAX_SPREAD)
+    status, log_F, m, H = kernels.normalizer_rows(rows, level, MAX_SPREAD)
     raise_for_status(status, name)
     return shape, log_F, m, H
 
@@ -177,8 +179,10 @@ def isotropic_bingham_log_normalizer(kappa) -> np.ndarray:
     -------
     numpy.ndarray of shape (...)
     """
+    from .._kernels import bingham as kernels  # numba loads on first use
+
     rows, shape = _isotropic_rows(kappa)
-    return _kernel.normalizer_rows(rows, 0)[1].reshape(shape)
+    return kernels.normalizer_rows(rows, 0)[1].reshape(shape)
 
 
 def isotropic_bingham_moment(kappa):
@@ -194,6 +198,8 @@ def isotropic_bingham_moment(kappa):
     -------
     m, dm_dkappa : numpy.ndarray of shape (...)
     """
+    from .._kernels import bingham as kernels  # numba loads on first use
+
     rows, shape = _isotropic_rows(kappa)
-    _, _, m, H = _kernel.normalizer_rows(rows, 2)
+    _, _, m, H = kernels.normalizer_rows(rows, 2)
     return m[:, 0].reshape(shape), np.maximum(H[:, 0, 0], 0.0).reshape(shape)
