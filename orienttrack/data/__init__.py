@@ -5,7 +5,8 @@
   moderngl/EGL when available, else a pure-numpy rasteriser).
 * :func:`make_dataset`, :func:`render_grid`, :func:`make_video` -- cached generators.
 * :class:`PoseNet`, :func:`train_pose_net`, :func:`load_pose_net` -- the base pose CNN
-  (torch; imported on first use only).
+  (torch; imported on first use only; :mod:`.pose_net` gathers :mod:`.pose_cnn`,
+  :mod:`.pose_losses` and :mod:`.pose_training`).
 
 Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions, active rotations.
 """

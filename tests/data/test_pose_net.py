@@ -13,7 +13,8 @@ from orienttrack import symmetry as sym  # noqa: E402
 from orienttrack.data import OBJECTS, make_dataset  # noqa: E402
 from orienttrack.data.pose_net import (PoseNet, evaluate_pose_net, load_pose_net, rotation_loss,  # noqa: E402
                                        symmetry_loss, train_pose_net)
-from orienttrack.data.pose_net import _matrix_to_quaternion, _six_d_to_matrix  # noqa: E402
+from orienttrack.data.pose_losses import matrix_to_quaternion, six_d_to_matrix  # noqa: E402
+from orienttrack.data.pose_training import augment_images  # noqa: E402
 
 
 def test_importing_the_data_package_does_not_import_torch():
@@ -49,11 +50,11 @@ def test_symmetry_loss_against_the_symmetric_angle(name):
 
 
 def test_six_d_outputs_are_rotations_and_match_their_quaternions():
-    R = _six_d_to_matrix(torch.randn(200, 6, dtype=torch.float64))
+    R = six_d_to_matrix(torch.randn(200, 6, dtype=torch.float64))
     eye = torch.eye(3, dtype=torch.float64).expand(200, 3, 3)
     torch.testing.assert_close(R.transpose(-1, -2) @ R, eye)
     assert (torch.det(R) > 0).all()
-    q = _matrix_to_quaternion(R).numpy()
+    q = matrix_to_quaternion(R).numpy()
     np.testing.assert_allclose(quat.to_matrix(q), R.numpy(), atol=1e-12)
 
 
@@ -206,11 +207,9 @@ def test_device_argument():
 
 
 def test_augmentation_keeps_shape_and_range_and_is_seeded():
-    from orienttrack.data.pose_net import _augment
-
     x = torch.rand(5, 3, 16, 16) - 0.5
-    a = _augment(x, torch.Generator().manual_seed(0))
-    b = _augment(x, torch.Generator().manual_seed(0))
+    a = augment_images(x, torch.Generator().manual_seed(0))
+    b = augment_images(x, torch.Generator().manual_seed(0))
     assert a.shape == x.shape and a.min() >= -0.5 and a.max() <= 0.5
     torch.testing.assert_close(a, b)
     assert not torch.equal(a, x)
