@@ -264,7 +264,7 @@ def _histogram_rows(rows):
         hf.update(like_b)
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-        K = hf._kernel(noise, "body", hf._left, hf._right)
+        K = hf.belief.transition_matrix(noise, tol=hf.tol)
         hist_like = GridHistogram.from_distribution(like_b, grid)
 
         def step_b():

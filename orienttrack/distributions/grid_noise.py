@@ -73,8 +73,9 @@ def mean_squared_angle(kappa: float) -> float:
 
 #: Stencils by grid fingerprint (thread-safe, at most 64 MiB; they hold no grid).
 _STENCILS = BoundedCache(64 << 20)
-#: Matched concentrations by (grid fingerprint, kappa).
-_MATCHED = BoundedCache(1 << 20)
+#: Matched noises by (grid fingerprint, kappa): the ``IsotropicBingham`` to diffuse with, or
+#: ``None`` when the grid resolves the noise (a few hundred bytes each, 4,096 at most).
+_MATCHED = BoundedCache(1 << 18)
 
 
 def _stencils(grid: Grid):
@@ -142,15 +143,21 @@ def grid_matched_noise(grid: Grid, noise):
     Notes
     -----
     Results are cached by the grid's content (its fingerprint) and ``kappa``, in caches
-    that take a lock, are bounded in bytes and hold no reference to the grid.
+    that take a lock, are bounded in bytes and hold no reference to the grid; a repeated
+    call is one look-up and returns the same (immutable) matched noise object.
     """
     if not isinstance(grid, Grid):
         raise TypeError(f"grid must be an orienttrack.grids.Grid, got {type(grid).__name__}")
     if not (isinstance(noise, IsotropicBingham) and abs(abs(float(noise.mean()[0])) - 1.0) < 1e-15):
         return noise
     kappa = float(noise.kappa)
-    kappa_eff = _MATCHED.get_or_build((grid.fingerprint, kappa), lambda: _matched_kappa(grid, kappa))
-    return noise if kappa_eff == kappa else IsotropicBingham(Q.identity(), kappa_eff)
+    matched = _MATCHED.get_or_build((grid.fingerprint, kappa), lambda: _matched_noise(grid, kappa))
+    return noise if matched is None else matched
+
+
+def _matched_noise(grid: Grid, kappa: float):
+    kappa_eff = _matched_kappa(grid, kappa)
+    return None if kappa_eff == kappa else IsotropicBingham(Q.identity(), kappa_eff)
 
 
 def _matched_kappa(grid: Grid, kappa: float) -> float:

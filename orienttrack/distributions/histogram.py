@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import functools
 import math
+import numbers
 
 import numpy as np
 import scipy.sparse as sp
@@ -121,10 +122,36 @@ def _kernel_key(grid: Grid, noise, side: str, tol: float):
 
     if type(noise) is not IsotropicBingham:
         return None
-    mean = Q.canonical(noise.mean())
+    mean = noise.mean()  # stored with the canonical sign
     # exp(kappa <e, x>^2) is invariant under conjugation x -> g x g*: both sides coincide.
     side_key = "both" if _is_identity(mean) else side
-    return (grid.fingerprint, side_key, tuple(np.round(mean, 15)), float(noise.kappa), float(tol))
+    return (grid.fingerprint, side_key, tuple(np.round(mean, 15).tolist()), float(noise.kappa), tol)
+
+
+def _is_conjugation_invariant(noise) -> bool:
+    """Whether ``noise`` is an isotropic Bingham about the identity, ``exp(kappa (e·x)^2)``,
+    whose law is unchanged by ``x -> g ⊗ x ⊗ g⁻¹`` for every ``g``."""
+    from .bingham import IsotropicBingham
+
+    return type(noise) is IsotropicBingham and _is_identity(noise.mean())
+
+
+def _check_tol(tol) -> float:
+    if isinstance(tol, bool) or not isinstance(tol, numbers.Real):
+        raise TypeError(f"tol must be a real number, got {type(tol).__name__}")
+    tol = float(tol)
+    if not 0.0 < tol < 1.0:
+        raise ValueError(f"tol must lie in (0, 1), got {tol}")
+    return tol
+
+
+def _cached_kernel(grid: Grid, noise, side: str, tol: float) -> sp.csr_matrix:
+    """:func:`diffusion_kernel` on validated arguments: a cache look-up by content (O(1):
+    the grid's stored fingerprint, the noise's parameters) for isotropic Bingham noise."""
+    key = _kernel_key(grid, noise, side, tol)
+    if key is None:
+        return _build_kernel(grid, noise, side, tol)
+    return KERNEL_CACHE.get_or_build(key, lambda: _build_kernel(grid, noise, side, tol))
 
 
 def diffusion_kernel(grid, noise, side: str = "right", tol: float = 1e-8) -> sp.csr_matrix:
@@ -177,16 +204,7 @@ def diffusion_kernel(grid, noise, side: str = "right", tol: float = 1e-8) -> sp.
         raise TypeError(f"noise must be a Distribution, got {type(noise).__name__}")
     if side not in ("right", "left"):
         raise ValueError(f"side must be 'right' or 'left', got {side!r}")
-    try:
-        tol = float(tol)
-    except (TypeError, ValueError):
-        raise TypeError(f"tol must be a real number, got {type(tol).__name__}") from None
-    if not 0.0 < tol < 1.0:
-        raise ValueError(f"tol must lie in (0, 1), got {tol}")
-    key = _kernel_key(grid, noise, side, tol)
-    if key is None:
-        return _build_kernel(grid, noise, side, tol)
-    return KERNEL_CACHE.get_or_build(key, lambda: _build_kernel(grid, noise, side, tol))
+    return _cached_kernel(grid, noise, side, _check_tol(tol))
 
 
 def _relative(vi: np.ndarray, vj: np.ndarray, side: str) -> np.ndarray:
@@ -393,16 +411,42 @@ class GridHistogram(Distribution):
         self._init(grid, p, _check_k(k, n), Q.identity(), Q.identity())
 
     def _init(self, grid, probabilities, k, left, right):
+        # left and right: canonical unit quaternions (every caller passes validated ones)
         self._grid = grid
         self._probs = np.asarray(probabilities, dtype=float)
         self._probs.flags.writeable = False
         self._values = self._probs * (len(grid) / _PI2)
         self._values.flags.writeable = False
         self._k = k
-        self._left = Q.canonical(left)
-        self._right = Q.canonical(right)
-        self._transformed = not (_is_identity(self._left) and _is_identity(self._right))
+        self._left = left
+        self._right = right
+        self._transformed = not (_is_identity(left) and _is_identity(right))
         self._vertices = None
+
+    @classmethod
+    def assemble(cls, grid: Grid, probabilities: np.ndarray, k: int, left: np.ndarray,
+                 right: np.ndarray) -> "GridHistogram":
+        """A histogram from parts the library produced, without validating them (internal API).
+
+        For filters and smoothers that keep a belief's parts between steps and rebuild it
+        every step (:class:`~orienttrack.filters.HistogramFilter`): nothing is checked, copied
+        or renormalised, so the caller guarantees what the public constructor and
+        :meth:`rotate` would establish.
+
+        Parameters
+        ----------
+        grid : Grid
+        probabilities : numpy.ndarray of shape (N,)
+            Float64 cell masses, non-negative, summing to 1; kept as given and made read-only.
+        k : int
+            In ``[1, N]``.
+        left, right : numpy.ndarray of shape (4,)
+            The recorded rotation, unit quaternions with the canonical sign
+            (:func:`orienttrack.quaternion.canonical`).
+        """
+        obj = cls.__new__(cls)
+        obj._init(grid, probabilities, k, left, right)
+        return obj
 
     @classmethod
     def _from_parts(cls, grid, probabilities, k, left, right) -> "GridHistogram":
@@ -592,11 +636,12 @@ class GridHistogram(Distribution):
         The new density at ``q`` is the old density at ``left⁻¹ ⊗ q ⊗ right⁻¹``; the values
         are unchanged and :attr:`vertices` become ``left ⊗ vertices ⊗ right``.
         """
-        left = as_rotation_or_identity(left, "left")
-        right = as_rotation_or_identity(right, "right")
-        new_left = Q.multiply(left, self._left)
-        new_right = Q.multiply(self._right, right)
-        return GridHistogram._from_parts(self._grid, self._probs, self._k, new_left, new_right)
+        new_left, new_right = self._left, self._right
+        if left is not None:
+            new_left = Q.canonical(Q.hamilton_product(as_rotation_or_identity(left, "left"), self._left))
+        if right is not None:
+            new_right = Q.canonical(Q.hamilton_product(self._right, as_rotation_or_identity(right, "right")))
+        return GridHistogram.assemble(self._grid, self._probs, self._k, new_left, new_right)
 
     def on_grid(self, grid=None, k=None) -> "GridHistogram":
         """Re-tabulate this density on ``grid`` (default: :attr:`grid`) with no recorded rotation.
@@ -641,11 +686,12 @@ class GridHistogram(Distribution):
             raise TypeError(f"noise must be a Distribution, got {type(noise).__name__}")
         if side not in ("right", "left"):
             raise ValueError(f"side must be 'right' or 'left', got {side!r}")
+        tol = _check_tol(tol)
         noise = self._matched(noise, match_noise)
         g = self._right if side == "right" else Q.conjugate(self._left)
-        if not _is_identity(g):
+        if not (_is_identity(g) or _is_conjugation_invariant(noise)):
             noise = noise.rotate(left=g, right=Q.conjugate(g))
-        return diffusion_kernel(self._grid, noise, side=side, tol=tol)
+        return _cached_kernel(self._grid, noise, side, tol)
 
     def _matched(self, noise: Distribution, match_noise) -> Distribution:
         """``noise``, or its grid-matched replacement on this histogram's grid."""
@@ -745,8 +791,8 @@ class GridHistogram(Distribution):
             grid = _LIBRARY_GRIDS[gs["name"]](level)
         probs = restored_probabilities(probs, "probabilities", len(grid))
         k = _check_k(state["k"], len(grid))
-        left = as_rotation_or_identity(state.get("left"), "left")
-        right = as_rotation_or_identity(state.get("right"), "right")
+        left = Q.canonical(as_rotation_or_identity(state.get("left"), "left"))
+        right = Q.canonical(as_rotation_or_identity(state.get("right"), "right"))
         hist = cls.__new__(cls)
         hist._init(grid, probs, k, left, right)  # stored arrays kept bit for bit
         return hist

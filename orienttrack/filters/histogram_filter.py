@@ -161,19 +161,10 @@ class HistogramFilter(Filter):
         return self._histogram(self._probs, self._left, self._right)
 
     def _histogram(self, probs, left, right) -> GridHistogram:
-        h = GridHistogram(self.grid, probs, k=self.k)
-        if _is_identity(left) and _is_identity(right):
-            return h
-        return h.rotate(left=left, right=right)
+        # the filter's own parts (masses summing to 1, canonical frame): assembled unchecked
+        return GridHistogram.assemble(self.grid, probs, self.k, left, right)
 
     # --------------------------------------------------------------- predict
-    def _kernel(self, noise, frame, left, right):
-        """Transition matrix of the belief with frame ``(left, right)`` composed with ``noise``
-        (:meth:`GridHistogram.transition_matrix <orienttrack.distributions.GridHistogram.transition_matrix>`)."""
-        belief = self._histogram(self._probs, left, right)
-        side = "right" if frame == "body" else "left"
-        return belief.transition_matrix(noise, side=side, tol=self.tol, match_noise=self.match_noise)
-
     def predict(self, delta=None, noise=None, frame=None) -> None:
         """Exact rotation by ``delta`` (a change of frame), then diffusion by the noise.
 
@@ -181,31 +172,36 @@ class HistogramFilter(Filter):
         """
         self._predict(delta, noise, frame)
 
-    def _predict(self, delta, noise, frame):
+    def _predict(self, delta, noise, frame, kernel=False):
+        """The predict step; with ``kernel``, returns the transition matrix it applied (for
+        the smoother and the Viterbi path), ``None`` without noise, ``"uniform"`` for
+        uniform noise."""
         frame = self._frame(frame)
         noise = self._noise(noise)
         d = as_delta(delta, "delta")
         if d is not None:
             if frame == "body":
-                self._right = Q.canonical(Q.multiply(self._right, d))
+                self._right = Q.canonical(Q.hamilton_product(self._right, d))  # d validated
             else:
-                self._left = Q.canonical(Q.multiply(d, self._left))
+                self._left = Q.canonical(Q.hamilton_product(d, self._left))
         if noise is None:
             return None
         if isinstance(noise, Uniform):
             self._probs = np.full(len(self.grid), 1.0 / len(self.grid))
-            return None
+            return "uniform"
         # predict is the distribution operation: belief.compose(noise) in the body frame,
         # noise.compose(belief) in the world frame, both through the belief's (cached)
         # transition matrix, which the smoother then reuses
         belief = self.belief
-        K = self._kernel(noise, frame, self._left, self._right)
+        options = {"tol": self.tol, "match_noise": self.match_noise}
         if frame == "body":
-            self._probs = np.array(belief.compose(noise, tol=self.tol, match_noise=self.match_noise).probabilities)
+            self._probs = belief.compose(noise, **options).probabilities
         else:
-            p = K @ self._probs
-            self._probs = p / p.sum()
-        return K
+            self._probs = noise.compose(belief, **options).probabilities
+        if not kernel:
+            return None
+        side = "right" if frame == "body" else "left"
+        return belief.transition_matrix(noise, side=side, **options)
 
     # ---------------------------------------------------------------- update
     def update(self, measurement, outlier_weight=None) -> None:
@@ -231,9 +227,7 @@ class HistogramFilter(Filter):
         for t, z in enumerate(measurements):
             K = None
             if t > 0:
-                K = self._predict(steps[t - 1], None, None)
-                if K is None and self._noise(None) is not None:  # uniform noise
-                    K = "uniform"
+                K = self._predict(steps[t - 1], None, None, kernel=True)
             predicted.append(self._probs.copy())
             ll = self._loglik(z, None)
             if ll is not None:

@@ -56,6 +56,18 @@ def test_resolved_and_other_noise_unchanged():
     assert grid_matched_noise(grid, full) is full
 
 
+def test_repeated_matching_returns_the_cached_noise():
+    # a filter step looks the matched noise up: the same object, equal to a fresh match
+    from orienttrack.distributions.grid_noise import _matched_kappa
+
+    grid = so3_grid(2)
+    noise = IsotropicBingham(Q.identity(), 700.0)
+    first = grid_matched_noise(grid, noise)
+    assert grid_matched_noise(grid, IsotropicBingham(Q.identity(), 700.0)) is first
+    assert first.kappa == _matched_kappa(grid, 700.0) < 700.0
+    np.testing.assert_array_equal(first.mean(), Q.identity())
+
+
 def test_bad_input():
     with pytest.raises(ValueError, match="kappa"):
         mean_squared_angle(-1.0)

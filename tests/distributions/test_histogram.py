@@ -526,6 +526,41 @@ def test_transition_matrix_is_what_compose_applies(hist):
         h.transition_matrix(noise, side="up")
 
 
+def test_transition_matrix_of_a_rotated_histogram_conjugates_the_noise(hist):
+    # (X R) ⊗ w = (X ⊗ R w R*) R: the kernel on the base grid is that of the conjugated
+    # noise; an isotropic noise about the identity is its own conjugate (same cached kernel)
+    R = Q.from_rotvec([0.4, -0.2, 0.7])
+    h = hist.rotate(right=R)
+    off = IsotropicBingham(Q.from_rotvec([0.2, 0.1, 0.0]), 60.0)
+    K = h.transition_matrix(off, tol=1e-6)
+    ref = diffusion_kernel(hist.grid, off.rotate(left=R, right=Q.conjugate(R)), tol=1e-6)
+    np.testing.assert_allclose(K.toarray(), ref.toarray(), rtol=1e-12, atol=1e-15)
+    centred = IsotropicBingham(Q.identity(), 60.0)
+    assert h.transition_matrix(centred, tol=1e-6) is hist.transition_matrix(centred, tol=1e-6)
+    np.testing.assert_allclose(
+        h.transition_matrix(centred, tol=1e-6).toarray(),
+        diffusion_kernel(hist.grid, centred.rotate(left=R, right=Q.conjugate(R)), tol=1e-6).toarray(),
+        rtol=1e-12, atol=1e-15)
+    for bad, err in ((0.0, ValueError), (1.5, ValueError), ("1e-6", TypeError), (True, TypeError)):
+        with pytest.raises(err, match="tol must"):
+            h.transition_matrix(centred, tol=bad)
+
+
+def test_assemble_is_the_validated_construction_without_the_checks(hist):
+    L, R = Q.canonical(Q.from_rotvec([0.3, 0.0, -0.4])), Q.canonical(Q.from_rotvec([0.0, 1.2, 0.1]))
+    p = np.array(hist.probabilities)
+    a = GridHistogram.assemble(hist.grid, p, hist.k, L, R)
+    b = GridHistogram(hist.grid, p, k=hist.k).rotate(left=L, right=R)
+    np.testing.assert_array_equal(a.probabilities, b.probabilities)
+    np.testing.assert_array_equal(a.left, b.left)
+    np.testing.assert_array_equal(a.right, b.right)
+    q = Q.random(200, rng=21)
+    np.testing.assert_array_equal(a.prob(q), b.prob(q))
+    assert not a.probabilities.flags.writeable
+    plain = GridHistogram.assemble(hist.grid, p, hist.k, Q.identity(), Q.identity())
+    np.testing.assert_array_equal(plain.vertices, hist.vertices)
+
+
 def test_compose_with_uniform_and_bad(hist):
     assert isinstance(hist.compose(Uniform()), Uniform)
     with pytest.raises(TypeError, match="other must be a Distribution"):

@@ -304,11 +304,16 @@ def test_predict_is_the_belief_composed_with_the_noise(grid2, frame):
     delta = Q.from_rotvec([0.3, -0.6, 0.2])
     f.predict(delta)  # moves the frame, then diffuses
     moved = prior.rotate(right=delta) if frame == "body" else prior.rotate(left=delta)
-    expected = moved.compose(noise, tol=f.tol) if frame == "body" else noise.compose(moved)
+    expected = moved.compose(noise, tol=f.tol) if frame == "body" else noise.compose(moved, tol=f.tol)
     q = Q.random(500, rng=4)
-    rtol = 1e-12 if frame == "body" else 2e-3  # world: noise.compose truncates at 1e-8, not 1e-6
-    np.testing.assert_allclose(f.belief.prob(q), expected.prob(q), rtol=rtol, atol=1e-12)
+    np.testing.assert_allclose(f.belief.prob(q), expected.prob(q), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(f.probabilities, expected.probabilities, rtol=1e-12, atol=1e-300)
     if frame == "world":
         K = moved.transition_matrix(noise, side="left", tol=f.tol)
         p = K @ moved.probabilities
         np.testing.assert_allclose(f.probabilities, p / p.sum(), rtol=1e-12)
+    # and again from the moved frame (the kernels come from the content-keyed cache)
+    f.predict(delta)
+    twice = expected.rotate(right=delta) if frame == "body" else expected.rotate(left=delta)
+    again = twice.compose(noise, tol=f.tol) if frame == "body" else noise.compose(twice, tol=f.tol)
+    np.testing.assert_allclose(f.probabilities, again.probabilities, rtol=1e-12, atol=1e-300)
