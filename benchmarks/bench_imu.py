@@ -56,9 +56,12 @@ DEG = np.pi / 180
 UP = np.array([0.0, 0.0, 1.0])
 
 #: One setting for every recording: AttitudeFilter's defaults (rad/s/√Hz, rad/s²/√Hz, m/s²,
-#: field fraction, s), chosen on these four recordings (a small grid over gyro noise 0.001-0.05,
-#: accelerometer noise 0.4-2 and correlation time 0.05-0.5, by the tilt errors and coverage).
-SETTINGS = dict(gyro_noise=0.02, bias_noise=2e-4, accel_noise=0.5, mag_noise=0.05,
+#: field fraction, s). The accelerometer noise is a datasheet-level figure for a calibrated
+#: consumer accelerometer (8 mg: noise and residual offset); the linear acceleration is
+#: measured by the filter from each recording's accelerometer norm (no reference involved).
+#: The gyro noise and the correlation times were chosen earlier on these four recordings
+#: (a small grid, by the tilt errors and coverage).
+SETTINGS = dict(gyro_noise=0.02, bias_noise=2e-4, accel_noise=0.08, mag_noise=0.05,
                 accel_correlation_time=0.25, mag_correlation_time=1.0)
 
 

@@ -47,7 +47,7 @@ def main() -> int:
     sim = simulate_imu(DURATION, RATE, rng=1)
     # the simulator's noise densities and slowly varying errors (the filter's defaults are
     # set for real hand-held IMUs, which are noisier)
-    settings = dict(gyro_noise=0.001, bias_noise=1e-4, accel_noise=0.15, accel_correlation_time=0.2,
+    settings = dict(gyro_noise=0.001, bias_noise=1e-4, accel_noise=0.08, accel_correlation_time=0.2,
                     mag_noise=0.02, mag_correlation_time=1.0)
     f = AttitudeFilter(**settings)
     est = f.run(sim.t, sim.gyro, sim.accel, sim.mag)
@@ -83,8 +83,11 @@ def main() -> int:
 
     _figure(sim, est, err, output_dir() / "imu_attitude.png")
 
+    # one 30-60 s run holds only about ten independent errors (they are correlated over
+    # seconds), so its coverage is checked to about two binomial standard deviations; the
+    # pooled calibration over many runs is checked in tests/filters/test_attitude.py
     ok = (tilt.mean() <= 1.0 and heading.mean() <= 3.0 and np.all(bias_err <= 0.15)
-          and abs(cover[0] - 0.5) <= 0.2 and abs(cover[1] - 0.9) <= 0.15 and flat < 1e-8 and warned)
+          and abs(cover[0] - 0.5) <= 0.4 and cover[1] >= 0.7 and flat < 1e-8 and warned)
     print("checks passed" if ok else "CHECKS FAILED")
     return 0 if ok else 1
 

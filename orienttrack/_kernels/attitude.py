@@ -23,9 +23,12 @@ Parameter vector ``p`` (float64, see :data:`N_PARAMS`):
 11    accelerometer rejection: largest accepted | |a| - g | / g
 ====  ============================================================================
 
-Magnetic reference ``ref`` (float64, 3): ``[norm, dip, set]`` (``set`` 0 until the first
-accepted magnetometer sample). Per-sample diagnostics are not kept; the kernel's outputs are
-the orientation, the rotation-vector covariance and the bias after each sample.
+Running references ``ref`` (float64, 4): ``[norm, dip, set, motion]``: the magnetic field's
+norm and dip (``set`` 0 until the first accepted magnetometer sample) and the running mean
+of the accelerometer's norm deviation ``| |a| - g |`` (m/s², clipped at the rejection limit)
+over the accelerometer correlation time, the data's own measure of the linear acceleration
+(:func:`update_accel`). Per-sample diagnostics are not kept; the kernel's outputs are the
+orientation, the rotation-vector covariance and the bias after each sample.
 """
 
 from __future__ import annotations
@@ -253,22 +256,43 @@ def _mahalanobis(P, H, y, r, k):
 
 
 @numba.njit(cache=True)
-def update_accel(q, b, P, accel, dt, p):
+def _smoothing(dt, tau):
+    """Weight of a new sample in a running mean of time constant ``tau`` (1 when tau <= 0)."""
+    if tau <= 0.0 or dt <= 0.0:
+        return 1.0
+    return -math.expm1(-dt / tau)
+
+
+@numba.njit(cache=True)
+def update_accel(q, b, P, accel, dt, p, ref):
     """Accelerometer update (a direction measurement of world up). Returns 1 if used, 0 if
-    skipped (missing, zero or rejected sample)."""
+    skipped (missing, zero or rejected sample).
+
+    The direction variance of the sample is ``(accel_noise² + max(s², e²)) / g²`` with
+    ``e = |a| - g`` and ``s² = (π/2) m²``, ``m`` the running mean of ``min(|e|, accel_reject g)``
+    over the correlation time (``ref[3]``, updated here, rejected samples included): the
+    linear acceleration along gravity, measured by the norm, taken as the per-axis level of
+    an isotropic linear acceleration; the current sample's own deviation counts at once.
+    At rest the level falls to the sensor's own error; in motion it follows the motion.
+    """
     g = p[6]
     ax, ay, az = accel[0], accel[1], accel[2]
     na = math.sqrt(ax * ax + ay * ay + az * az)
     if not (na > 0.0) or not math.isfinite(na):
         return 0
-    dev = (na - g) / g
-    if abs(dev) > p[11]:
-        return 0
+    e = abs(na - g)
     R = np.empty((3, 3))
     _rotmat(q, R)
     u = np.empty(3)
     for i in range(3):
         u[i] = (R[i, 0] * ax + R[i, 1] * ay + R[i, 2] * az) / na
+    # running mean of the norm deviation (clipped at the rejection limit, so that one
+    # impact does not dominate it); for a Gaussian error, E|e| = σ √(2/π)
+    ref[3] += _smoothing(dt, p[3]) * (min(e, p[11] * g) - ref[3])
+    level2 = 0.5 * math.pi * ref[3] * ref[3]
+    if e > p[11] * g:
+        return 0
+    e2 = e * e
     # up - u = δθ × u ≈ δθ × up to first order: the horizontal components measure the
     # tilt, y = (δθ_y, -δθ_x). The Jacobian at up (not at the noisy u) has no heading
     # column, so an unobserved heading gains no spurious information.
@@ -278,10 +302,9 @@ def update_accel(q, b, P, accel, dt, p):
     H = np.zeros((3, 6))
     H[0, 1] = 1.0
     H[1, 0] = -1.0
-    # single-sample direction variance: sensor noise plus the norm excess as a linear
-    # acceleration of that size (rad^2)
-    s = p[2] / g
-    r0 = s * s + _excess(dev * dev, s * s)
+    # single-sample direction variance (rad^2): the accelerometer's own error plus the
+    # linear acceleration measured by the norm
+    r0 = (p[2] * p[2] + max(level2, e2)) / (g * g)
     d2 = _mahalanobis(P, H, y, r0, 2)
     gate = p[7]
     infl = 1.0
@@ -433,12 +456,14 @@ def initialise(q, b, P, accel, mag, use_mag, p, ref):
     for i in range(6):
         for j in range(6):
             P[i, j] = 0.0
-    s = p[2] / p[6]
+    e = min(abs(na - p[6]), p[11] * p[6])
+    ref[3] = e
+    s2 = (p[2] * p[2] + e * e) / (p[6] * p[6])
     for i in range(2):
-        P[i, i] = s * s
+        P[i, i] = s2
     if have_mag:
         cd = math.cos(ref[1])
-        P[2, 2] = (p[4] * p[4] + s * s) / (cd * cd)
+        P[2, 2] = (p[4] * p[4] + s2) / (cd * cd)
     else:
         # no heading reference: the world x axis is defined by the first sample's heading,
         # known exactly then (a wide variance would make the linearised bias-to-tilt
@@ -478,7 +503,7 @@ def run(t, gyro, accel, mag, use_mag, p, q, b, P, ref, state, q_out, cov_out, bi
             dt = t[i] - state[1]
             if dt > 0.0:
                 predict(q, b, P, gyro[i], dt, p, work)
-            used += update_accel(q, b, P, accel[i], dt, p)
+            used += update_accel(q, b, P, accel[i], dt, p, ref)
             if use_mag:
                 used += 2 * update_mag(q, b, P, mag[i], dt, p, ref)
         state[1] = t[i]

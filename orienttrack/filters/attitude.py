@@ -26,8 +26,14 @@ Model
 * **Accelerometer** (world up ``ẑ``): the measured direction ``a/|a|`` is a direction
   measurement of up (the girdle of :meth:`Bingham.from_direction`, linearised):
   innovation ``ẑ - R(q) a/|a|``, per-sample direction variance
-  ``(accel_noise/g)² + ((|a| - g)/g)²`` (the norm excess counts as a linear acceleration of
-  that size). Samples with ``| |a| - g | > accel_reject g`` are skipped; samples whose
+  ``(accel_noise² + max(s², e²)) / g²``: ``accel_noise`` is the sensor's own error (noise
+  and residual offset, a datasheet figure) and the linear acceleration is measured from the
+  data: ``e = |a| - g`` is its component along gravity in this sample and ``s`` its level,
+  ``s² = (π/2) m²`` with ``m`` the running mean of ``|e|`` (clipped at the rejection limit)
+  over ``accel_correlation_time``, taken as the per-axis level of an isotropic linear
+  acceleration. At rest the accelerometer is trusted to its sensor error, so the tilt
+  recovers within a fraction of a second after motion; in motion it is down-weighted by
+  the motion's own size. Samples with ``| |a| - g | > accel_reject g`` are skipped; samples whose
   innovation exceeds ``gate`` standard deviations get their variance inflated by the excess
   (a heavy-tailed, self-recovering down-weighting of undetected linear acceleration).
 * **Magnetometer** (world x toward magnetic north): only the heading of the field is used
@@ -163,9 +169,11 @@ class AttitudeEstimates(Sequence):
 class AttitudeFilter:
     """Orientation and gyro-bias filter for IMU streams (see the module notes for the model).
 
-    The defaults suit a consumer MEMS IMU carried by hand (they were chosen on the real
-    recordings of ``benchmarks/bench_imu.py``): the gyro noise covers scale-factor and
-    misalignment errors under fast motion, not just the sensor's white noise.
+    The defaults suit a consumer MEMS IMU carried by hand: the gyro noise covers
+    scale-factor and misalignment errors under fast motion, not just the sensor's white noise
+    (it was chosen on the real recordings of ``benchmarks/bench_imu.py``); the accelerometer
+    noise is a calibrated consumer accelerometer's residual offset and noise (about 8 mg),
+    the linear acceleration on top of it is measured from the data.
 
     Parameters
     ----------
@@ -174,8 +182,9 @@ class AttitudeFilter:
     bias_noise : float
         Bias random-walk density, rad/s²/√Hz (>= 0).
     accel_noise : float
-        Per-sample standard deviation of the accelerometer's error from gravity, m/s² (> 0):
-        sensor noise and the linear acceleration of ordinary motion.
+        Standard deviation of the accelerometer's own error per sample and axis, m/s² (> 0):
+        sensor noise and residual offset (a datasheet figure). Linear acceleration is not
+        part of it: its level is measured from the accelerometer's norm (module notes).
     mag_noise : float, optional
         Per-sample standard deviation of the magnetometer, as a fraction of the field (> 0);
         ``None`` is 0.05. Used only when magnetometer samples are given.
@@ -204,7 +213,7 @@ class AttitudeFilter:
     >>> est[-1].mode(), f.bias                            # doctest: +SKIP
     """
 
-    def __init__(self, gyro_noise: float = 0.02, bias_noise: float = 2e-4, accel_noise: float = 0.5,
+    def __init__(self, gyro_noise: float = 0.02, bias_noise: float = 2e-4, accel_noise: float = 0.08,
                  mag_noise: float | None = None, *, accel_correlation_time: float = 0.25,
                  mag_correlation_time: float = 1.0, gravity: float = GRAVITY, gate: float = 3.0,
                  accel_reject: float = 0.5, mag_reject: float = 0.3, mag_reference_time: float = 10.0,
@@ -235,7 +244,7 @@ class AttitudeFilter:
         self._q = np.array([1.0, 0.0, 0.0, 0.0])
         self._b = np.zeros(3)
         self._P = np.zeros((6, 6))
-        self._ref = np.zeros(3)
+        self._ref = np.zeros(4)  # field norm, dip, set; accelerometer motion level
         self._state = np.zeros(2)  # [initialised, t_last]
         self._dt = 0.0
         self._heading_observed = False
@@ -297,7 +306,7 @@ class AttitudeFilter:
             ok = bool(k.initialise(self._q, self._b, self._P, a, np.zeros(3), False, self._p, self._ref))
             self._state[0] = float(ok)
             return ok
-        return bool(k.update_accel(self._q, self._b, self._P, a, self._dt, self._p))
+        return bool(k.update_accel(self._q, self._b, self._P, a, self._dt, self._p, self._ref))
 
     def update_mag(self, mag) -> bool:
         """Update the heading with one magnetometer sample (3,) (any unit, body frame).

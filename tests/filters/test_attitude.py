@@ -18,10 +18,12 @@ UP = np.array([0.0, 0.0, 1.0])
 
 
 def matched_filter(**kw):
-    """Filter settings matching simulate_imu's defaults: the noise densities, and the std and
-    correlation time of the slowly varying errors (the white parts carry negligible
-    information at these rates)."""
-    base = dict(gyro_noise=0.001, bias_noise=1e-4, accel_noise=0.15, mag_noise=0.02,
+    """Filter settings matching simulate_imu's defaults: the noise densities, the std and
+    correlation time of the slowly varying magnetometer error, the correlation time of the
+    linear acceleration (its level the filter measures from the data) and the filter's
+    default accelerometer noise (the white parts carry negligible information at these
+    rates)."""
+    base = dict(gyro_noise=0.001, bias_noise=1e-4, accel_noise=0.08, mag_noise=0.02,
                 accel_correlation_time=0.2, mag_correlation_time=1.0)
     base.update(kw)
     return AttitudeFilter(**base)
