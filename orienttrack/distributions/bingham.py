@@ -148,7 +148,6 @@ class Bingham(Distribution):
         self._Z = np.array(Z, dtype=float, copy=copy or None)
         self._M.flags.writeable = False
         self._Z.flags.writeable = False
-        self._Z_and_ones = None  # (4, 2) = [Z, 1] for log_prob, built on first use
         self._log_norm = None if log_norm is None else float(log_norm)  # computed on first use
         self._moments = None  # likewise
         self._scatter = None  # likewise
@@ -208,22 +207,18 @@ class Bingham(Distribution):
     # ---------------------------------------------------------------- density
     def log_prob(self, q) -> np.ndarray:
         q = Q.as_float_quaternion_array(q)
-        # projections on the principal axes: Σ z_i (M_iᵀq)^2 with z <= 0 has no cancellation,
-        # unlike qᵀAq, which loses digits at high concentration. M is orthogonal, so the
-        # squared projections also give |q|^2 for the unit check and the exact rescaling.
-        # One BLAS product against [Z, 1] gives both Σ z_i p_i² and |q|² = Σ p_i².
-        proj = q @ self._M
-        np.multiply(proj, proj, out=proj)
-        if self._Z_and_ones is None:
-            zo = np.ones((4, 2))
-            zo[:, 0] = self._Z
-            self._Z_and_ones = zo
-        r = proj @ self._Z_and_ones
-        n2 = r[..., 1]
-        Q.check_unit_norm2(q, n2)
-        out = r[..., 0] / n2
-        out += _LOG2 - self.log_normalizer
-        return out
+        # Σ z_i (M_iᵀq)^2 / |q|^2 per row in one compiled pass (no BLAS): with z <= 0 it has
+        # no cancellation, unlike qᵀAq, and the squared projections also give |q|^2 for the
+        # unit check and the exact rescaling.
+        from .._kernels import density  # numba loads on first use
+
+        flat = np.ascontiguousarray(q.reshape(-1, 4))
+        out = np.empty(flat.shape[0])
+        bad = density.bingham_log_density(flat, self._M, self._Z, _LOG2 - self.log_normalizer,
+                                           2.0 * Q.UNIT_TOLERANCE, out)
+        if bad:
+            Q.check_unit_norm2(flat, np.einsum("ij,ij->i", flat, flat))
+        return out.reshape(q.shape[:-1]) if q.ndim > 1 else out[0]
 
     def prob(self, q) -> np.ndarray:
         out = self.log_prob(q)
