@@ -45,8 +45,8 @@ def _store_unit(out, i, p0, p1, p2, p3):
 
 
 @numba.njit(cache=True, inline="always")
-def _inverse_cdf(u, cdf, theta, lookup):
-    """Linear interpolation of ``theta`` at ``u`` on the table ``cdf`` (as ``numpy.interp``).
+def _inverse_cdf(u, cdf, values, lookup):
+    """Linear interpolation of ``values`` at ``u`` on the table ``cdf`` (as ``numpy.interp``).
 
     ``lookup[b]`` is the last node with ``cdf <= b / B`` (``B = lookup.size - 1``); the
     bracketing node is found by bisection between ``lookup[b]`` and ``lookup[b + 1]``.
@@ -63,27 +63,53 @@ def _inverse_cdf(u, cdf, theta, lookup):
             hi = mid
     width = cdf[lo + 1] - cdf[lo]
     if width <= 0.0:
-        return theta[lo]
-    return theta[lo] + (theta[lo + 1] - theta[lo]) * ((u - cdf[lo]) / width)
+        return values[lo]
+    return values[lo] + (values[lo + 1] - values[lo]) * ((u - cdf[lo]) / width)
+
+
+@numba.njit(cache=True, inline="always")
+def _uniform_axis(u, v):
+    """Unit vector uniform on the sphere from two uniforms in ``[0, 1)``, with one ``sin``.
+
+    ``z = 2 u - 1`` and the azimuth ``2 pi v``. The azimuth's cosine and sine come from
+    one ``sin`` of an angle in ``[0, pi/4]`` (the smaller of the two in magnitude) and the
+    other as ``sqrt((1 - s)(1 + s))``, which has no cancellation there, placed by quadrant:
+    both are within a few ulp of ``cos`` and ``sin`` of ``2 pi v``.
+    """
+    r = 2.0 * math.sqrt(u * (1.0 - u))  # sqrt(1 - z^2) without cancellation
+    z = 2.0 * u - 1.0
+    b = 4.0 * v
+    quadrant = int(b)
+    f = b - quadrant  # exact: position in the quadrant, [0, 1)
+    g = min(f, 1.0 - f)  # exact for f >= 1/2 (Sterbenz)
+    small = math.sin(0.5 * math.pi * g)
+    big = math.sqrt((1.0 - small) * (1.0 + small))
+    # (cos, sin) is (big, small) rotated by the quadrant, with small and big swapped in the
+    # second half of a quadrant; selects and signs rather than branches
+    swap = (quadrant & 1) ^ (1 if f >= 0.5 else 0)
+    c = small if swap else big
+    s = big if swap else small
+    c *= 1.0 - 2.0 * ((quadrant ^ (quadrant >> 1)) & 1)
+    s *= 1.0 - 2.0 * (quadrant >> 1)
+    return r * c, r * s, z
 
 
 @numba.njit(cache=True, parallel=PARALLEL)
-def predict_isotropic(q, uniforms, cdf, theta, lookup, delta, body, out):
+def predict_isotropic(q, uniforms, cdf, t_nodes, lookup, delta, body, out):
     """``q_i ⊗ delta ⊗ w_i`` (``body``) or ``w_i ⊗ delta ⊗ q_i``, normalised, into ``out``.
 
-    ``w_i`` is an isotropic rotation: angle from the inverse CDF table at ``uniforms[i, 0]``,
-    axis uniform on the sphere from ``uniforms[i, 1:3]`` (``z = 2 u - 1``, azimuth
-    ``2 pi u'``). ``uniforms`` is (n, 3) in ``[0, 1)``, ``delta`` (4,).
+    ``w_i = (sqrt(1 - t), sqrt(t) a)`` is an isotropic rotation: ``t = sin^2(theta/2)``
+    interpolated in the inverse-CDF table ``(cdf, t_nodes, lookup)`` at ``uniforms[i, 0]``,
+    the axis ``a`` uniform on the sphere from ``uniforms[i, 1:3]`` (:func:`_uniform_axis`).
+    ``uniforms`` is (n, 3) in ``[0, 1)``, ``delta`` (4,).
     """
     n = q.shape[0]
     d0, d1, d2, d3 = delta[0], delta[1], delta[2], delta[3]
     for i in numba.prange(n):
-        half = 0.5 * _inverse_cdf(uniforms[i, 0], cdf, theta, lookup)
-        z = 2.0 * uniforms[i, 1] - 1.0
-        phi = 2.0 * math.pi * uniforms[i, 2]
-        r = math.sqrt(max(1.0 - z * z, 0.0))
-        s = math.sin(half)
-        w0, w1, w2, w3 = math.cos(half), s * r * math.cos(phi), s * r * math.sin(phi), s * z
+        t = min(max(_inverse_cdf(uniforms[i, 0], cdf, t_nodes, lookup), 0.0), 1.0)
+        a1, a2, a3 = _uniform_axis(uniforms[i, 1], uniforms[i, 2])
+        s = math.sqrt(t)
+        w0, w1, w2, w3 = math.sqrt(1.0 - t), s * a1, s * a2, s * a3
         if body:
             m0, m1, m2, m3 = _product(d0, d1, d2, d3, w0, w1, w2, w3)
             p = _product(q[i, 0], q[i, 1], q[i, 2], q[i, 3], m0, m1, m2, m3)
@@ -159,18 +185,21 @@ def search_sorted(cumulative, positions, out):
 
 
 @numba.njit(cache=True, parallel=PARALLEL)
-def roughen(q, index, steps, scale, out):
-    """``q[index[i]] ⊗ exp(scale · steps[i])``, normalised, into ``out``.
+def roughen(q, index, uniforms, cdf, radii, lookup, scale, out):
+    """``q[index[i]] ⊗ exp(scale · e_i)``, normalised, into ``out``, ``e_i ~ N(0, I_3)``.
 
-    ``steps`` (n, 3) are standard normals; ``exp`` maps the rotation vector to a quaternion.
+    A standard normal 3-vector is a chi-3 radius times an independent uniform direction:
+    the radius is interpolated in the inverse-CDF table ``(cdf, radii, lookup)`` at
+    ``uniforms[i, 0]``, the direction from ``uniforms[i, 1:3]`` (:func:`_uniform_axis`).
     """
     n = index.shape[0]
     for i in numba.prange(n):
         j = index[i]
-        v0, v1, v2 = scale * steps[i, 0], scale * steps[i, 1], scale * steps[i, 2]
-        t = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-        c = math.sin(0.5 * t) / t if t > 1e-8 else 0.5 - t * t / 48.0
-        p = _product(q[j, 0], q[j, 1], q[j, 2], q[j, 3], math.cos(0.5 * t), c * v0, c * v1, c * v2)
+        h = 0.5 * scale * _inverse_cdf(uniforms[i, 0], cdf, radii, lookup)
+        a1, a2, a3 = _uniform_axis(uniforms[i, 1], uniforms[i, 2])
+        s = math.sin(h)
+        c = math.sqrt((1.0 - s) * (1.0 + s)) if h <= 0.25 * math.pi else math.cos(h)
+        p = _product(q[j, 0], q[j, 1], q[j, 2], q[j, 3], c, s * a1, s * a2, s * a3)
         _store_unit(out, i, p[0], p[1], p[2], p[3])
 
 

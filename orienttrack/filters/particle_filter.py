@@ -25,17 +25,18 @@ After resampling, duplicated particles are spread by a small random rotation in 
 frame, ``q_i ⊗ exp(s · e_i)`` with ``e_i ~ N(0, I_3)`` and
 ``s = roughening · sigma · n^(-1/3)`` (Gordon, Salmond and Smith, 1993), ``sigma`` being
 the per-axis standard deviation (radians) of the particles' rotation vectors about their
-mean before resampling (from the weighted scatter matrix).
-``roughening=0`` switches it off.
+mean before resampling (from the weighted scatter matrix). ``e_i`` is drawn as a chi-3
+radius (inverse CDF, tabulated once) times a uniform direction. ``roughening=0`` switches
+it off.
 
 Kernels and determinism
 -----------------------
 The per-particle loops (predict, reweighting, resampling, roughening) are compiled kernels
 (:mod:`orienttrack._kernels.particles`). Their random numbers are drawn from the filter's
-``numpy.random.Generator`` up front in a fixed order (predict: three uniforms per particle;
-roughening: three standard normals per particle), each particle is computed on its own and
-every sum over particles runs in particle order, so a seeded filter gives the same result
-bit for bit whatever the number of threads or what ran before.
+``numpy.random.Generator`` up front in a fixed order (predict and roughening: three uniforms
+per particle), each particle is computed on its own and every sum over particles runs in
+particle order, so a seeded filter gives the same result bit for bit whatever the number of
+threads or what ran before.
 
 Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions acting actively;
 densities are w.r.t. the rotation measure of total volume ``pi**2``.
@@ -90,6 +91,39 @@ def _search(weights, positions):
     return out
 
 
+def _systematic(w: np.ndarray, gen) -> np.ndarray:
+    n = w.size
+    return _search(w, (gen.random() + np.arange(n)) / n)
+
+
+def _stratified(w: np.ndarray, gen) -> np.ndarray:
+    n = w.size
+    return _search(w, (gen.random(n) + np.arange(n)) / n)
+
+
+def _multinomial(w: np.ndarray, gen) -> np.ndarray:
+    return _search(w, np.sort(gen.random(w.size)))
+
+
+def _residual(w: np.ndarray, gen) -> np.ndarray:
+    n = w.size
+    nw = n * w
+    copies = np.floor(nw).astype(np.int64)
+    base = np.repeat(np.arange(n), copies)
+    rest = n - base.size
+    if rest == 0:
+        return base
+    resid = nw - copies
+    extra = _search(resid / resid.sum(), np.sort(gen.random(rest)))
+    return np.sort(np.concatenate([base, extra]))
+
+
+#: The resamplers on normalised weights and a Generator (no checks), by name: what the
+#: public functions below run after validating, and what the filter runs on its own weights.
+_RESAMPLE = {"systematic": _systematic, "stratified": _stratified, "residual": _residual,
+             "multinomial": _multinomial}
+
+
 def systematic_resample(weights, rng=None) -> np.ndarray:
     """Systematic resampling: positions ``(u + i) / n`` with one uniform ``u``.
 
@@ -104,38 +138,23 @@ def systematic_resample(weights, rng=None) -> np.ndarray:
     numpy.ndarray of int64, shape (n,)
         Indices of the selected particles, non-decreasing.
     """
-    w = _check_weights(weights)
-    n = w.size
-    return _search(w, (as_rng(rng).random() + np.arange(n)) / n)
+    return _systematic(_check_weights(weights), as_rng(rng))
 
 
 def stratified_resample(weights, rng=None) -> np.ndarray:
     """Stratified resampling: one uniform draw in each stratum ``[i/n, (i+1)/n)``. See :func:`systematic_resample`."""
-    w = _check_weights(weights)
-    n = w.size
-    return _search(w, (as_rng(rng).random(n) + np.arange(n)) / n)
+    return _stratified(_check_weights(weights), as_rng(rng))
 
 
 def multinomial_resample(weights, rng=None) -> np.ndarray:
     """Multinomial resampling: ``n`` independent draws (sorted). See :func:`systematic_resample`."""
-    w = _check_weights(weights)
-    return _search(w, np.sort(as_rng(rng).random(w.size)))
+    return _multinomial(_check_weights(weights), as_rng(rng))
 
 
 def residual_resample(weights, rng=None) -> np.ndarray:
     """Residual resampling: ``floor(n w_i)`` copies of each particle, the rest multinomially
     from the residuals ``n w_i - floor(n w_i)``. See :func:`systematic_resample`."""
-    w = _check_weights(weights)
-    n = w.size
-    nw = n * w
-    copies = np.floor(nw).astype(np.int64)
-    base = np.repeat(np.arange(n), copies)
-    rest = n - base.size
-    if rest == 0:
-        return base
-    resid = nw - copies
-    extra = _search(resid / resid.sum(), np.sort(as_rng(rng).random(rest)))
-    return np.sort(np.concatenate([base, extra]))
+    return _residual(_check_weights(weights), as_rng(rng))
 
 
 #: Inverse-CDF tables of isotropic noise angles by kappa (thread-safe, at most 16 MiB).
@@ -145,15 +164,21 @@ _TABLE_SIZE = 8193
 _LOOKUP_SIZE = 1 << 12
 
 
+def _lookup(cdf: np.ndarray) -> np.ndarray:
+    """``lookup[b]``: the last node with ``cdf <= b / 4096`` (the bisection's starting bracket)."""
+    lookup = np.searchsorted(cdf, np.arange(_LOOKUP_SIZE + 1) / _LOOKUP_SIZE, side="right") - 1
+    return np.minimum(lookup, cdf.size - 2).astype(np.int64)
+
+
 def _angle_table(kappa: float):
-    """Inverse CDF of the rotation angle of ``IsotropicBingham(identity, kappa)``, tabulated.
+    """Inverse CDF of ``t = sin²(theta/2)`` for ``IsotropicBingham(identity, kappa)``, tabulated.
 
     With Haar measure the angle ``theta`` has density ``(1 - cos theta) / pi`` on ``[0, pi]``,
     so the isotropic Bingham's angle has density ``∝ sin²(theta/2) exp(kappa cos²(theta/2))``.
     It is tabulated on ``theta = pi u^2`` (dense near 0, where a concentrated noise lives; 8,193
-    nodes), integrated with the trapezoid rule in log-shifted form and inverted by linear
-    interpolation. Returns ``(cdf, theta, lookup)``, ``lookup[b]`` the last node with
-    ``cdf <= b / 4096``.
+    nodes) and integrated with the trapezoid rule in log-shifted form; the sampler interpolates
+    ``t`` linearly in the CDF, and the noise rotation is ``(sqrt(1 - t), sqrt(t) axis)``.
+    Returns ``(cdf, t, lookup)`` (see :func:`_lookup`).
     """
 
     def build():
@@ -163,10 +188,28 @@ def _angle_table(kappa: float):
         p = np.exp(logp - logp.max())
         cdf = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(theta))])
         cdf /= cdf[-1]
-        lookup = np.searchsorted(cdf, np.arange(_LOOKUP_SIZE + 1) / _LOOKUP_SIZE, side="right") - 1
-        return cdf, theta, np.minimum(lookup, _TABLE_SIZE - 2).astype(np.int64)
+        return cdf, np.sin(theta / 2.0) ** 2, _lookup(cdf)
 
     return _ANGLE_TABLES.get_or_build(float(kappa), build)
+
+
+def _chi3_table():
+    """Inverse CDF of the norm of a standard normal 3-vector (chi with 3 degrees of freedom).
+
+    Exact CDF ``erf(r / sqrt 2) - sqrt(2 / pi) r exp(-r² / 2)`` at 8,193 radii in ``[0, 12]``
+    (the mass beyond 12 is below 1e-30). Returns ``(cdf, r, lookup)`` (see :func:`_lookup`).
+    """
+
+    def build():
+        from scipy.special import erf
+
+        r = np.linspace(0.0, 12.0, _TABLE_SIZE)
+        cdf = erf(r / math.sqrt(2.0)) - math.sqrt(2.0 / math.pi) * r * np.exp(-0.5 * r * r)
+        cdf = np.maximum.accumulate(np.maximum(cdf, 0.0))
+        cdf /= cdf[-1]
+        return cdf, r, _lookup(cdf)
+
+    return _ANGLE_TABLES.get_or_build("chi3", build)
 
 
 def _is_isotropic_noise(noise) -> bool:
@@ -359,11 +402,11 @@ class ParticleFilter(Filter):
 
         n = self.n_particles
         sigma = self._spread() if self.roughening > 0 else 0.0
-        idx = RESAMPLERS[self.resampler](self._w, rng=self.rng)
+        idx = _RESAMPLE[self.resampler](self._w, self.rng)  # the filter's weights are normalised
         out = np.empty((n, 4))
         if sigma > 0:
-            steps = self.rng.standard_normal((n, 3))
-            kernels.roughen(self._q, idx, steps, self.roughening * sigma * n ** (-1.0 / 3.0), out)
+            kernels.roughen(self._q, idx, self.rng.random((n, 3)), *_chi3_table(),
+                            self.roughening * sigma * n ** (-1.0 / 3.0), out)
         else:
             kernels.gather(self._q, idx, out)
         self._q = out

@@ -1,0 +1,70 @@
+"""The particle-filter and density kernels against closed forms and independent samplers."""
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from orienttrack import quaternion as Q
+from orienttrack._kernels import density
+from orienttrack._kernels import particles as K
+from orienttrack.distributions.bingham import Bingham
+from orienttrack.filters import particle_filter as pfm
+
+
+def test_uniform_axis_matches_cos_and_sin_of_the_azimuth():
+    v = np.concatenate([np.linspace(0.0, 1.0, 4001, endpoint=False), [0.125, 0.375, 0.5, 0.625, 0.875, 1 - 1e-16],
+                        np.random.default_rng(0).random(2000)])
+    got = np.array([K._uniform_axis(0.5, x) for x in v])  # u = 1/2: z = 0, r = 1
+    # (the reference rounds 2 pi v to about 4e-16 itself)
+    np.testing.assert_allclose(got[:, 0], np.cos(2 * np.pi * v), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(got[:, 1], np.sin(2 * np.pi * v), rtol=0, atol=1e-15)
+    assert np.all(got[:, 2] == 0.0)
+    # z = 2u - 1 and r = sqrt(1 - z^2)
+    for u in (0.0, 1e-12, 0.25, 0.7, 1 - 1e-12):
+        x, y, z = K._uniform_axis(u, 0.3)
+        assert z == 2 * u - 1
+        assert np.hypot(np.hypot(x, y), z) == pytest.approx(1.0, abs=4e-16)
+
+
+def test_roughening_steps_are_standard_normal_rotation_vectors():
+    n, scale = 60_000, 1e-3
+    idx = np.zeros(n, dtype=np.int64)
+    out = np.empty((n, 4))
+    K.roughen(Q.identity()[None], idx, np.random.default_rng(2).random((n, 3)), *pfm._chi3_table(), scale, out)
+    e = Q.to_rotvec(out) / scale
+    np.testing.assert_allclose(e.mean(axis=0), 0.0, atol=0.02)
+    np.testing.assert_allclose(np.cov(e.T), np.eye(3), atol=0.03)
+    assert stats.kstest(np.linalg.norm(e, axis=1), stats.chi(3).cdf).statistic < 0.01
+    np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, rtol=0, atol=4e-16)
+
+
+@pytest.mark.parametrize("scale", [0.5, 2.0])
+def test_roughening_with_large_steps_is_the_exponential_map(scale):
+    # beyond a quarter turn of half angle the cosine comes from cos itself: compare to exp(v)
+    rng = np.random.default_rng(4)
+    q = Q.random(500, rng=rng)
+    idx = rng.integers(0, 500, 500)
+    uni = rng.random((500, 3))
+    out = np.empty((500, 4))
+    cdf, r, lookup = pfm._chi3_table()
+    K.roughen(q, idx, uni, cdf, r, lookup, scale, out)
+    radius = np.interp(uni[:, 0], cdf, r)
+    phi = 2 * np.pi * uni[:, 2]
+    z = 2 * uni[:, 1] - 1
+    axis = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], axis=1)
+    expect = Q.multiply(q[idx], Q.from_rotvec(scale * radius[:, None] * axis))
+    np.testing.assert_allclose(np.abs(np.sum(out * expect, axis=1)), 1.0, rtol=0, atol=1e-12)
+
+
+def test_bingham_log_density_counts_rows_off_the_unit_sphere():
+    b = Bingham(Q.left_matrix(Q.random(rng=1)), [-30.0, -20.0, -5.0, 0.0])
+    q = Q.random(1000, rng=2)
+    q[3] *= 1.01
+    q[7, 2] = np.nan
+    out = np.empty(1000)
+    bad = density.bingham_log_density(q, b.M, b.Z, 0.25, 2e-6, out)
+    assert bad == 2
+    u = q / np.linalg.norm(q, axis=1, keepdims=True)
+    ref = np.einsum("ij,jk,ik->i", u, b.exponent_matrix, u) + 0.25
+    keep = np.arange(1000) != 7
+    np.testing.assert_allclose(out[keep], ref[keep], rtol=1e-12, atol=1e-12)
