@@ -7,11 +7,11 @@ fall into one of ``m^3`` equal cells of ``[-1, 1]^3``. Every cell lists candidat
 in ascending quaternion arc ``arccos|<c, v>|`` from the cell centre ``c``, which holds the
 ``k`` nearest vertices of every point of the cell (and every vertex tied with the ``k``-th).
 
-:func:`knn` ranks the candidates of each query by the chord ``|x - s v|`` to the nearer sign
-``s`` of each vertex, ties by the lower vertex index, and stops at the first candidate that
-the triangle inequality puts beyond the current ``k``-th nearest. Every query is answered
-on its own (``prange``), so the result depends on nothing but the query and the lists:
-not on the batch, the call history or the number of threads.
+:func:`knn` walks the whole list of each query's cell (the cells are small, so the lists are
+short) and ranks the candidates by the chord ``|x - s v|`` to the nearer sign ``s`` of each
+vertex, ties by the lower vertex index. Every query is answered on its own (``prange``), so
+the result depends on nothing but the query and the lists: not on the batch, the call
+history or the number of threads.
 """
 
 from __future__ import annotations
@@ -28,37 +28,25 @@ import numpy as np
 #: that switching it on changes no result.
 PARALLEL = False
 
-#: Added to every arc bound (radians): more than the rounding of the arcs compared.
-MARGIN = 1e-9
 #: Queries per parallel task (fixed, so the split never depends on the thread count).
 _BLOCK = 512
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _locate(x, m, c):
-    """Cell number of ``x`` (4,); writes the unit cell centre, turned towards ``x``, into ``c``."""
+def _cell(x, m):
+    """Cell number of ``x`` (4,): face of the largest ``|x_f|``, then ``m^3`` cells of the rest."""
     f = 0
     top = abs(x[0])
     for j in range(1, 4):
         if abs(x[j]) > top:
             top = abs(x[j])
             f = j
-    s = 1.0 if x[f] > 0.0 else -1.0
     cell = f
-    norm2 = 1.0
     scale = 0.5 * m / x[f]
     for j in range(4):
-        if j == f:
-            c[j] = 1.0
-            continue
-        a = math.floor((x[j] + x[f]) * scale)
-        a = min(max(a, 0.0), m - 1.0)
-        cell = cell * m + int(a)
-        c[j] = (a + 0.5) * (2.0 / m) - 1.0
-        norm2 += c[j] * c[j]
-    inv = 1.0 / math.sqrt(norm2)
-    for j in range(4):
-        c[j] *= inv * s
+        if j != f:
+            a = math.floor((x[j] + x[f]) * scale)
+            cell = cell * m + int(min(max(a, 0.0), m - 1.0))
     return cell
 
 
@@ -73,7 +61,7 @@ def knn(queries, vertices, original, m, starts, entries, k, out_idx, out_ang):
     original : int64 (N,), the index reported (and compared in ties) for each vertex
     m : int, cells per axis of a cube face
     starts : int64 (4 m^3 + 1,), ``entries[starts[c]:starts[c + 1]]`` lists cell ``c``
-    entries : int32, rows of ``vertices``, in ascending arc from their cell's centre
+    entries : int32, rows of ``vertices``, each list in ascending arc from its cell's centre
     k : int, ``1 <= k <=`` the length of every list
     out_idx : int64 (n, k), written: vertex indices, nearest first (ties: lower index)
     out_ang : float64 (n, k), written: rotation angles ``4 arcsin(chord / 2)``, radians
@@ -81,63 +69,53 @@ def knn(queries, vertices, original, m, starts, entries, k, out_idx, out_ang):
     n = queries.shape[0]
     blocks = (n + _BLOCK - 1) // _BLOCK
     for b in numba.prange(blocks):
-        c = np.empty(4)
         best_d2 = np.empty(k)
         best_j = np.empty(k, dtype=np.int64)
         for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            _knn_one(queries[i], vertices, original, m, starts, entries, k, c, best_d2, best_j, out_idx[i], out_ang[i])
+            _knn_one(queries[i], vertices, original, m, starts, entries, k, best_d2, best_j, out_idx[i], out_ang[i])
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _knn_one(x, vertices, original, m, starts, entries, k, c, best_d2, best_j, out_idx, out_ang):
-    """:func:`knn` for one query ``x``; ``c``, ``best_d2``, ``best_j`` are scratch space.
+def _knn_one(x, vertices, original, m, starts, entries, k, best_d2, best_j, out_idx, out_ang):
+    """:func:`knn` for one query ``x``; ``best_d2``, ``best_j`` are scratch space.
 
-    Works with cosines: with ``cr`` a lower bound on ``cos r`` (``r`` the arc from ``x`` to
-    the cell centre) and ``ck = |<x, v_k>|`` for the current ``k``-th nearest, a candidate
-    with ``|<c, v>| < cos(arc_k + r)`` (less a margin) is farther than ``v_k``, and so is
-    every later one.
+    Walks the whole list of the query's cell, keeping the ``k`` smallest pairs
+    ``(|x - s v|², index)`` (``s`` the sign of ``<x, v>``). The list runs outwards from the
+    cell's centre, so the ``k`` kept are soon nearly final and most later candidates are
+    rejected by the first comparison.
     """
-    cell = _locate(x, m, c)
-    cr = abs(c[0] * x[0] + c[1] * x[1] + c[2] * x[2] + c[3] * x[3]) - 2e-15
-    sr = math.sqrt(max(1.0 - cr * cr, 0.0)) + 1e-12
+    cell = _cell(x, m)
+    x0, x1, x2, x3 = x[0], x[1], x[2], x[3]
     for t in range(k):
         best_d2[t] = np.inf
         best_j[t] = -1
-    ck = -1.0  # |<x, v>| of the current k-th nearest, for a cheap first test
-    stop_cos = -1.0  # candidates with |<c, v>| below this are too far to matter
-    count = 0
+    last = np.inf
+    last_j = -1
+    floor = -1.0
     for e in range(starts[cell], starts[cell + 1]):
         row = entries[e]
-        v = vertices[row]
-        if count == k:
-            cv = abs(c[0] * v[0] + c[1] * v[1] + c[2] * v[2] + c[3] * v[3])
-            if cv < stop_cos:
-                break
-        d = x[0] * v[0] + x[1] * v[1] + x[2] * v[2] + x[3] * v[3]
-        if count == k and abs(d) < ck - 1e-12:
+        v0, v1, v2, v3 = vertices[row, 0], vertices[row, 1], vertices[row, 2], vertices[row, 3]
+        d = x0 * v0 + x1 * v1 + x2 * v2 + x3 * v3
+        if abs(d) < floor:  # |x - s v|² = 2 - 2 |d| exceeds the k-th's, beyond rounding
+            continue
+        sgn = 1.0 if d >= 0.0 else -1.0
+        a0, a1, a2, a3 = x0 - sgn * v0, x1 - sgn * v1, x2 - sgn * v2, x3 - sgn * v3
+        d2 = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3
+        if d2 > last:
             continue
         j = original[row]
-        sgn = 1.0 if d >= 0.0 else -1.0
-        d2 = 0.0
-        for t in range(4):
-            diff = x[t] - sgn * v[t]
-            d2 += diff * diff
-        last = best_d2[k - 1]
-        if count == k and (d2 > last or (d2 == last and j > best_j[k - 1])):
+        if d2 == last and j > last_j:
             continue
-        p = min(count, k - 1)  # insert (d2, j) into the sorted prefix
+        p = k - 1  # insert (d2, j) into the sorted list, dropping the k-th
         while p > 0 and (best_d2[p - 1] > d2 or (best_d2[p - 1] == d2 and best_j[p - 1] > j)):
             best_d2[p] = best_d2[p - 1]
             best_j[p] = best_j[p - 1]
             p -= 1
         best_d2[p] = d2
         best_j[p] = j
-        if count < k:
-            count += 1
-        if count == k:
-            ck = 1.0 - 0.5 * best_d2[k - 1]  # chord^2 = 2 - 2 |<x, v>|
-            sk = math.sqrt(max(1.0 - ck * ck, 0.0)) + 1e-12
-            stop_cos = ck * cr - sk * sr - MARGIN  # cos(arc_k + r), lowered
+        last = best_d2[k - 1]
+        last_j = best_j[k - 1]
+        floor = 1.0 - 0.5 * last - 1e-12
     for t in range(k):
         out_idx[t] = best_j[t]
         half = 0.5 * math.sqrt(best_d2[t])

@@ -28,10 +28,12 @@ from scipy.spatial import cKDTree
 
 __all__ = ["NearestIndex", "brute_force_nearest"]
 
-#: Average candidates per list the cell size is chosen for (per neighbour asked).
-_CELLS_PER_VERTEX = 8.0
-#: Largest number of cells per axis (4 m^3 <= 500,000 cells; finer grids get longer lists).
-_MAX_M = 50
+#: Cells per vertex for k = 1, divided by sqrt(k) for k neighbours: small cells keep every
+#: list a few candidates longer than k, since the search walks whole lists.
+_CELLS_PER_VERTEX = 64.0
+#: Largest number of cells per axis (4 m^3 <= 131,072 cells, so the lists stay a few MiB;
+#: finer grids get longer lists).
+_MAX_M = 32
 #: Margin (radians) added to every list bound, beyond the rounding of the arcs.
 _BOUND_MARGIN = 1e-8
 
@@ -103,7 +105,7 @@ class NearestIndex:
     m : int
         Cells per axis of a cube face (``4 m^3`` cells).
     starts, entries : numpy.ndarray
-        The lists, ``entries[starts[c]:starts[c + 1]]`` for cell ``c`` (int64, int32), as
+        The lists, ``entries[starts[c]:starts[c + 1]]`` for cell ``c`` (int32 or int64, int32), as
         positions in :attr:`ordered`.
     ordered, original : numpy.ndarray
         The vertices along a Z-order curve of the cells (N, 4), and the index of each in
@@ -116,7 +118,7 @@ class NearestIndex:
         n = vertices.shape[0]
         self.vertices = vertices
         self.k = k
-        m = min(max(1, int(round((_CELLS_PER_VERTEX * n / (4.0 * k)) ** (1.0 / 3.0)))), _MAX_M)
+        m = min(max(1, int(round((_CELLS_PER_VERTEX * n / (4.0 * math.sqrt(k))) ** (1.0 / 3.0)))), _MAX_M)
         centres, rho = _cells(m)
         tree = cKDTree(np.concatenate([vertices, -vertices]))
         chord, _ = tree.query(centres, k=min(k, n))
@@ -155,7 +157,7 @@ class NearestIndex:
         position = np.empty(n, dtype=np.int32)
         position[order] = np.arange(n, dtype=np.int32)
         self.m = m
-        self.starts = starts.astype(np.int64)
+        self.starts = starts.astype(np.int64 if starts[-1] >= 2**31 else np.int32)
         self.entries = position[entries]
         self.ordered = np.ascontiguousarray(vertices[order])
         self.original = order.astype(np.int64)
