@@ -23,9 +23,12 @@ particles settle on one of the equivalent modes): a density that can be evaluate
 and sampled cheaply, where the kernel density of the particle set costs a range search per
 query.
 
-Every row's settings (likelihood power, noise, gains, output inflation) are chosen by
+Every row's settings (likelihood power, noise, gains) are chosen by
 :func:`orienttrack.filters.fit_settings` on validation videos of other seeds, never on the
-evaluated ones. :func:`evaluate_rows` then runs every row over the evaluated videos and
+evaluated ones, and so is the output power of its reported beliefs, by the HDR coverage of
+the validation truths (:func:`orienttrack.filters.calibrate_coverage`). The per-frame row is
+calibrated the same way: the estimator's distributions are reported tempered by the power
+that makes their regions hold the validation truths at the nominal rates. :func:`evaluate_rows` then runs every row over the evaluated videos and
 :func:`summarise` gives, per row, the mean over videos and its standard error of each
 metric (the ``rows`` of ``results.json``).
 """
@@ -43,7 +46,7 @@ from .. import quaternion as quat
 from .. import filters as flt
 from ..distributions.bingham import Bingham, IsotropicBingham
 from ..filters.gtsam_fixed_lag import FixedLagSmoother
-from ..filters.settings import ValidationSequence, fit_settings, tempered
+from ..filters.settings import FittedSettings, ValidationSequence, calibrate_coverage, fit_settings, tempered
 from ..grids import so3_grid
 from ..symmetry import symmetrize
 from .pipeline import Progress, fast_modes
@@ -238,7 +241,8 @@ def fit_rows(rows, validation, *, settings, seed: int = 0, symmetry=None, progre
     Returns
     -------
     dict
-        ``row name -> FittedSettings``.
+        ``row name -> FittedSettings``, and ``"per-frame"`` for the output power of the
+        per-frame distributions (no filter settings; ``calibration`` holds its coverage fit).
     """
     log = progress or Progress(False)
     records, seqs = {}, []
@@ -246,7 +250,13 @@ def fit_rows(rows, validation, *, settings, seed: int = 0, symmetry=None, progre
         s = _sequence(r, symmetry)
         records[id(s)] = r
         seqs.append(s)
-    out = {}
+    zs = [z for r in validation for z in r.measurements if z is not None]
+    truth = np.concatenate([r.truth[[z is not None for z in r.measurements]] for r in validation])
+    calib = calibrate_coverage(zs, truth, n_samples=settings.hdr_samples)
+    score = float(np.mean(metrics.log_likelihood([tempered(z, calib.power) for z in zs], truth)))
+    out = {"per-frame": FittedSettings({}, calib.power, "none", score, calibration=calib)}
+    log(f"per-frame: output power {calib.power:g} (validation coverage {calib.untempered[0]:.2f}/"
+        f"{calib.untempered[1]:.2f} -> {calib.coverage[0]:.2f}/{calib.coverage[1]:.2f})")
     for row in rows:
         t = time.perf_counter()
 
@@ -255,11 +265,14 @@ def fit_rows(rows, validation, *, settings, seed: int = 0, symmetry=None, progre
 
         n = getattr(settings, "row_candidates", None)
         grid = row.grid if n is None else {k: tuple(v)[:n] for k, v in row.grid.items()}
-        out[row.name] = fit_settings(run, seqs, grid, inflations=settings.inflation_candidates)
+        out[row.name] = fit_settings(run, seqs, grid, inflations=settings.inflation_candidates,
+                                     hdr_samples=settings.hdr_samples)
         f = out[row.name]
+        c = f.calibration
         log(f"{row.name}: {f.method} calibration, settings "
             + ", ".join(f"{k} {v:g}" for k, v in f.params.items())
-            + f", inflation {f.inflation:g} ({time.perf_counter() - t:.1f} s on {len(seqs)} validation videos)")
+            + f", output power {f.inflation:g} (validation coverage {c.untempered[0]:.2f}/{c.untempered[1]:.2f}"
+            + f" -> {c.coverage[0]:.2f}/{c.coverage[1]:.2f}; {time.perf_counter() - t:.1f} s on {len(seqs)} videos)")
     return out
 
 
@@ -282,7 +295,8 @@ def evaluate_rows(rows, fitted: dict, videos, obj, *, settings, seed: int = 0, p
     ----------
     rows : sequence of Row
     fitted : dict
-        ``row name -> FittedSettings`` (:func:`fit_rows`).
+        ``row name -> FittedSettings`` (:func:`fit_rows`); ``"per-frame"``, when present,
+        tempers the per-frame distributions by its output power.
     videos : sequence of VideoRecord
         The evaluated (held-out) videos.
     obj : SyntheticObject
@@ -303,11 +317,13 @@ def evaluate_rows(rows, fitted: dict, videos, obj, *, settings, seed: int = 0, p
     symmetry = getattr(obj, "symmetry", None)
     out = {"per-frame": []}
     kept = {"per-frame": []}
+    lam = fitted["per-frame"].inflation if "per-frame" in fitted else 1.0
     for i, rec in enumerate(videos):
-        out["per-frame"].append(_video_metrics(rec.measurements, rec, obj, settings.hdr_samples, seed,
+        zs = rec.measurements if lam == 1.0 else [None if z is None else tempered(z, lam) for z in rec.measurements]
+        out["per-frame"].append(_video_metrics(zs, rec, obj, settings.hdr_samples, seed,
                                                modes=fast_modes(rec.measurements)))
         if i < keep_beliefs:
-            kept["per-frame"].append(rec.measurements)
+            kept["per-frame"].append(zs)
     for row in rows:
         f = fitted[row.name]
         t = time.perf_counter()

@@ -155,14 +155,15 @@ def default_method(obj) -> str:
 class TrackSize:
     """Sizes of one ``orienttrack track`` or demo run (shared by the two commands).
 
-    Attributes: the base estimator's settings, the number of images and seconds for fitting
-    the per-frame estimator, the frames per video, the filters' settings, the fit's epochs
-    and the frames of the validation video.
+    Attributes: the base estimator's settings, the number of images for fitting the
+    per-frame estimator and an optional wall-clock budget of that fit (``None``: it stops on
+    validation patience or its maximum of epochs), the frames per video, the filters'
+    settings, the fit's maximum epochs and the frames of the validation video.
     """
 
     base: BaseEstimatorSettings
     n_fit: int
-    fit_budget_s: float
+    fit_budget_s: float | None
     frames: int
     settings: TrackingSettings
     fit_epochs: int = 60
@@ -172,16 +173,20 @@ class TrackSize:
 def track_size(tiny: bool, seed: int) -> TrackSize:
     """Sizes of ``orienttrack track`` and the demo (``tiny``: a seconds-long smoke run)."""
     if tiny:
-        return TrackSize(BaseEstimatorSettings(n_train=64, image_size=32, time_budget_s=1.5, epochs=1, width=8,
+        return TrackSize(BaseEstimatorSettings(n_train=64, image_size=32, epochs=1, width=8,
                                                 feature_dim=32, seed=seed),
-                          n_fit=64, fit_budget_s=1.0, frames=8,
+                          n_fit=64, fit_budget_s=None, frames=8,
                           settings=TrackingSettings(histogram_level=1, n_particles=300, hdr_samples=50,
                                                     power_candidates=(0.3, 1.0), noise_scale_candidates=(1.0, 4.0),
                                                     inflation_candidates=(0.5, 1.0), row_candidates=1),
                           fit_epochs=2, validation_frames=8)
-    return TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, time_budget_s=50.0, epochs=30, width=16,
-                                            feature_dim=128, seed=seed, scene="simple"),
-                      n_fit=1200, fit_budget_s=10.0, frames=100,
+    # training stops on convergence (validation patience) or at its maximum of epochs, never on
+    # the clock: a busy machine trains as long and as well as an idle one
+    # (patience 10 epochs: the held-out loss of 240 images is noisy, and a patience of 5 stopped
+    # the box estimator at epoch 21 with a median error of 22 degrees against 15 after 30)
+    return TrackSize(BaseEstimatorSettings(n_train=2400, image_size=32, epochs=40, width=16,
+                                            feature_dim=128, seed=seed, scene="simple", patience=10),
+                      n_fit=1200, fit_budget_s=None, frames=100,
                       settings=TrackingSettings(histogram_level=2, n_particles=1500, hdr_samples=200,
                                                 likelihood_power=0.1),
                       fit_epochs=30)

@@ -32,7 +32,15 @@ from .fusion import fuse_views
 from .histogram_filter import HistogramFilter
 from .motion import ConstantVelocity, Gyro, MotionModel, RandomWalk, StepEstimator, run_with_steps
 from .motion_particle_filter import MotionParticleFilter
-from .settings import FittedSettings, ValidationSequence, fit_settings, integrated_autocorrelation, tempered
+from .settings import (
+    CoverageCalibration,
+    FittedSettings,
+    ValidationSequence,
+    calibrate_coverage,
+    fit_settings,
+    integrated_autocorrelation,
+    tempered,
+)
 from .particle_filter import ParticleFilter
 from .imu_simulation import IMURecording, simulate_imu
 from .simulate import SimulatedSequence, simulate_sequence
@@ -54,6 +62,8 @@ __all__ = [
     "StepEstimator",
     "run_with_steps",
     "fit_settings",
+    "calibrate_coverage",
+    "CoverageCalibration",
     "FittedSettings",
     "ValidationSequence",
     "integrated_autocorrelation",

@@ -24,6 +24,15 @@ scored with the settings a method fits on the others, the method with the best h
 log-likelihood wins, and it is refitted on all sequences. With one sequence ``"inflation"``
 is used.
 
+The log-likelihood is a proper score, but it calibrates a belief's regions only when the
+belief's *shape* is right; a filter's per-frame errors are heavier-tailed and more correlated
+than its Bingham or histogram belief says, and the power that maximises the log-likelihood
+then leaves the 50% region holding the truth far less than half the time. So by default
+(``calibration="coverage"``) the output power is chosen last, by :func:`calibrate_coverage`:
+the power in ``calibration_powers`` (sharpening ones, ``> 1``, included) whose tempered
+beliefs' highest-density regions hold the validation truths at the nominal rates (``levels``)
+most closely. ``calibration="log_likelihood"`` keeps the power of the chosen method.
+
 :func:`tempered` is the inflation (and the likelihood power) for every belief kind the
 filters produce.
 """
@@ -38,15 +47,22 @@ import numpy as np
 
 from .. import quaternion as Q
 from ..distributions.base import Distribution
+from ..hdr import check_levels, coverage, ranks
 
-__all__ = ["FittedSettings", "ValidationSequence", "fit_settings", "integrated_autocorrelation", "tempered",
-           "METHODS"]
+__all__ = ["FittedSettings", "ValidationSequence", "CoverageCalibration", "calibrate_coverage", "fit_settings",
+           "integrated_autocorrelation", "tempered", "METHODS", "CALIBRATIONS", "CALIBRATION_POWERS"]
 
 #: Calibration methods of :func:`fit_settings`.
 METHODS = ("power", "inflation", "autocorrelation")
 
 #: Default output powers searched by the inflation step.
 INFLATIONS = (0.15, 0.25, 0.35, 0.5, 0.7, 0.85, 1.0)
+
+#: How :func:`fit_settings` chooses the output power of the reported beliefs.
+CALIBRATIONS = ("coverage", "log_likelihood")
+
+#: Default output powers searched by :func:`calibrate_coverage` (``> 1`` sharpens).
+CALIBRATION_POWERS = (0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.42, 0.5, 0.6, 0.7, 0.85, 1.0, 1.2, 1.4, 1.7, 2.0, 2.5, 3.0)
 
 
 def tempered(distribution, power: float):
@@ -77,6 +93,94 @@ def tempered(distribution, power: float):
         raise TypeError(f"tempered supports Bingham, GridHistogram, Particles, Mixture and every other "
                         f"Distribution, got {type(distribution).__name__}")
     return distribution.tempered(p)
+
+
+@dataclass(frozen=True)
+class CoverageCalibration:
+    """The outcome of :func:`calibrate_coverage`.
+
+    Attributes
+    ----------
+    power : float
+        Output power ``lam``: report ``tempered(belief, lam)``.
+    levels : numpy.ndarray of shape (L,)
+        Nominal masses of the highest-density regions.
+    coverage : numpy.ndarray of shape (L,)
+        Fraction of the calibration truths inside each region of the tempered beliefs.
+    untempered : numpy.ndarray of shape (L,)
+        The same for the beliefs as given (power 1).
+    """
+
+    power: float
+    levels: np.ndarray
+    coverage: np.ndarray
+    untempered: np.ndarray
+
+    def as_dict(self) -> dict:
+        """JSON-friendly form."""
+        return {"power": float(self.power), "levels": [float(x) for x in self.levels],
+                "coverage": [float(x) for x in self.coverage], "untempered": [float(x) for x in self.untempered]}
+
+
+def calibrate_coverage(beliefs, truth, *, powers=CALIBRATION_POWERS, levels=(0.5, 0.9), n_samples: int = 300,
+                       rng=0) -> CoverageCalibration:
+    """The output power whose tempered beliefs' HDRs hold the truth at the nominal rates.
+
+    For each power ``lam`` in ``powers`` every belief is tempered, ``b(q)**lam / Z``
+    (:func:`tempered`), and the fraction of truths inside its highest-density regions of
+    masses ``levels`` is measured (:func:`orienttrack.hdr.ranks`, the same draws for every
+    power). The power minimising ``sum_a (coverage_a - a)**2`` is returned; among equally good
+    powers the one nearest 1 in ratio. Tempering keeps every region's shape and the point
+    estimate, and changes only how much mass the belief claims for them: a power below 1
+    widens an over-confident belief, one above 1 sharpens an under-confident one. Fit it on
+    held-out data (validation sequences), never on the data it is reported on.
+
+    Parameters
+    ----------
+    beliefs : sequence of n Distributions
+    truth : array_like of shape (n, 4)
+        The true rotation for each belief.
+    powers : sequence of float
+        Candidate powers, each positive and finite.
+    levels : sequence of float in (0, 1)
+        Nominal masses of the regions.
+    n_samples : int
+        Draws per belief for the kinds without an exact HDR.
+    rng : int or None
+        Seed of the draws (the same for every power).
+
+    Returns
+    -------
+    CoverageCalibration
+
+    Raises
+    ------
+    ValueError
+        For no beliefs, a truth of the wrong shape, or bad powers or levels.
+    """
+    beliefs = list(beliefs)
+    if not beliefs:
+        raise ValueError("beliefs must hold at least one distribution")
+    t = Q.as_quaternion(truth, "truth")
+    if t.shape != (len(beliefs), 4):
+        raise ValueError(f"truth must have shape ({len(beliefs)}, 4), one row per belief, got {t.shape}")
+    ps = tuple(float(p) for p in powers)
+    if not ps or not all(math.isfinite(p) and p > 0 for p in ps):
+        raise ValueError(f"powers must be non-empty positive finite numbers, got {powers!r}")
+    lv = check_levels(levels)
+    seed = None if rng is None else int(rng)
+    best, base = None, None
+    for p in sorted(ps, key=lambda x: abs(math.log(x))):
+        b = beliefs if p == 1.0 else [tempered(x, p) for x in beliefs]
+        cov = coverage(ranks(b, t, n_samples=n_samples, rng=seed), lv)
+        err = float(np.sum((cov - lv) ** 2))
+        if best is None or err < best[0] - 1e-12:
+            best = (err, p, cov)
+        if p == 1.0:
+            base = cov
+    if base is None:
+        base = coverage(ranks(beliefs, t, n_samples=n_samples, rng=seed), lv)
+    return CoverageCalibration(best[1], lv, best[2], base)
 
 
 def integrated_autocorrelation(errors, max_lag: int = 20) -> float:
@@ -163,6 +267,9 @@ class FittedSettings:
         ``method -> mean leave-one-out log-likelihood`` (empty with one sequence).
     tau : float or None
         The integrated autocorrelation time of the per-frame errors (``"autocorrelation"``).
+    calibration : CoverageCalibration or None
+        How ``inflation`` was chosen by coverage (``calibration="coverage"``); ``None`` when it
+        is the chosen method's log-likelihood power.
     """
 
     params: dict
@@ -171,13 +278,15 @@ class FittedSettings:
     score: float
     held_out: dict = field(default_factory=dict)
     tau: float | None = None
+    calibration: CoverageCalibration | None = None
 
     def as_dict(self) -> dict:
         """JSON-friendly form."""
         return {"params": {k: float(v) for k, v in self.params.items()}, "inflation": float(self.inflation),
                 "method": self.method, "score": float(self.score),
                 "held_out": {k: float(v) for k, v in self.held_out.items()},
-                "tau": None if self.tau is None else float(self.tau)}
+                "tau": None if self.tau is None else float(self.tau),
+                "calibration": None if self.calibration is None else self.calibration.as_dict()}
 
 
 def _log_likelihoods(beliefs, seq: ValidationSequence, inflations) -> np.ndarray:
@@ -228,7 +337,8 @@ def _fit(sequences, grid, method, inflations, scored, frames):
 
 
 def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFLATIONS,
-                 ) -> FittedSettings:
+                 calibration: str = "coverage", calibration_powers=CALIBRATION_POWERS, levels=(0.5, 0.9),
+                 hdr_samples: int = 300) -> FittedSettings:
     """Choose a filter's settings on validation sequences by held-out log-likelihood.
 
     Parameters
@@ -247,6 +357,13 @@ def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFL
         Calibration methods compared (see the module notes), a subset of :data:`METHODS`.
     inflations : sequence of float
         Output powers searched by ``"inflation"`` and ``"autocorrelation"``, each in ``(0, 1]``.
+    calibration : {"coverage", "log_likelihood"}
+        How the output power of the reported beliefs is chosen: by the HDR coverage of the
+        validation truths (:func:`calibrate_coverage` over ``calibration_powers`` at
+        ``levels``, with ``hdr_samples`` draws per belief; one more run of the chosen settings
+        per sequence), or as the chosen method's log-likelihood power.
+    calibration_powers, levels, hdr_samples
+        See :func:`calibrate_coverage`.
 
     Returns
     -------
@@ -273,6 +390,8 @@ def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFL
     inflations = tuple(float(x) for x in inflations)
     if not inflations or not all(0.0 < x <= 1.0 for x in inflations):
         raise ValueError(f"inflations must be non-empty values in (0, 1], got {inflations!r}")
+    if calibration not in CALIBRATIONS:
+        raise ValueError(f"calibration must be one of {CALIBRATIONS}, got {calibration!r}")
     grid = {k: tuple(v) for k, v in grid.items()}
     lams = tuple(sorted(set(inflations) | {1.0}))
     memo: dict = {}
@@ -306,4 +425,10 @@ def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFL
     else:
         method = "inflation" if "inflation" in methods else methods[0]
     params, inflation, score, tau = _fit(sequences, grid, method, lams, scorer(sequences, 0), n_frames(sequences))
-    return FittedSettings(params, inflation, method, score, scores, tau)
+    calib = None
+    if calibration == "coverage":
+        beliefs = [b for s in sequences for b in run(s, **params)]
+        truth = np.concatenate([np.asarray(s.truth, dtype=float) for s in sequences])
+        calib = calibrate_coverage(beliefs, truth, powers=calibration_powers, levels=levels, n_samples=hdr_samples)
+        inflation = calib.power
+    return FittedSettings(params, inflation, method, score, scores, tau, calib)

@@ -7,7 +7,9 @@ import pytest
 
 from orienttrack import quaternion as Q
 from orienttrack.distributions import Bingham, IsotropicBingham, Mixture, Particles
-from orienttrack.filters import ValidationSequence, fit_settings, integrated_autocorrelation, tempered
+from orienttrack.filters import (ValidationSequence, calibrate_coverage, fit_settings, integrated_autocorrelation,
+                                 tempered)
+from orienttrack.hdr import coverage, ranks
 from orienttrack.filters.motion import sigma_to_kappa
 from orienttrack.grids import so3_grid
 
@@ -118,3 +120,59 @@ def test_fit_settings_bad_input():
         fit_settings(_average, seqs, {"power": (1.0,)}, inflations=(0.0,))
     with pytest.raises(TypeError, match="ValidationSequence"):
         fit_settings(_average, [object()], {"power": (1.0,)})
+
+
+def _misspecified(kappa_belief, kappa_truth=20.0, n=400, seed=0):
+    """Beliefs IsotropicBingham(mu_i, kappa_belief); truths drawn about mu_i with kappa_truth."""
+    gen = np.random.default_rng(seed)
+    mu = Q.random(n, rng=gen)
+    truth = Q.multiply(mu, IsotropicBingham(Q.identity(), kappa_truth).sample(n, rng=gen))
+    return [IsotropicBingham(m, kappa_belief) for m in mu], truth
+
+
+@pytest.mark.parametrize("kappa_belief, lo, hi", [(60.0, 0.25, 0.42), (20.0, 0.85, 1.2), (8.0, 2.0, 3.0)])
+def test_calibrate_coverage_recovers_the_concentration_ratio(kappa_belief, lo, hi):
+    # tempering IsotropicBingham(kappa) by lam is IsotropicBingham(lam * kappa): the calibrated
+    # power is about kappa_truth / kappa_belief, and the tempered regions hold the truth at the
+    # nominal rates on fresh draws too
+    beliefs, truth = _misspecified(kappa_belief)
+    c = calibrate_coverage(beliefs, truth)
+    assert lo <= c.power <= hi
+    assert np.all(np.abs(c.coverage - [0.5, 0.9]) < 0.06)
+    fresh, t2 = _misspecified(kappa_belief, seed=5)
+    held = coverage(ranks([tempered(b, c.power) for b in fresh], t2, rng=1))
+    assert np.all(np.abs(held - [0.5, 0.9]) < 0.08)
+    if kappa_belief != 20.0:
+        assert np.any(np.abs(c.untempered - [0.5, 0.9]) > 0.2)
+
+
+def test_fit_settings_calibrates_coverage_on_held_out_sequences():
+    seqs, fresh = _sequences(4), _sequences(4, seed=9)
+    grid = {"power": (0.05, 0.2, 1.0), "noise": (1.0,)}
+    by_cov = fit_settings(_average, seqs, grid)
+    by_ll = fit_settings(_average, seqs, grid, calibration="log_likelihood")
+    assert by_ll.calibration is None and by_cov.calibration is not None
+    assert by_cov.inflation == by_cov.calibration.power
+    assert by_cov.as_dict()["calibration"]["power"] == by_cov.inflation
+
+    def held_out(fit):
+        b = [tempered(x, fit.inflation) for s in fresh for x in _average(s, fit.params["power"], 1.0)]
+        return coverage(ranks(b, np.concatenate([s.truth for s in fresh]), rng=2))
+
+    err_cov = np.abs(held_out(by_cov) - [0.5, 0.9])
+    assert np.all(err_cov < 0.1)
+    assert err_cov.sum() <= np.abs(held_out(by_ll) - [0.5, 0.9]).sum() + 0.02
+
+
+def test_calibrate_coverage_bad_input():
+    beliefs, truth = _misspecified(20.0, n=5)
+    with pytest.raises(ValueError, match="beliefs must hold at least one"):
+        calibrate_coverage([], truth[:0])
+    with pytest.raises(ValueError, match=r"truth must have shape \(5, 4\)"):
+        calibrate_coverage(beliefs, truth[:3])
+    with pytest.raises(ValueError, match="powers must be non-empty positive"):
+        calibrate_coverage(beliefs, truth, powers=(0.5, -1.0))
+    with pytest.raises(ValueError, match="powers must be non-empty positive"):
+        calibrate_coverage(beliefs, truth, powers=())
+    with pytest.raises(ValueError, match="calibration must be one of"):
+        fit_settings(_average, _sequences(1, frames=5), {"power": (1.0,)}, calibration="magic")
