@@ -66,15 +66,22 @@ def runs(request):
 
 def test_simulated_accuracy_targets(runs):
     rate, out = runs
-    bias = []
+    bias, z = [], []
     for sim, est in out:
         assert np.degrees(tilt_error(est.orientation, sim.orientation)).mean() <= 1.0
         assert np.degrees(heading_error(est.orientation, sim.orientation)).mean() <= 3.0
         late = sim.t >= 29.0
-        bias.append(np.degrees(np.abs(est.bias[late] - sim.bias[late])).mean(axis=0).max())
-    # bias within 0.1 deg/s on each axis after 30 s: in the median run (over 32 runs at
-    # 100 Hz the worst axis is 0.057 deg/s in the median run, within 0.1 in 29 of 32)
+        err = np.abs(est.bias[late] - sim.bias[late]).mean(axis=0)
+        bias.append(np.degrees(err).max())
+        z.append(err / est.bias_std[late].mean(axis=0))
+    # bias within 0.1 deg/s on each axis after 30 s: in the median run. Not in every run:
+    # 30 s of this IMU bound each bias component to about 0.05 deg/s (the filter's own
+    # std), so 0.1 deg/s is two standard deviations. Over 32 runs the worst axis is
+    # 0.062 / 0.065 deg/s in the median run at 100 Hz / 1 kHz, within 0.1 in 30 / 26 of 32,
+    # and the per-axis errors are within two of the filter's standard deviations in 99% /
+    # 96% of cases: the misses are the information limit, not a filter error.
     assert np.median(bias) <= 0.1
+    assert np.mean(np.concatenate(z) <= 2.0) >= 0.9
 
 
 def test_beliefs_are_calibrated_at_any_rate(runs):
