@@ -195,11 +195,11 @@ def main(argv=None) -> int:
     -------
     int
         Exit status: 0 on success; 2 on a usage error (one line on standard error, before any
-        work is done) or a missing part of the library; 1 when the work itself fails on a
+        work is done) or a missing optional dependency (torch, gtsam, matplotlib: one line
+        naming it); 1 when the work itself fails on a
         file or folder (one line naming it).
     """
-    from .errors import FormatError
-    from .experiments.components import MissingComponentError
+    from .errors import FormatError, MissingDependencyError
 
     parser = build_parser()
     try:
@@ -216,7 +216,7 @@ def main(argv=None) -> int:
         return report_usage_error(prog, str(exc))
     try:
         return int(args.func(args) or 0)
-    except MissingComponentError as exc:
+    except MissingDependencyError as exc:
         return report_usage_error("orienttrack", str(exc))
     except (FormatError, OSError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)

@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from orienttrack import cli
-from orienttrack.experiments.components import MissingComponentError
+from orienttrack.errors import MissingDependencyError
 
 
 def test_parser_has_the_commands():
@@ -27,15 +27,16 @@ def test_no_command_prints_help(capsys):
     assert "demo" in capsys.readouterr().out
 
 
-def test_missing_component_is_a_clear_error(monkeypatch, capsys):
+def test_missing_dependency_is_a_clear_error(monkeypatch, capsys):
     from orienttrack.experiments import demo
 
     def missing(**kwargs):
-        raise MissingComponentError("orienttrack demo needs orienttrack.filters.x:Y, which is missing")
+        raise MissingDependencyError("torch", "orienttrack demo")
 
     monkeypatch.setattr(demo, "run_demo", missing)
     assert cli.main(["demo", "--tiny"]) == 2
-    assert "orienttrack: error: orienttrack demo needs orienttrack.filters.x:Y" in capsys.readouterr().err
+    assert ("orienttrack: error: orienttrack demo needs torch, which is not installed (pip install torch)"
+            in capsys.readouterr().err)
 
 
 def test_python_dash_m_runs_the_command():

@@ -6,11 +6,13 @@
 * :func:`make_dataset`, :func:`render_grid`, :func:`make_video` -- cached generators.
 * :class:`PoseNet`, :func:`train_pose_net`, :func:`load_pose_net` -- the base pose CNN
   (torch; imported on first use only; :mod:`.pose_net` gathers :mod:`.pose_cnn`,
-  :mod:`.pose_losses` and :mod:`.pose_training`).
+  :mod:`.pose_losses` and :mod:`.pose_training`; :func:`torch_threads` runs a block with a
+  given number of torch threads).
 
 Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions, active rotations.
 """
 
+from ..errors import missing_dependency
 from .datasets import GridRenders, PoseDataset, make_dataset, render_grid, stratified_orientations
 from .objects import OBJECTS, SyntheticObject, get_object, object_names
 from .render import RenderResult, RenderSettings, canonical_pose, gl_available, render, render_full
@@ -42,14 +44,17 @@ __all__ = [
     "symmetry_loss",
     "rotation_loss",
     "evaluate_pose_net",
+    "torch_threads",
 ]
 
-_TORCH_NAMES = {"PoseNet", "train_pose_net", "load_pose_net", "symmetry_loss", "rotation_loss", "evaluate_pose_net"}
+_TORCH_NAMES = {"PoseNet", "train_pose_net", "load_pose_net", "symmetry_loss", "rotation_loss", "evaluate_pose_net",
+                "torch_threads"}
 
 
 def __getattr__(name):
     if name in _TORCH_NAMES:
-        from . import pose_net
+        with missing_dependency(f"orienttrack.data.{name}"):
+            from . import pose_net
 
         return getattr(pose_net, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,4 +1,4 @@
-"""The library parts the experiments are built from, looked up by name with clear errors.
+"""The library parts the experiments are built from, named once.
 
 The experiments (:mod:`.reproduce`, :mod:`.tracking`, :mod:`.demo`) combine the data world
 (:mod:`orienttrack.data`), the learned estimators (:mod:`orienttrack.learn`) and the filters
@@ -6,65 +6,22 @@ The experiments (:mod:`.reproduce`, :mod:`.tracking`, :mod:`.demo`) combine the 
 
 * :data:`PAPER_METHODS` -- the paper's estimator columns (in the order of its appendix
   tables) with the :mod:`orienttrack.learn` class implementing each;
-* :data:`FILTERS` -- the filters run over videos, with the :mod:`orienttrack.filters` class;
-* :func:`require` -- import one of them, raising :class:`MissingComponentError` that names
-  the missing part and what needs it, instead of a bare ``ImportError`` deep in a run.
+* :data:`FILTERS` -- the filters run over videos, with their :mod:`orienttrack.filters` class.
 
-No experiment reports a number for a part that is missing: the run stops with the message.
+The estimator classes import torch, so a :class:`Method` names its class in
+:mod:`orienttrack.learn` and :meth:`Method.load` takes it from there, where the package loads
+it on first access; without torch that raises
+:class:`~orienttrack.errors.MissingDependencyError` naming it.
 """
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
 
-__all__ = ["MissingComponentError", "require", "Method", "PAPER_METHODS", "FilterSpec", "FILTERS",
-           "method_names", "get_method"]
+from .. import learn
+from ..filters import BinghamFilter, HistogramFilter, ParticleFilter
 
-
-class MissingComponentError(RuntimeError):
-    """A part of the library an experiment needs is not available in this installation."""
-
-
-def require(path: str, purpose: str):
-    """Import ``"package.module:attribute"`` (or a module ``"package.module"``).
-
-    Parameters
-    ----------
-    path : str
-        Dotted module path, optionally ``:attribute``.
-    purpose : str
-        What needs it, for the error message (e.g. ``"the histogram filter of the
-        tracking section"``).
-
-    Returns
-    -------
-    object
-        The module or the attribute.
-
-    Raises
-    ------
-    MissingComponentError
-        If the module cannot be imported or lacks the attribute; the message names both
-        and the purpose.
-    """
-    module_name, _, attr = path.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise MissingComponentError(
-            f"{purpose} needs {path}, but {module_name} cannot be imported ({exc}); "
-            "this part of orienttrack is missing from the installation"
-        ) from exc
-    if not attr:
-        return module
-    try:
-        return getattr(module, attr)
-    except AttributeError:
-        raise MissingComponentError(
-            f"{purpose} needs {path}, but {module_name} has no attribute {attr!r}; "
-            "this part of orienttrack is missing from the installation"
-        ) from None
+__all__ = ["Method", "PAPER_METHODS", "FilterSpec", "FILTERS", "method_names", "get_method"]
 
 
 @dataclass(frozen=True)
@@ -81,8 +38,8 @@ class Method:
         Column header of the paper's Table I (``"Learned Comparison"``).
     family : str
         ``"histogram"``, ``"bingham"`` or ``"reference"`` (the uniform distribution).
-    path : str
-        ``"module:Class"`` implementing it.
+    estimator : str
+        Name of the estimator class in :mod:`orienttrack.learn` (``"LearnedComparisonHistogram"``).
     neural : bool
         Trained by gradient descent (stops on validation patience or a maximum of epochs).
     needs_grid_features : bool
@@ -97,40 +54,42 @@ class Method:
     label: str
     long_label: str
     family: str
-    path: str
+    estimator: str
     neural: bool = False
     needs_grid_features: bool = False
     ours: bool = False
     addition: bool = False
 
-    def load(self):
-        """The estimator class (raises :class:`MissingComponentError` if absent)."""
-        return require(self.path, f"the paper's {self.long_label} estimator")
+    def load(self) -> type:
+        """The estimator class, from :mod:`orienttrack.learn` (imports torch on first use).
+
+        Raises
+        ------
+        MissingDependencyError
+            If torch is not installed.
+        """
+        return getattr(learn, self.estimator)
 
 
 #: The paper's methods, in the column order of its appendix tables, plus the additions marked
 #: ``addition=True`` (labels ending in ``*``) after the baseline they vary.
 PAPER_METHODS: tuple = (
-    Method("uniform", "Uniform", "Uniform", "reference", "orienttrack.learn.baselines:UniformEstimator"),
-    Method("confusion", "Conf", "Confusion Matrix", "histogram",
-           "orienttrack.learn.baselines:ConfusionMatrixHistogram"),
-    Method("histogram_regression", "Reg", "Histogram Regression", "histogram",
-           "orienttrack.learn.baselines:DirectHistogramRegression", neural=True),
-    Method("comparison", "Comp", "Learned Comparison", "histogram",
-           "orienttrack.learn.comparison:LearnedComparisonHistogram", neural=True, needs_grid_features=True,
-           ours=True),
-    Method("cosine", "Cosine", "Cosine Distance", "histogram",
-           "orienttrack.learn.baselines:CosineSimilarityHistogram", needs_grid_features=True),
-    Method("cosine_tempered", "Cosine T*", "Tempered Cosine*", "histogram",
-           "orienttrack.learn.baselines:TemperedCosineHistogram", needs_grid_features=True, addition=True),
-    Method("fixed_bingham", "Fixed", "Fixed Bingham", "bingham", "orienttrack.learn.baselines:FixedIsotropicBingham"),
-    Method("bingham_mixture", "Mix", "Bingham Mixture", "bingham",
-           "orienttrack.learn.baselines:IsotropicBinghamMixture"),
-    Method("dropout", "Dropout", "Dropout", "bingham", "orienttrack.learn.baselines:MCDropoutBingham"),
-    Method("bingham_regression", "Reg Iso", "Bingham Regression", "bingham",
-           "orienttrack.learn.bingham_regression:IsotropicBinghamRegression", neural=True, ours=True),
-    Method("full_bingham", "Reg Full", "Full Bingham", "bingham",
-           "orienttrack.learn.bingham_regression:FullBinghamRegression", neural=True),
+    Method("uniform", "Uniform", "Uniform", "reference", "UniformEstimator"),
+    Method("confusion", "Conf", "Confusion Matrix", "histogram", "ConfusionMatrixHistogram"),
+    Method("histogram_regression", "Reg", "Histogram Regression", "histogram", "DirectHistogramRegression",
+           neural=True),
+    Method("comparison", "Comp", "Learned Comparison", "histogram", "LearnedComparisonHistogram", neural=True,
+           needs_grid_features=True, ours=True),
+    Method("cosine", "Cosine", "Cosine Distance", "histogram", "CosineSimilarityHistogram",
+           needs_grid_features=True),
+    Method("cosine_tempered", "Cosine T*", "Tempered Cosine*", "histogram", "TemperedCosineHistogram",
+           needs_grid_features=True, addition=True),
+    Method("fixed_bingham", "Fixed", "Fixed Bingham", "bingham", "FixedIsotropicBingham"),
+    Method("bingham_mixture", "Mix", "Bingham Mixture", "bingham", "IsotropicBinghamMixture"),
+    Method("dropout", "Dropout", "Dropout", "bingham", "MCDropoutBingham"),
+    Method("bingham_regression", "Reg Iso", "Bingham Regression", "bingham", "IsotropicBinghamRegression",
+           neural=True, ours=True),
+    Method("full_bingham", "Reg Full", "Full Bingham", "bingham", "FullBinghamRegression", neural=True),
 )
 
 
@@ -161,22 +120,18 @@ class FilterSpec:
     ----------
     key : str
     label : str
-    path : str
-        ``"module:Class"``.
+    cls : type
+        The :mod:`orienttrack.filters` class.
     """
 
     key: str
     label: str
-    path: str
-
-    def load(self):
-        """The filter class (raises :class:`MissingComponentError` if absent)."""
-        return require(self.path, f"the {self.label} of the tracking experiments")
+    cls: type
 
 
 #: Filters of the tracking experiments.
 FILTERS: tuple = (
-    FilterSpec("bingham", "Bingham filter", "orienttrack.filters.bingham_filter:BinghamFilter"),
-    FilterSpec("histogram", "histogram filter", "orienttrack.filters.histogram_filter:HistogramFilter"),
-    FilterSpec("particle", "particle filter", "orienttrack.filters.particle_filter:ParticleFilter"),
+    FilterSpec("bingham", "Bingham filter", BinghamFilter),
+    FilterSpec("histogram", "histogram filter", HistogramFilter),
+    FilterSpec("particle", "particle filter", ParticleFilter),
 )

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import data, grids, metrics
+from .. import quaternion as quat
 from ..data import cache as data_cache
 from ..data.render import RenderSettings, resolve_backend
 from ..learn.record import EstimatorInputs, GridFeatures
@@ -49,9 +50,7 @@ def torch_threads(n: int | None):
     if n is None:  # no torch import needed
         yield
         return
-    from ..data.pose_net import torch_threads as _torch_threads
-
-    with _torch_threads(n, name="threads"):
+    with data.torch_threads(n, name="threads"):
         yield
 
 
@@ -180,13 +179,11 @@ def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, 
         ``epochs``, ``stopped_by`` and the settings.
     """
     log = progress or Progress(False)
-    from ..data import pose_net  # imports torch
-
     params = {"object": str(obj), **settings.as_dict(), "backend": resolve_backend("auto")}
     path = models_dir() / f"posenet-{obj}-{data_cache.cache_key(params)}"
     if cache and path.with_suffix(".pt").exists() and path.with_suffix(".json").exists():
         try:
-            net = pose_net.load_pose_net(path)
+            net = data.load_pose_net(path)
             log(f"{obj}: loaded cached base estimator {path.name}")
             return net, {"cached": True, "train_time_s": float(net.metadata.get("train_time_s", float("nan"))),
                          **_training_info(net), "path": str(path), **params}
@@ -199,10 +196,10 @@ def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, 
             f"patience {settings.patience}" if settings.patience is not None else "no early stop")
     log(f"{obj}: training the base pose estimator (at most {settings.epochs} epochs, {stop})")
     t = time.perf_counter()
-    net = pose_net.train_pose_net(ds, epochs=settings.epochs, time_budget_s=settings.time_budget_s,
-                                  seed=settings.seed, progress=False, width=settings.width,
-                                  feature_dim=settings.feature_dim, patience=settings.patience,
-                                  residual=settings.residual, augment=settings.augment, device=device)
+    net = data.train_pose_net(ds, epochs=settings.epochs, time_budget_s=settings.time_budget_s,
+                              seed=settings.seed, progress=False, width=settings.width,
+                              feature_dim=settings.feature_dim, patience=settings.patience,
+                              residual=settings.residual, augment=settings.augment, device=device)
     elapsed = time.perf_counter() - t
     if cache:
         net.save(path)
@@ -313,8 +310,6 @@ def fast_modes(distributions) -> np.ndarray:
     -------
     numpy.ndarray of shape (n, 4)
     """
-    from .. import quaternion as quat
-
     out = []
     for d in distributions:
         comps = getattr(d, "components", None)

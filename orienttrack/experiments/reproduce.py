@@ -27,8 +27,8 @@ about a day on two cores, dominated by the learned comparison on 3,240 vertices,
 per epoch and object on one core: ``device="cuda"`` is the practical way) and ``tiny`` (a smoke test of the pipeline in about two minutes; its
 numbers are meaningless). The report lists every departure from the paper with its reason.
 
-No number is made up: if a part of the library is missing the run stops before any work,
-naming it (:class:`.components.MissingComponentError`).
+No number is made up: if torch or matplotlib is missing the run stops before any work,
+naming it (:class:`~orienttrack.errors.MissingDependencyError`, :func:`preflight`).
 """
 
 from __future__ import annotations
@@ -39,9 +39,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import data, grids, metrics
+from .. import data, grids, learn, metrics
+from ..errors import missing_dependency
 from ..learn.resampling import resample_uniform_coverage
-from .components import FILTERS, PAPER_METHODS, get_method, require
+from .components import PAPER_METHODS, get_method
 from .pipeline import (BaseEstimatorSettings, Progress, base_estimator, estimator_inputs, evaluate_method,
                        fit_method, grid_features, predict_method, scene_settings, torch_threads)
 from .report import Report, markdown_table
@@ -55,19 +56,21 @@ __all__ = ["Profile", "PROFILES", "ObjectResult", "preflight", "method_options",
            "PAPER_CLAIMS", "TABLE1_ORDER", "FILTERING_THRESHOLDS", "THRESHOLD_TOLERANCE_DEG", "deviations"]
 
 
-def preflight(methods, filters, need_tracking: bool) -> None:
-    """Import every part the run needs; raise :class:`MissingComponentError` naming the first missing one."""
-    require("orienttrack.data:make_dataset", "orienttrack reproduce (the training and test images)")
-    require("orienttrack.data:render_grid", "orienttrack reproduce (the comparison methods' grid renders)")
-    require("orienttrack.data.pose_net:train_pose_net", "orienttrack reproduce (the base pose estimator)")
-    require("orienttrack.learn.record:EstimatorInputs", "orienttrack reproduce (the estimators' inputs)")
+def preflight(methods) -> None:
+    """Load the optional dependencies a run needs before it does any work.
+
+    torch (the base pose estimator and every method's estimator class, loaded through
+    :meth:`.components.Method.load`) and matplotlib (the report's figures).
+
+    Raises
+    ------
+    MissingDependencyError
+        Naming the first missing package and what needs it.
+    """
     for m in methods:
         m.load()
-    require("orienttrack.plot:axis_angle_heatmap", "orienttrack reproduce (the heat-map figures)")
-    if need_tracking:
-        require("orienttrack.data:make_video", "the tracking section of orienttrack reproduce")
-        for f in filters:
-            f.load()
+    with missing_dependency("orienttrack reproduce (the report's figures)"):
+        import matplotlib  # noqa: F401
 
 
 @dataclass
@@ -164,8 +167,7 @@ def run_object(name: str, group: str, profile: Profile, methods, *, seed: int = 
 
 def _training_ablation(train, val, test, profile: Profile, seed: int, device=None) -> dict:
     """Bingham Regression trained longer (:data:`ABLATION_LONG`, up to 3x the epochs)."""
-    cls = require("orienttrack.learn.bingham_regression:IsotropicBinghamRegression", "the training ablation")
-    est = cls(**ABLATION_LONG, **({"device": device} if device is not None else {}))
+    est = learn.IsotropicBinghamRegression(**ABLATION_LONG, **({"device": device} if device is not None else {}))
     est.fit(train, val, epochs=3 * profile.epochs, seed=seed, progress=False,
             time_budget_s=profile.fit_budget_s)
     return {"bingham_regression_long": {"mean_log_likelihood": est.mean_log_likelihood(test),
@@ -251,7 +253,7 @@ def _run_reproduce(profile, out, objects, seed, progress, cache, n_seeds=None, d
     out = Path(out) if out is not None else Path("orienttrack-report" + ("" if profile == "full" else f"-{profile}"))
     methods = list(PAPER_METHODS)
     log = Progress(progress)
-    preflight(methods, FILTERS, prof.video_frames > 0)
+    preflight(methods)
     log(f"reproduce ({prof.name}): {len(prof.objects)} objects x {len(methods)} methods x {len(prof.seeds)} seeds; "
         f"report -> {out}")
     t0 = time.perf_counter()

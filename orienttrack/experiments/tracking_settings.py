@@ -24,6 +24,7 @@ from .pipeline import (
     estimator_inputs,
     fit_method,
     grid_features,
+    predict_method,
     scene_settings,
 )
 
@@ -292,8 +293,6 @@ def per_frame_distributions(net, estimator, method_key: str, frames, *, grid_fea
     -------
     list of T Distributions
     """
-    from .pipeline import predict_method
-
     method = get_method(method_key)
     rec = estimator_inputs(net, frames, mc_dropout=8 if method.key == "dropout" else 0, seed=seed)
     return predict_method(method, estimator, rec, grid_features_eval=grid_features_eval)

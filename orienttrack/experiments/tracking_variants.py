@@ -26,7 +26,7 @@ from .. import quaternion as quat
 from ..distributions.bingham import IsotropicBingham
 from ..grids import so3_grid
 from ..symmetry import symmetrize
-from .components import FILTERS, MissingComponentError
+from .components import FILTERS
 from .pipeline import Progress, fast_modes
 from .tracking_settings import TrackingSettings, noise_concentration, temper
 
@@ -51,13 +51,11 @@ def make_filter(key: str, kappa: float, settings: TrackingSettings, seed: int = 
     ------
     ValueError
         For an unknown key.
-    MissingComponentError
-        If that filter is not available.
     """
     specs = {f.key: f for f in FILTERS}
     if key not in specs:
         raise ValueError(f"unknown filter {key!r}; known: {', '.join(specs)}")
-    cls = specs[key].load()
+    cls = specs[key].cls
     noise = IsotropicBingham(quat.identity(), kappa)
     if key == "bingham":
         return cls(noise=noise, outlier_weight=settings.outlier_weight)
@@ -458,7 +456,7 @@ class TrackingResult:
 
 def track_video(video, measurements, obj, *, method: str, filters=("bingham", "histogram", "particle"),
                 settings: TrackingSettings | None = None, seed: int = 0, progress: Progress | None = None,
-                skip_missing: bool = True, smoother: bool = False, known_motion=(),
+                smoother: bool = False, known_motion=(),
                 validation=None) -> TrackingResult:
     """Run the filters over one video's per-frame distributions and evaluate everything.
 
@@ -479,8 +477,6 @@ def track_video(video, measurements, obj, *, method: str, filters=("bingham", "h
     settings : TrackingSettings, optional
     seed : int
     progress : Progress, optional
-    skip_missing : bool
-        Leave out (with a progress line) a filter that is not available instead of failing.
     smoother : bool
         Add the histogram filter's forward-backward smoother (an offline estimate).
     known_motion : sequence of str
@@ -512,14 +508,6 @@ def track_video(video, measurements, obj, *, method: str, filters=("bingham", "h
         if variant.filter == "bingham" and is_symmetric(obj):
             res.not_applicable[variant.key] = BINGHAM_NOT_APPLICABLE
             log(f"{obj.name}: {variant.label}: not applicable to a symmetric object")
-            continue
-        try:
-            make_filter(variant.filter, 1.0, settings, seed=seed)
-        except MissingComponentError as exc:
-            if not skip_missing:
-                raise
-            log(f"{obj.name}: skipping the {variant.label}: {exc}")
-            del res.labels[variant.key]
             continue
         runnable.append(variant)
     choices = {}

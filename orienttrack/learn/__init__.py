@@ -1,7 +1,8 @@
 """Learned per-frame orientation-distribution estimators (torch) and the paper's baselines.
 
-Importing :mod:`orienttrack.learn` imports torch; ``import orienttrack`` does not import this
-package. Public names are loaded on first access.
+``import orienttrack`` does not import this package, and importing it imports no torch: the
+public names below are loaded from their modules on first access (importing torch then, or
+raising :class:`~orienttrack.errors.MissingDependencyError` naming it when it is missing).
 
 Inputs are plain arrays (:class:`EstimatorInputs`, :class:`GridFeatures`); every estimator
 has ``fit(train, val=None, ...)``, ``predict(batch)``, ``log_likelihood(batch)``,
@@ -23,6 +24,8 @@ Example
 from __future__ import annotations
 
 import importlib
+
+from ..errors import missing_dependency
 
 _EXPORTS = {
     "EstimatorInputs": "record",
@@ -67,7 +70,8 @@ def __getattr__(name):
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'orienttrack.learn' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    with missing_dependency(f"orienttrack.learn.{name}"):
+        value = getattr(importlib.import_module(f".{module}", __name__), name)
     globals()[name] = value
     return value
 
