@@ -161,13 +161,13 @@ def residual_resample(weights, rng=None) -> np.ndarray:
 _ANGLE_TABLES = BoundedCache(16 << 20)
 _TABLE_SIZE = 8193
 #: Buckets of the uniform-spacing index that brackets a draw in the angle table.
-_LOOKUP_SIZE = 1 << 12
+_LOOKUP_SIZE = 1 << 14
 
 
 def _lookup(cdf: np.ndarray) -> np.ndarray:
-    """``lookup[b]``: the last node with ``cdf <= b / 4096`` (the bisection's starting bracket)."""
+    """``lookup[b]``: the last node with ``cdf <= b / 16384`` (the bisection's starting bracket)."""
     lookup = np.searchsorted(cdf, np.arange(_LOOKUP_SIZE + 1) / _LOOKUP_SIZE, side="right") - 1
-    return np.minimum(lookup, cdf.size - 2).astype(np.int64)
+    return np.minimum(lookup, cdf.size - 2).astype(np.int32)
 
 
 def _angle_table(kappa: float):

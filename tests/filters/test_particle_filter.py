@@ -280,3 +280,42 @@ def test_state_names_match_the_particles_distribution():
     assert 1.0 <= pf.effective_sample_size() < 500
     with pytest.warns(DeprecationWarning, match="use ParticleFilter.quats"):
         np.testing.assert_array_equal(pf.particles, pf.quats)
+
+
+def test_filter_results_do_not_depend_on_call_history_or_two_threads():
+    import numba
+
+    from orienttrack.distributions.histogram import GridHistogram
+    from orienttrack.grids import so3_grid
+
+    grid = so3_grid(1)
+    hist = GridHistogram.from_distribution(IsotropicBingham(Q.from_rotvec([0.2, 0.0, 0.1]), 60.0), grid)
+    bing = IsotropicBingham(Q.from_rotvec([0.15, 0.05, 0.1]), 90.0)
+
+    def run():
+        pf = ParticleFilter(IsotropicBingham(Q.from_rotvec([0.2, 0.0, 0.1]), 40.0), n_particles=5000,
+                            noise=IsotropicBingham(Q.identity(), 250.0), ess_threshold=0.9, rng=11)
+        for t in range(4):
+            pf.predict(Q.from_rotvec([0.01, 0.02, -0.01]), frame="world" if t % 2 else "body")
+            pf.update(hist if t % 2 else bing, outlier_weight=0.02 * (t % 2))
+        return pf.quats, pf.weights
+
+    first = run()
+    # a different history: other noise tables, other k, other grids, other filters, threads
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        other = ParticleFilter(n_particles=3000, noise=IsotropicBingham(Q.identity(), 3.0), rng=1)
+        other.predict()
+        other.update(GridHistogram(grid, hist.probabilities, k=1))
+        other.resample()
+        so3_grid(2).nearest(Q.random(1000, rng=2), k=3)
+        bing.log_prob(Q.random((10, 7), rng=3))
+        second = run()
+        numba.set_num_threads(1)
+        third = run()
+    finally:
+        numba.set_num_threads(before)
+    for again in (second, third):
+        np.testing.assert_array_equal(first[0], again[0])
+        np.testing.assert_array_equal(first[1], again[1])
