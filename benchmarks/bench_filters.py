@@ -284,7 +284,8 @@ def _histogram_rows(rows):
         rows.append(f"| HistogramFilter {name}, histogram likelihood | | {ms(t_h)} | |")
 
 
-def _particle_rows(rows):
+def _particle_rows(rows, totals=None):
+    """The particle-filter rows; ``totals``, when given, gets ``{row: (total, predict, update)}``."""
     noise = IsotropicBingham(Q.identity(), 400.0)
     like_b = IsotropicBingham(Q.from_rotvec([0.1, 0.2, 0.3]), 100.0)
     hist_like = GridHistogram.from_distribution(like_b, so3_grid(2))
@@ -340,6 +341,9 @@ def _particle_rows(rows):
             if n == 100_000 and label.startswith("Bingham"):
                 py_note = " (pyrecest not run: its predict loops over particles in Python)"
             rows.append(f"| ParticleFilter {n:,} particles, {label}{py_note}{split} | {ms(t_py)} | {ms(t)} | {ratio(t_py, t)} |")
+            if totals is not None:
+                totals[f"ParticleFilter {n:,} particles, {label}"] = (
+                    t, statistics.median(parts["predict"]), statistics.median(parts["update"]))
 
     if filterpy_mc is not None:
         for n in (10_000, 100_000):
@@ -376,16 +380,25 @@ def main():
     print(f"# Filters benchmark ({'quick' if QUICK else 'full'}; pyrecest {'available' if HAVE_PYRECEST else 'missing'})\n")
     if "--particles" in sys.argv:  # only the particle-filter and resampling rows
         rows = ["| operation | pyrecest 2.4.2 | orienttrack | ratio |", "|---|---|---|---|"]
-        _particle_rows(rows)
+        idle = {}
+        _particle_rows(rows, idle)
         print("### Speed (medians)\n\n" + "\n".join(rows))
         if "--busy" in sys.argv:  # the same rows again with another core kept busy
             busy = _busy_core()
+            loaded = {}
             try:
                 again = ["| operation | pyrecest 2.4.2 | orienttrack | ratio |", "|---|---|---|---|"]
-                _particle_rows(again)
+                _particle_rows(again, loaded)
             finally:
                 busy.kill()
             print("\n### The same with a busy loop on another core\n\n" + "\n".join(again))
+            table = ["| row | step (predict / update) | with a busy core | slowdown (step / predict / update) |",
+                     "|---|---|---|---|"]
+            for key, (t, p, u) in idle.items():
+                tb, pb, ub = loaded[key]
+                table.append(f"| {key} | {ms(t)} ({ms(p)} / {ms(u)}) | {ms(tb)} ({ms(pb)} / {ms(ub)}) | "
+                             f"{tb / t:.2f}x / {pb / p:.2f}x / {ub / u:.2f}x |")
+            print("\n### Slowdown with a busy core (same run)\n\n" + "\n".join(table))
         return
     print(speed())
     print()

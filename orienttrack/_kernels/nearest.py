@@ -1,4 +1,5 @@
-"""K-nearest-vertex search over per-cell candidate lists, and inverse-distance interpolation.
+"""K-nearest-vertex search over per-cell candidate lists, and inverse-distance interpolation
+from the same search.
 
 The caller (:mod:`orienttrack.grids.index`) cuts the unit 3-sphere, sign folded, into the
 cells of the cube ``[-1, 1]^4``: a point ``x`` lies on the face ``f`` of its largest
@@ -123,22 +124,34 @@ def _knn_one(x, vertices, original, m, starts, entries, k, best_d2, best_j, out_
 
 
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
-def idw(idx, ang, values, hit_tol, out):
-    """Inverse-distance interpolation ``Σ w_t f_t / Σ w_t``, ``w_t = 1 / ang_t``, per row.
+def interpolate(queries, vertices, original, m, starts, entries, k, values, hit_tol, log, out):
+    """Inverse-distance interpolation of ``values`` at every query row, or its log.
 
-    ``idx`` (n, k) vertex indices and ``ang`` (n, k) rotation angles (radians, nearest
-    first) from :func:`knn`; ``values`` (N,). With ``k = 1``, or where the nearest angle is at
-    most ``hit_tol``, a row takes its nearest vertex's value. Writes ``out`` (n,).
+    The ``k`` nearest vertices as in :func:`knn` (same arguments), then
+    ``Σ w_t f_t / Σ w_t`` with ``w_t = 1 / ang_t``; with ``k = 1``, or where the nearest
+    angle is at most ``hit_tol``, a row takes its nearest vertex's value. ``values`` (N,);
+    writes ``out`` (n,), the natural log of the interpolant when ``log`` (``-inf`` where
+    it is zero).
     """
-    n, k = idx.shape
-    for i in numba.prange(n):
-        if k == 1 or ang[i, 0] <= hit_tol:
-            out[i] = values[idx[i, 0]]
-            continue
-        num = 0.0
-        den = 0.0
-        for t in range(k):
-            w = 1.0 / ang[i, t]
-            num += w * values[idx[i, t]]
-            den += w
-        out[i] = num / den
+    n = queries.shape[0]
+    blocks = (n + _BLOCK - 1) // _BLOCK
+    for b in numba.prange(blocks):
+        best_d2 = np.empty(k)
+        best_j = np.empty(k, dtype=np.int64)
+        idx = np.empty(k, dtype=np.int64)
+        ang = np.empty(k)
+        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            _knn_one(queries[i], vertices, original, m, starts, entries, k, best_d2, best_j, idx, ang)
+            if k == 1 or ang[0] <= hit_tol:
+                p = values[idx[0]]
+            else:
+                num = 0.0
+                den = 0.0
+                for t in range(k):
+                    w = 1.0 / ang[t]
+                    num += w * values[idx[t]]
+                    den += w
+                p = num / den
+            if log:
+                p = math.log(p) if p > 0.0 else -np.inf
+            out[i] = p

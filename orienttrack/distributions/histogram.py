@@ -538,22 +538,20 @@ class GridHistogram(Distribution):
 
         The ``k`` nearest vertices of :attr:`grid` (:meth:`Grid.nearest
         <orienttrack.grids.Grid.nearest>`: exact, ties to the lowest index) and their
-        inverse-distance weights (:func:`orienttrack._kernels.nearest.idw`); a function of
-        each query alone.
+        inverse-distance weights ``1 / angle`` (:func:`orienttrack._kernels.nearest.interpolate`,
+        one compiled pass with the search); a function of each query alone.
         """
-        from .._kernels.nearest import idw
-
-        x = Q.as_quaternion(q, "q")
-        flat = np.ascontiguousarray(self._pull(x.reshape(-1, 4)))
-        idx, ang = self._grid.nearest_unit(flat, self._k)
-        dens = np.empty(flat.shape[0])
-        idw(idx, ang, self._values, _HIT_TOL, dens)
-        return dens.reshape(x.shape[:-1])
+        return self._density(q, log=False)
 
     def log_prob(self, q) -> np.ndarray:
         """Log of :meth:`prob`; ``-inf`` where the interpolated density is zero."""
-        with np.errstate(divide="ignore"):
-            return np.log(self.prob(q))
+        return self._density(q, log=True)
+
+    def _density(self, q, log: bool) -> np.ndarray:
+        x = Q.as_quaternion(q, "q")
+        flat = np.ascontiguousarray(self._pull(x.reshape(-1, 4)))
+        out = self._grid.interpolate_unit(flat, self._k, self._values, _HIT_TOL, log)
+        return out.reshape(x.shape[:-1])
 
     # ----------------------------------------------------------------- sampling
     def sample(self, n, rng=None) -> np.ndarray:

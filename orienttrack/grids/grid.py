@@ -224,6 +224,18 @@ class Grid:
         """
         return self._index(k).query(flat)
 
+    def interpolate_unit(self, flat: np.ndarray, k: int, values: np.ndarray, hit_tol: float,
+                         log: bool = False) -> np.ndarray:
+        """Inverse-distance interpolation of per-vertex ``values`` at validated unit quaternions
+        (internal API, no checks; :meth:`NearestIndex.interpolate
+        <orienttrack.grids.index.NearestIndex.interpolate>` over the same search as
+        :meth:`nearest`).
+
+        ``flat`` is a C-contiguous float64 (n, 4) array, ``values`` (N,) float64; returns (n,),
+        the log of the interpolant when ``log``.
+        """
+        return self._index(k).interpolate(flat, values, hit_tol, log)
+
 
 def covering_radius(grid: Grid, n: int = 100_000, rng=0):
     """Estimate how far a random rotation can be from its nearest grid vertex.

@@ -176,6 +176,20 @@ class NearestIndex:
         knn(flat, self.ordered, self.original, self.m, self.starts, self.entries, self.k, idx, ang)
         return idx, ang
 
+    def interpolate(self, flat: np.ndarray, values: np.ndarray, hit_tol: float, log: bool) -> np.ndarray:
+        """Inverse-distance interpolation of ``values`` (N,) from the ``k`` nearest, (n,).
+
+        :func:`orienttrack._kernels.nearest.interpolate` (weights ``1 / angle``; the nearest
+        vertex's value within ``hit_tol`` of it or for ``k = 1``), its log when ``log``.
+        ``flat`` as in :meth:`query`; ``values`` C-contiguous float64.
+        """
+        from .._kernels.nearest import interpolate
+
+        out = np.empty(flat.shape[0])
+        interpolate(flat, self.ordered, self.original, self.m, self.starts, self.entries, self.k, values,
+                    float(hit_tol), bool(log), out)
+        return out
+
 
 def brute_force_nearest(vertices: np.ndarray, queries: np.ndarray, k: int):
     """Reference search: rank all vertices by ``(chord to the nearer sign, index)``.
