@@ -86,6 +86,16 @@ class Distribution(ABC):
         """Density at ``q`` (shape ``(...)``), w.r.t. the volume-``pi**2`` measure."""
         return np.exp(self.log_prob(q))
 
+    def log_prob_unit(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`log_prob` at unit quaternions the library produced itself (internal API).
+
+        ``q`` is a C-contiguous float64 (n, 4) array, unit to rounding (a filter's own
+        particles, say); returns (n,). Kinds whose :meth:`log_prob` spends a full pass
+        validating and rescaling its input override this to skip that pass; the default
+        is :meth:`log_prob`.
+        """
+        return self.log_prob(q)
+
     # ----------------------------------------------------------------- sampling
     @abstractmethod
     def sample(self, n, rng=None) -> np.ndarray:

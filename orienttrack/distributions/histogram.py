@@ -547,11 +547,19 @@ class GridHistogram(Distribution):
         """Log of :meth:`prob`; ``-inf`` where the interpolated density is zero."""
         return self._density(q, log=True)
 
+    def log_prob_unit(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`log_prob` without validating ``q`` (internal API, see
+        :meth:`Distribution.log_prob_unit <orienttrack.distributions.Distribution.log_prob_unit>`)."""
+        return self._evaluate(q, log=True)
+
     def _density(self, q, log: bool) -> np.ndarray:
         x = Q.as_quaternion(q, "q")
-        flat = np.ascontiguousarray(self._pull(x.reshape(-1, 4)))
-        out = self._grid.interpolate_unit(flat, self._k, self._values, _HIT_TOL, log)
-        return out.reshape(x.shape[:-1])
+        return self._evaluate(x.reshape(-1, 4), log).reshape(x.shape[:-1])
+
+    def _evaluate(self, flat: np.ndarray, log: bool) -> np.ndarray:
+        """The interpolant (or its log) at unit quaternions ``flat`` (n, 4)."""
+        flat = np.ascontiguousarray(self._pull(flat))
+        return self._grid.interpolate_unit(flat, self._k, self._values, _HIT_TOL, log)
 
     # ----------------------------------------------------------------- sampling
     def sample(self, n, rng=None) -> np.ndarray:

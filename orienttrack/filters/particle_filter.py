@@ -381,7 +381,8 @@ class ParticleFilter(Filter):
             raise TypeError(f"measurement must be a Distribution or None, got {type(measurement).__name__}")
         from .._kernels.particles import reweight
 
-        ll = np.ascontiguousarray(measurement.log_prob(self._q), dtype=float)
+        # the particles are unit quaternions the filter made: no validation pass over them
+        ll = np.ascontiguousarray(measurement.log_prob_unit(self._q), dtype=float)
         if ll.shape != self._w.shape:
             raise ValueError(f"measurement log density must have shape {self._w.shape}, got {ll.shape}")
         floor = math.log(eps) - _LOG_PI2 if eps > 0.0 else -np.inf

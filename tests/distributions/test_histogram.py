@@ -672,3 +672,15 @@ def test_healpix_histogram_round_trip(tmp_path):
     d = h.to_dict()
     assert "vertices" not in d["state"]["grid"]
     _same(load(h.save(tmp_path / "h")), h)
+
+
+@pytest.mark.parametrize("k", [1, 4])
+def test_log_prob_unit_is_log_prob_without_the_checks(k):
+    base = GridHistogram.from_distribution(IsotropicBingham(Q.from_rotvec([0.3, -0.2, 0.1]), 30.0), so3_grid(1))
+    h = GridHistogram(base.grid, base.probabilities, k=k).rotate(left=Q.from_rotvec([0.1, 0.0, 0.2]),
+                                                                 right=Q.from_rotvec([0.0, -0.3, 0.1]))
+    q = np.ascontiguousarray(Q.random(700, rng=5))
+    np.testing.assert_array_equal(h.log_prob_unit(q), h.log_prob(q))
+    np.testing.assert_allclose(np.exp(h.log_prob(q)), h.prob(q), rtol=1e-13)
+    b = Bingham(Q.left_matrix(Q.random(rng=6)), [-40.0, -10.0, -3.0, 0.0])  # the default: log_prob itself
+    np.testing.assert_array_equal(b.log_prob_unit(q), b.log_prob(q))
