@@ -19,8 +19,10 @@ two circle integrals are Bessel functions and, with ``w = sinθ``, ``v = w²``, 
 
 (DESIGN.md's formula in ``w``). The integrand is analytic in ``w``; it is truncated where
 ``e^{-v d} < e^{-36}`` (``w <= W = sqrt(36/d)``), and ``w = W sinh(μ s)/sinh(μ)`` with
-``μ = asinh(W sqrt(c) / 2.5)`` puts the nodes of a 48-point Gauss–Legendre rule in ``s`` on the
-peak of ``i0e(v c)`` (width ``~1/sqrt(c)``) at ``w = 0``. ``W²`` and the integrand's scale
+``μ = asinh(W sqrt(c) / 2.5)`` puts the nodes of a Gauss–Legendre rule in ``s`` on the
+peak of ``i0e(v c)`` (width ``~1/sqrt(c)``) at ``w = 0``; the rule has 24 to 48 nodes, chosen
+by ``μ`` alone (``_N_NODES``, ``_MU_BELOW``), so every level of a row (``log F``, moments,
+Hessian) uses the same nodes. ``W²`` and the integrand's scale
 ``1/sqrt(a c)`` are taken out of the sum as logarithms (and ``v/W²`` used in the moments), so
 neither ``log F`` nor the smallest moments underflow up to concentrations of 1e300. Derivatives come from
 differentiating under the integral (``I0' = I1``): the moments ``E[q_i²]`` and, with the
@@ -62,7 +64,16 @@ __all__ = [
 PARALLEL_FROM = 64
 
 _LOG_2PI2 = math.log(2.0 * math.pi**2)
-_N_NODES = 48
+#: Gauss-Legendre rules by the sinh-map parameter ``mu`` of the row: ``_N_NODES[i]`` nodes
+#: while ``mu < _MU_BELOW[i]`` (the last rule for every larger ``mu``). The quadrature error
+#: is governed by ``mu`` (how far the map stretches the peak at ``w = 0``), not by the other
+#: concentrations. Measured against a 300-node rule over 1.2e5 random rows, each rule reaches
+#: the accuracy of 48 nodes (rounding: about 1e-14 relative) up to ``mu`` 0.125-0.25 above
+#: its bound; over another 4e5 rows ``log F``, the moments and the Hessian are as accurate
+#: as with 48 nodes everywhere. A concentrated row of the Bingham filter (``mu`` near 0.05)
+#: takes 24 nodes, the hardest rows (``c`` large against ``d``) 48.
+_N_NODES = (24, 28, 32, 40, 48)
+_MU_BELOW = (1.375, 1.875, 2.25, 3.375, math.inf)
 _SCALE = 2.5  # sinh-map scale in units of the peak width 1/sqrt(c)
 _TRUNC = 36.0  # integrate only where e^{-v d} >= e^{-36}
 _MU_MIN = 0.05
@@ -106,9 +117,21 @@ _A1 = asymptotic_coefficients(((1, 1.0),))
 _AM = asymptotic_coefficients(((0, 1.0), (1, -1.0)))
 # 2 I0 - 2 I1 - I1/x = 1.5 I0 - 2 I1 + 0.5 I2 (I2 = I0 - 2 I1 / x)
 _AF = asymptotic_coefficients(((0, 1.5), (1, -2.0), (2, 0.5)))
-_GL_S, _GL_W = np.polynomial.legendre.leggauss(_N_NODES)
-_GL_S = 0.5 * (_GL_S + 1.0)
-_GL_W = 0.5 * _GL_W
+
+
+def _gauss_legendre_rules():
+    """Nodes and weights on [0, 1] of every rule of ``_N_NODES``, one row each (zero-padded)."""
+    S = np.zeros((len(_N_NODES), max(_N_NODES)))
+    W = np.zeros_like(S)
+    for i, n in enumerate(_N_NODES):
+        x, w = np.polynomial.legendre.leggauss(n)
+        S[i, :n], W[i, :n] = 0.5 * (x + 1.0), 0.5 * w
+    return S, W
+
+
+_GL_S, _GL_W = _gauss_legendre_rules()
+_GL_N = np.array(_N_NODES, dtype=np.int64)
+_GL_MU = np.array(_MU_BELOW)
 
 
 # Taylor terms needed below x = 1, 2, ..., 25 (the tail under 1e-17 of the sum, from mpmath)
@@ -197,19 +220,23 @@ def _row(z, level, m, H):
     W = math.sqrt(W2)
     mu = max(math.asinh(W * math.sqrt(c) / _SCALE), _MU_MIN)
     inv_sinh = 1.0 / math.sinh(mu)
+    rule = 0
+    while mu >= _GL_MU[rule]:
+        rule += 1
+    nodes, weights = _GL_S[rule], _GL_W[rule]
     # the integrand is ~ 1/sqrt(a c) at high concentration: scale it to ~1 (and moments
     # ~ 1/z to normal numbers) by R = sqrt(max(a, 1) max(c, 1)), taken out of log F
     ra = math.sqrt(max(a, 1.0))
     rc = math.sqrt(max(c, 1.0))
     J = s1 = s2 = s3 = s4 = 0.0
     S11 = S22 = S33 = S23 = S12 = S13 = 0.0  # fourth moments (sorted order) but of z1's row
-    for k in range(_N_NODES):
-        e = math.exp(mu * _GL_S[k])
+    for k in range(_GL_N[rule]):
+        e = math.exp(mu * nodes[k])
         wn = 0.5 * (e - 1.0 / e) * inv_sinh  # w / W
         w = W * wn
         v = w * w
         u = (1.0 - w) * (1.0 + w)
-        base = _GL_W[k] * 2.0 * wn * (0.5 * mu * (e + 1.0 / e) * inv_sinh) * ra * rc  # 2 w dw R / W²
+        base = weights[k] * 2.0 * wn * (0.5 * mu * (e + 1.0 / e) * inv_sinh) * ra * rc  # 2 w dw R / W²
         sx, gx, A0, A1, Am, Af, Ar = _circle(u * a, level)
         sy, gy, C0, C1, Cm, Cf, Cr = _circle(v * c, level)
         f = base * gx * gy * math.exp(sx + sy - v * d)

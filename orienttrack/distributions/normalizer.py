@@ -5,7 +5,8 @@ normaliser ``F`` integrated over the whole sphere S^3, so ``F(0) = 2 pi**2`` (th
 w.r.t. the volume-``pi**2`` rotation measure is ``2 exp(...) / F(Z)``).
 
 ``log F``, the moments ``E[q_i²] = ∂ log F/∂z_i`` and the Hessian ``Cov(q_i², q_j²)`` come from
-one 48-node quadrature of the exact 1-D Hopf formula per row, compiled in
+one Gauss-Legendre quadrature (24 to 48 nodes by the row's concentrations) of the exact
+1-D Hopf formula per row, compiled in
 :mod:`orienttrack._kernels.bingham` (method and accuracy there: about 1e-14 relative for any
 concentrations up to ``MAX_SPREAD``). A single ``Z`` and a batch run the same row kernel.
 :mod:`~orienttrack.distributions.normalizer_reference` is the deliberately simple numpy

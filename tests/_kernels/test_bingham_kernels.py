@@ -62,6 +62,43 @@ def test_kernel_matches_the_numpy_reference():
     np.testing.assert_allclose(K.moments(Z[moderate])[1], moments_reference(Z[moderate]), rtol=1e-12, atol=1e-15)
 
 
+def _rows_at_mu(mu, rng, n=200):
+    """Rows whose sinh-map parameter is ``mu`` (``asinh(W sqrt(c) / 2.5)``), with a spread of
+    the other concentrations; ``W = 1`` for ``d <= 36``, ``sqrt(36 / d)`` above."""
+    d = 10.0 ** rng.uniform(-2, 4, n)
+    W = np.sqrt(36.0 / np.maximum(d, 36.0))
+    c = (2.5 * np.sinh(mu) / W) ** 2
+    a = 0.5 * d * rng.uniform(0, 1, n)  # z2 between z1 = 0 and z3 = -d
+    return np.ascontiguousarray(np.stack([np.zeros(n), -2.0 * a, -d, -d - 2.0 * c], axis=1))
+
+
+@pytest.mark.parametrize("rule", range(len(K._N_NODES)))
+def test_every_node_rule_keeps_the_48_node_accuracy(rule):
+    # each row's rule is chosen by mu: the hardest rows of a rule sit just below its bound
+    rng = np.random.default_rng(rule)
+    bound = K._MU_BELOW[rule]
+    mu = (bound if np.isfinite(bound) else 6.0) * (1.0 - 1e-9)
+    Z = _rows_at_mu(mu, rng)
+    np.testing.assert_allclose(K.log_normalizer(Z), log_normalizer_reference(Z), rtol=3e-14, atol=3e-14)
+    moderate = np.abs(Z).max(axis=1) < 300
+    if moderate.any():
+        np.testing.assert_allclose(K.moments(Z[moderate])[1], moments_reference(Z[moderate]), rtol=1e-12, atol=1e-15)
+    for z in Z[:3]:  # and against mpmath
+        assert float(K.log_normalizer(z[None])[0]) == pytest.approx(_mp_log_normalizer(z), rel=1e-13, abs=1e-13)
+
+
+def _mp_log_normalizer(z):
+    """``log F`` at 30 digits: mpmath quadrature of the Hopf formula in ``u`` split at the peaks."""
+    with mp.workdps(30):
+        z1, z2, z3, z4 = sorted((mp.mpf(float(x)) for x in z), reverse=True)
+        a, c = (z1 - z2) / 2, (z3 - z4) / 2
+        f = lambda u: (mp.exp(u * (z1 + z2) / 2 + (1 - u) * (z3 + z4) / 2 - z1)  # noqa: E731
+                       * mp.besseli(0, u * a) * mp.besseli(0, (1 - u) * c))
+        pts = sorted({mp.mpf(0), mp.mpf(1)} | {1 - mp.mpf(k) / max(c, 1) for k in (1, 10, 100) if k < max(c, 1)}
+                     | {mp.mpf(k) / max(a, 1) for k in (1, 10, 100) if k < max(a, 1)})
+        return float(mp.log(2 * mp.pi**2 * mp.quad(f, pts)) + z1)
+
+
 def test_hessian_matches_finite_differences_of_moments():
     Z = _random_rows(40, 1)
     _, m, H = K.moment_hessian(Z)
