@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import grids
 from .. import quaternion as quat
 from .._validation import as_rng
 from . import cache as _cache
@@ -119,8 +120,6 @@ def _check_int(x, name, minimum):
 
 
 def _grid(kind: str, level: int):
-    from .. import grids
-
     if kind == "so3":
         return grids.so3_grid(level)
     if kind == "healpix":

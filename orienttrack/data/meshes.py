@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validation import as_rng
+
 __all__ = [
     "Mesh",
     "merge",
@@ -110,8 +112,6 @@ class Mesh:
 
     def sample_surface(self, n: int, rng=None) -> np.ndarray:
         """Points drawn uniformly by area on the surface, shape (n, 3), metres."""
-        from .._validation import as_rng
-
         gen = as_rng(rng)
         a = self.areas
         idx = gen.choice(len(a), size=n, p=a / a.sum())

@@ -35,6 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import quaternion as quat
+from .. import symmetry as sym
 from .._validation import as_rng
 from . import meshes
 
@@ -110,8 +112,6 @@ class SyntheticObject:
         """
         if not self.is_continuous:
             return np.asarray(self.symmetry.elements, dtype=np.float64)
-        from .. import quaternion as quat
-
         if rng is None:
             ang = 2 * np.pi * np.arange(n_continuous) / n_continuous
         else:
@@ -162,8 +162,6 @@ _X = np.array([1.0, 0.0, 0.0])
 
 
 def _mug():
-    from .. import symmetry as sym
-
     r, h = 0.040, 0.095
     body = meshes.cylinder(r, h, segments=48, side_color=(0.78, 0.16, 0.12),
                            top_color=(0.24, 0.13, 0.07), bottom_color=(0.62, 0.62, 0.60))
@@ -178,8 +176,6 @@ def _mug():
 
 
 def _box():
-    from .. import symmetry as sym
-
     cols = [(0.85, 0.15, 0.15), (0.15, 0.65, 0.20), (0.15, 0.30, 0.85),
             (0.92, 0.85, 0.15), (0.80, 0.20, 0.75), (0.95, 0.55, 0.10)]
     mesh = meshes.box((0.089, 0.038, 0.175), cols)
@@ -191,24 +187,18 @@ def _box():
 
 
 def _block():
-    from .. import symmetry as sym
-
     mesh = meshes.box((0.085, 0.085, 0.200), (0.80, 0.62, 0.38))
     return _finalize("block", mesh, sym.dihedral(4, axis=_Z, flip_axis=_X),
                      "square-section wooden block, 85x85x200 mm (dihedral D4 about z, 8 elements)")
 
 
 def _can():
-    from .. import symmetry as sym
-
     mesh = meshes.cylinder(0.051, 0.139, segments=64, side_color=(0.60, 0.62, 0.66))
     return _finalize("can", mesh, sym.ContinuousSymmetry(_Z, flip=True),
                      "textureless can, 102 mm x 139 mm (continuous about z, with flip)", _Z, True)
 
 
 def _bowl():
-    from .. import symmetry as sym
-
     ang = np.linspace(0.0, 0.5 * np.pi, 10)
     R, H, wall = 0.080, 0.055, 0.005
     outer = np.stack([R * np.sin(ang), -H * np.cos(ang)], 1)
@@ -239,8 +229,6 @@ def _unique_rows(p: np.ndarray, tol: float = 1e-6) -> np.ndarray:
 
 
 def _orbit(elements: np.ndarray, point) -> np.ndarray:
-    from .. import quaternion as quat
-
     pts = quat.rotate_vectors(np.asarray(elements, dtype=np.float64), np.broadcast_to(point, (len(elements), 3)))
     return _unique_rows(pts)
 
@@ -253,8 +241,6 @@ def _regular_polyhedron(name: str, group, verts, count: int, color, description:
 
 
 def _tetrahedron():
-    from .. import symmetry as sym
-
     g = sym.tetrahedral()
     verts = _orbit(g.elements, _axes_of_order(g.elements, 3)[0])
     return _regular_polyhedron("tetrahedron", g, verts, 4, (0.30, 0.70, 0.85),
@@ -262,32 +248,24 @@ def _tetrahedron():
 
 
 def _cube():
-    from .. import symmetry as sym
-
     g = sym.octahedral()
     return _regular_polyhedron("cube", g, _axes_of_order(g.elements, 3), 8, (0.85, 0.45, 0.30),
                                "cube, circumradius 60 mm (octahedral, 24)")
 
 
 def _icosahedron():
-    from .. import symmetry as sym
-
     g = sym.icosahedral()
     return _regular_polyhedron("icosahedron", g, _axes_of_order(g.elements, 5), 12, (0.55, 0.80, 0.35),
                                "regular icosahedron, circumradius 60 mm (icosahedral, 60)")
 
 
 def _cone():
-    from .. import symmetry as sym
-
     mesh = meshes.cone(0.045, 0.110, segments=64, color=(0.85, 0.75, 0.30))
     return _finalize("cone", mesh, sym.ContinuousSymmetry(_Z, flip=False),
                      "cone, 90 mm base, 110 mm tall (continuous about z, no flip)", _Z, False)
 
 
 def _cylinder():
-    from .. import symmetry as sym
-
     mesh = meshes.cylinder(0.035, 0.110, segments=64, side_color=(0.45, 0.55, 0.85))
     return _finalize("cylinder", mesh, sym.ContinuousSymmetry(_Z, flip=True),
                      "cylinder, 70 mm x 110 mm (continuous about z, with flip)", _Z, True)

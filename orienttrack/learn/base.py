@@ -37,6 +37,7 @@ import torch
 from .._files import load_torch, parse_json
 from .._validation import as_positive_int, as_real_number
 from ..errors import FormatError
+from ..grids import Grid
 from .record import EstimatorInputs
 
 __all__ = ["LIKELIHOOD_CLIP", "STOPPED_BY", "VALIDATION_FRACTION", "Estimator", "TorchEstimator", "load_estimator",
@@ -156,8 +157,6 @@ def grid_to_state(grid, prefix: str, state: dict, meta: dict) -> None:
 
 def grid_from_state(prefix: str, state: dict, meta: dict):
     """The :class:`~orienttrack.grids.Grid` stored by :func:`grid_to_state` under ``prefix``."""
-    from ..grids import Grid
-
     g = meta[prefix + "grid"]
     return Grid(state[prefix + "vertices"].numpy(), g["name"], g["level"])
 

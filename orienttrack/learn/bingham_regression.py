@@ -13,6 +13,7 @@ import torch
 
 from ..distributions.bingham import Bingham, IsotropicBingham
 from .base import TorchEstimator, register_estimator
+from .bingham_loss import bingham_log_likelihood, isotropic_bingham_log_likelihood
 from .heads import ConcentrationHead, FullBinghamHead
 
 __all__ = ["FullBinghamRegression", "IsotropicBinghamRegression", "initial_concentration"]
@@ -115,8 +116,6 @@ class IsotropicBinghamRegression(_PointCentredRegression):
         return ConcentrationHead(self._n_features, self.hidden, scale=self._scale, link=self.link)
 
     def _frame_log_likelihood(self, t):
-        from .bingham_loss import isotropic_bingham_log_likelihood
-
         kappa = self.net(t["features"]).to(t["point"].dtype)
         return isotropic_bingham_log_likelihood(t["truth"], t["point"], kappa)
 
@@ -133,8 +132,6 @@ class IsotropicBinghamRegression(_PointCentredRegression):
         return [IsotropicBingham(p, k) for p, k in zip(batch.point, kappa)]
 
     def log_likelihood(self, batch):
-        from .bingham_loss import isotropic_bingham_log_likelihood
-
         batch = self._check_batch(batch, need_truth=True)
         kappa = torch.as_tensor(self.concentration(batch))
         with torch.no_grad():
@@ -175,8 +172,6 @@ class FullBinghamRegression(_PointCentredRegression):
         return FullBinghamHead(self._n_features, self.hidden, scale=self._scale, centered=self.centered)
 
     def _frame_log_likelihood(self, t):
-        from .bingham_loss import bingham_log_likelihood
-
         M, Z = self.net.parameters_from_raw(self.net(t["features"]), t["point"])
         return bingham_log_likelihood(t["truth"], M, Z)
 
@@ -196,8 +191,6 @@ class FullBinghamRegression(_PointCentredRegression):
         return [Bingham(m, z) for m, z in zip(M, Z)]
 
     def log_likelihood(self, batch):
-        from .bingham_loss import bingham_log_likelihood
-
         batch = self._check_batch(batch, need_truth=True)
         M, Z = self.parameters(batch)
         with torch.no_grad():

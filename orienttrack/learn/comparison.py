@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..distributions.histogram import GridHistogram
 from .base import TorchEstimator, grid_from_state, grid_to_state, register_estimator
 from .heads import ComparisonNet
 from .losses import (
@@ -33,8 +34,6 @@ def histograms_from_log_values(grid, log_values, k: int = 4) -> list:
     Each row is shifted by its maximum before exponentiating (the histogram density does not
     depend on the scale of its values).
     """
-    from ..distributions.histogram import GridHistogram
-
     lv = np.asarray(log_values, dtype=np.float64)
     values = np.exp(lv - lv.max(axis=1, keepdims=True))
     return [GridHistogram(grid, v, k=k) for v in values]

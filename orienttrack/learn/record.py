@@ -23,6 +23,7 @@ from .. import quaternion as Q
 from .._files import parse_json, read_npz
 from .._validation import as_finite_array
 from ..errors import FormatError
+from ..grids import Grid
 
 __all__ = ["EstimatorInputs", "GridFeatures"]
 
@@ -219,8 +220,6 @@ class GridFeatures:
     __slots__ = ("_features", "_grid")
 
     def __init__(self, grid, features):
-        from ..grids import Grid
-
         if not isinstance(grid, Grid):
             raise TypeError(f"grid must be an orienttrack.grids.Grid, got {type(grid).__name__}")
         feats = _features(features, "features")
@@ -269,8 +268,6 @@ class GridFeatures:
             If the file is not a readable ``.npz`` archive, lacks an entry or holds arrays
             the constructors refuse.
         """
-        from ..grids import Grid
-
         path = Path(path)
         arrays = read_npz(path)
         missing = {"meta", "vertices", "features"} - set(arrays)

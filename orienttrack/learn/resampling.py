@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..grids import Grid
 from .record import EstimatorInputs
 
 __all__ = ["resample_uniform_coverage"]
@@ -41,8 +42,6 @@ def resample_uniform_coverage(record: EstimatorInputs, grid, n: int | None = Non
     EstimatorInputs
         The resampled frames, cell by cell in vertex order.
     """
-    from ..grids import Grid
-
     if not isinstance(record, EstimatorInputs):
         raise TypeError(f"record must be an EstimatorInputs, got {type(record).__name__}")
     if not isinstance(grid, Grid):

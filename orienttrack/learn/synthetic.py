@@ -25,6 +25,8 @@ import numpy as np
 
 from .. import quaternion as Q
 from .._validation import as_positive_int, as_real_number, as_rng
+from ..distributions.bingham import IsotropicBingham
+from ..symmetry import ContinuousSymmetry, FiniteSymmetry
 from .record import EstimatorInputs, GridFeatures
 
 __all__ = ["SyntheticFeatures", "sample_isotropic_bingham"]
@@ -81,8 +83,6 @@ def sample_isotropic_bingham(mean, kappa, rng=None) -> np.ndarray:
 def _symmetry_elements(symmetry, n_continuous: int) -> np.ndarray:
     if symmetry is None:
         return Q.identity((1,))
-    from ..symmetry import ContinuousSymmetry, FiniteSymmetry
-
     if isinstance(symmetry, ContinuousSymmetry):
         return np.array(symmetry.discretize(n_continuous).elements)
     if isinstance(symmetry, FiniteSymmetry):
@@ -219,7 +219,6 @@ class SyntheticFeatures:
         """
         from scipy.special import logsumexp
 
-        from ..distributions.bingham import IsotropicBingham
 
         batch.require("truth", who="posterior_log_prob")
         kap = self.kappa(batch.features[:, -1])

@@ -6,6 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from .. import quaternion as Q
+from ..distributions.base import Distribution
+from ..grids import Grid, so3_grid
+from ..hdr import check_levels, threshold_from_masses
 from .common import DEFAULT_LEVEL
 
 
@@ -57,9 +60,6 @@ def evaluate(distribution=None, points=None, *, values=None, level: int = DEFAUL
     ValueError
         On malformed ``points`` or ``values``, or negative / non-finite densities.
     """
-    from ..distributions.base import Distribution
-    from ..grids import Grid, so3_grid
-
     if distribution is not None and not isinstance(distribution, Distribution):
         raise TypeError(
             f"distribution must be an orienttrack Distribution, got {type(distribution).__name__}"
@@ -137,8 +137,6 @@ def hdr_threshold(density, mass: float = 0.9, *, source: str = "grid", weights=N
         If ``mass`` is outside ``(0, 1]``, ``source`` is unknown, or the densities are
         empty, negative, non-finite or all zero.
     """
-    from ..hdr import check_levels, threshold_from_masses
-
     p = np.asarray(density, dtype=np.float64).reshape(-1)
     level = check_levels(mass, "mass", allow_one=True)
     if p.size == 0 or not np.all(np.isfinite(p)) or np.any(p < 0) or not np.any(p > 0):

@@ -7,6 +7,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from .. import quaternion as Q
+from ..symmetry import symmetric_angle
 from .common import LOG_UNIFORM, new_figure
 
 
@@ -52,8 +53,6 @@ def tracking_errors(estimates, truth, symmetry=None) -> np.ndarray:
         raise ValueError(f"estimates and truth must both have shape (T, 4), got {e.shape} and {t.shape}")
     if symmetry is None:
         return Q.angle(e, t)
-    from ..symmetry import symmetric_angle
-
     return symmetric_angle(e, t, symmetry)
 
 
