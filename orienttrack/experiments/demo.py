@@ -60,7 +60,8 @@ READING_TEXT = (
     "How to read it. A learned estimator's error on a video is mostly view-dependent: consecutive frames look "
     "alike and share their error, so averaging neighbouring frames removes only part of it, and a filter that "
     "multiplies them as if independent becomes over-confident; the settings fitted on the validation videos "
-    "(likelihood power, belief inflation) correct for that, and the HDR columns show how well. A gyro aligns "
+    "(likelihood power, output power and uniform part of the reported belief) correct for that, and the HDR "
+    "columns show how well. A gyro aligns "
     "different views, which is what removes view-dependent errors; its bias is estimated from the frames. "
     "The true-motion rows are an oracle that bounds what a better motion model could give. With a few videos "
     "the standard errors are wide: only the differences named below exceed them.")

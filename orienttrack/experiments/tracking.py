@@ -299,6 +299,15 @@ def _prefixed(log, name):
 ROW_COLUMNS = ("mean_error_deg", "median_error_deg", "mean_log_likelihood", "hdr_50", "hdr_90", "lag_frames")
 
 
+def _calibration_cell(settings: dict) -> str:
+    """The calibration column: the fitting method, the output power and the uniform part."""
+    c = settings.get("calibration")
+    text = f"{settings['method']}, power {settings['inflation']:g}"
+    if c is not None and c.get("outlier_weight", 0.0) > 0:
+        text += f", uniform {c['outlier_weight']:g}"
+    return text
+
+
 def rows_table(evaluations) -> str:
     """Markdown table of :class:`ObjectEvaluation` rows: each metric as ``mean ± SE`` over videos."""
     header = ["object", "estimate", "causal", "motion", "mean err (deg)", "median err (deg)", "mean loglik",
@@ -311,7 +320,7 @@ def rows_table(evaluations) -> str:
                 digits = 1 if m in ("mean_error_deg", "median_error_deg", "lag_frames") else 2
                 cells.append(f"{r[m]:.{digits}f} ± {r[m + '_se']:.{digits}f}")
             s = r.get("settings")
-            cells.append("-" if s is None else f"{s['method']}, inflation {s['inflation']:g}")
+            cells.append("-" if s is None else _calibration_cell(s))
             lines.append(cells)
     return markdown_table(header, lines)
 
@@ -386,10 +395,12 @@ ROWS_TEXT = ("Rows: motion none = nothing known about the motion (the Bingham an
              f"whole video); motion gyro = a simulated gyroscope with white noise {GYRO_NOISE_DEG:g} deg/frame per "
              f"axis and a constant bias of {GYRO_BIAS_DEG:g} deg/frame per axis unknown to the filters (the "
              "filters estimate it from the innovations, the particle filter per particle); motion true = the "
-             "generator's angular velocity (an oracle). Every row's likelihood power, noise, gains and belief "
-             "inflation were chosen by orienttrack.filters.fit_settings on validation videos of other seeds "
-             "(leave-one-out choice among a flat power, a flat power with output inflation, and a power set from "
-             "the measured error autocorrelation). Each cell is the mean over the evaluated videos ± its standard "
+             "generator's angular velocity (an oracle). Every row's likelihood power, noise and gains were chosen "
+             "by orienttrack.filters.fit_settings on validation videos of other seeds (leave-one-out choice among "
+             "a flat power, a flat power with output inflation, and a power set from the measured error "
+             "autocorrelation), and so was the way its beliefs are reported (calibration column: an output power "
+             "and a uniform part whose 50 % / 90 % regions held the validation truths at those rates; the "
+             "per-frame row is calibrated the same way). Each cell is the mean over the evaluated videos ± its standard "
              "error.")
 
 

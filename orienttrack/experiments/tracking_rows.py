@@ -26,9 +26,10 @@ query.
 Every row's settings (likelihood power, noise, gains) are chosen by
 :func:`orienttrack.filters.fit_settings` on validation videos of other seeds, never on the
 evaluated ones, and so is the output power of its reported beliefs, by the HDR coverage of
-the validation truths (:func:`orienttrack.filters.calibrate_coverage`). The per-frame row is
-calibrated the same way: the estimator's distributions are reported tempered by the power
-that makes their regions hold the validation truths at the nominal rates. :func:`evaluate_rows` then runs every row over the evaluated videos and
+the validation truths (:func:`orienttrack.filters.calibrate_coverage`: a power and a uniform
+part). The per-frame row is calibrated the same way: the estimator's distributions are
+reported with the power and uniform part that make their regions hold the validation truths
+at the nominal rates. :func:`evaluate_rows` then runs every row over the evaluated videos and
 :func:`summarise` gives, per row, the mean over videos and its standard error of each
 metric (the ``rows`` of ``results.json``).
 """
@@ -253,10 +254,10 @@ def fit_rows(rows, validation, *, settings, seed: int = 0, symmetry=None, progre
     zs = [z for r in validation for z in r.measurements if z is not None]
     truth = np.concatenate([r.truth[[z is not None for z in r.measurements]] for r in validation])
     calib = calibrate_coverage(zs, truth, n_samples=settings.hdr_samples)
-    score = float(np.mean(metrics.log_likelihood([tempered(z, calib.power) for z in zs], truth)))
+    score = float(np.mean(metrics.log_likelihood([calib.apply(z) for z in zs], truth)))
     out = {"per-frame": FittedSettings({}, calib.power, "none", score, calibration=calib)}
-    log(f"per-frame: output power {calib.power:g} (validation coverage {calib.untempered[0]:.2f}/"
-        f"{calib.untempered[1]:.2f} -> {calib.coverage[0]:.2f}/{calib.coverage[1]:.2f})")
+    log(f"per-frame: output power {calib.power:g}, uniform part {calib.outlier_weight:g} (validation coverage "
+        f"{calib.untempered[0]:.2f}/{calib.untempered[1]:.2f} -> {calib.coverage[0]:.2f}/{calib.coverage[1]:.2f})")
     for row in rows:
         t = time.perf_counter()
 
@@ -271,7 +272,8 @@ def fit_rows(rows, validation, *, settings, seed: int = 0, symmetry=None, progre
         c = f.calibration
         log(f"{row.name}: {f.method} calibration, settings "
             + ", ".join(f"{k} {v:g}" for k, v in f.params.items())
-            + f", output power {f.inflation:g} (validation coverage {c.untempered[0]:.2f}/{c.untempered[1]:.2f}"
+            + f", output power {f.inflation:g}, uniform part {c.outlier_weight:g} (validation coverage "
+            + f"{c.untempered[0]:.2f}/{c.untempered[1]:.2f}"
             + f" -> {c.coverage[0]:.2f}/{c.coverage[1]:.2f}; {time.perf_counter() - t:.1f} s on {len(seqs)} videos)")
     return out
 
@@ -295,8 +297,9 @@ def evaluate_rows(rows, fitted: dict, videos, obj, *, settings, seed: int = 0, p
     ----------
     rows : sequence of Row
     fitted : dict
-        ``row name -> FittedSettings`` (:func:`fit_rows`); ``"per-frame"``, when present,
-        tempers the per-frame distributions by its output power.
+        ``row name -> FittedSettings`` (:func:`fit_rows`); each row's beliefs are reported by
+        :meth:`~orienttrack.filters.FittedSettings.reported`, and so are the per-frame
+        distributions when ``"per-frame"`` is present.
     videos : sequence of VideoRecord
         The evaluated (held-out) videos.
     obj : SyntheticObject
@@ -317,9 +320,10 @@ def evaluate_rows(rows, fitted: dict, videos, obj, *, settings, seed: int = 0, p
     symmetry = getattr(obj, "symmetry", None)
     out = {"per-frame": []}
     kept = {"per-frame": []}
-    lam = fitted["per-frame"].inflation if "per-frame" in fitted else 1.0
+    calibrated = fitted.get("per-frame")
     for i, rec in enumerate(videos):
-        zs = rec.measurements if lam == 1.0 else [None if z is None else tempered(z, lam) for z in rec.measurements]
+        zs = (rec.measurements if calibrated is None
+              else [None if z is None else calibrated.reported(z) for z in rec.measurements])
         out["per-frame"].append(_video_metrics(zs, rec, obj, settings.hdr_samples, seed,
                                                modes=fast_modes(rec.measurements)))
         if i < keep_beliefs:
@@ -331,8 +335,7 @@ def evaluate_rows(rows, fitted: dict, videos, obj, *, settings, seed: int = 0, p
         for i, rec in enumerate(videos):
             beliefs = run_row(row, rec, settings=settings, seed=seed + i, symmetry=symmetry, **f.params)
             modes = point_estimates(beliefs)
-            if f.inflation != 1.0:
-                beliefs = [tempered(b, f.inflation) for b in beliefs]
+            beliefs = [f.reported(b) for b in beliefs]
             res.append(_video_metrics(beliefs, rec, obj, settings.hdr_samples, seed + i, modes=modes))
             if i < keep_beliefs:
                 kept.setdefault(row.name, []).append(beliefs)

@@ -28,10 +28,12 @@ The log-likelihood is a proper score, but it calibrates a belief's regions only 
 belief's *shape* is right; a filter's per-frame errors are heavier-tailed and more correlated
 than its Bingham or histogram belief says, and the power that maximises the log-likelihood
 then leaves the 50% region holding the truth far less than half the time. So by default
-(``calibration="coverage"``) the output power is chosen last, by :func:`calibrate_coverage`:
-the power in ``calibration_powers`` (sharpening ones, ``> 1``, included) whose tempered
-beliefs' highest-density regions hold the validation truths at the nominal rates (``levels``)
-most closely. ``calibration="log_likelihood"`` keeps the power of the chosen method.
+(``calibration="coverage"``) the reported belief is chosen last, by :func:`calibrate_coverage`:
+the output power in ``calibration_powers`` (sharpening ones, ``> 1``, included) and the
+weight of a uniform part in ``outlier_weights`` whose highest-density regions hold the
+validation truths at the nominal rates (``levels``) most closely
+(:meth:`FittedSettings.reported` applies them). ``calibration="log_likelihood"`` keeps the
+power of the chosen method.
 
 :func:`tempered` is the inflation (and the likelihood power) for every belief kind the
 filters produce.
@@ -47,10 +49,13 @@ import numpy as np
 
 from .. import quaternion as Q
 from ..distributions.base import Distribution
+from ..distributions.mixture import Mixture
+from ..distributions.uniform import Uniform
 from ..hdr import check_levels, coverage, ranks
 
 __all__ = ["FittedSettings", "ValidationSequence", "CoverageCalibration", "calibrate_coverage", "fit_settings",
-           "integrated_autocorrelation", "tempered", "METHODS", "CALIBRATIONS", "CALIBRATION_POWERS"]
+           "integrated_autocorrelation", "tempered", "METHODS", "CALIBRATIONS", "CALIBRATION_POWERS",
+           "OUTLIER_WEIGHTS"]
 
 #: Calibration methods of :func:`fit_settings`.
 METHODS = ("power", "inflation", "autocorrelation")
@@ -60,6 +65,9 @@ INFLATIONS = (0.15, 0.25, 0.35, 0.5, 0.7, 0.85, 1.0)
 
 #: How :func:`fit_settings` chooses the output power of the reported beliefs.
 CALIBRATIONS = ("coverage", "log_likelihood")
+
+#: Default uniform weights searched by :func:`calibrate_coverage`.
+OUTLIER_WEIGHTS = (0.0, 0.02, 0.05, 0.1, 0.2)
 
 #: Default output powers searched by :func:`calibrate_coverage` (``> 1`` sharpens).
 CALIBRATION_POWERS = (0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.42, 0.5, 0.6, 0.7, 0.85, 1.0, 1.2, 1.4, 1.7, 2.0, 2.5, 3.0)
@@ -97,43 +105,68 @@ def tempered(distribution, power: float):
 
 @dataclass(frozen=True)
 class CoverageCalibration:
-    """The outcome of :func:`calibrate_coverage`.
+    """The outcome of :func:`calibrate_coverage`: how to report a belief so that it is calibrated.
 
     Attributes
     ----------
     power : float
-        Output power ``lam``: report ``tempered(belief, lam)``.
+        Output power ``lam`` of the belief.
+    outlier_weight : float
+        Weight ``eps`` of the uniform density mixed into the tempered belief.
     levels : numpy.ndarray of shape (L,)
         Nominal masses of the highest-density regions.
     coverage : numpy.ndarray of shape (L,)
-        Fraction of the calibration truths inside each region of the tempered beliefs.
+        Fraction of the calibration truths inside each region of the reported beliefs.
     untempered : numpy.ndarray of shape (L,)
-        The same for the beliefs as given (power 1).
+        The same for the beliefs as given (power 1, no uniform part).
     """
 
     power: float
+    outlier_weight: float
     levels: np.ndarray
     coverage: np.ndarray
     untempered: np.ndarray
 
+    def apply(self, belief):
+        """The reported belief ``(1 - eps) b(q)**lam / Z + eps / pi**2`` (``belief`` itself for ``lam = 1, eps = 0``)."""
+        b = belief if self.power == 1.0 else tempered(belief, self.power)
+        if self.outlier_weight == 0.0:
+            return b
+        return Mixture([b, Uniform()], [1.0 - self.outlier_weight, self.outlier_weight])
+
     def as_dict(self) -> dict:
         """JSON-friendly form."""
-        return {"power": float(self.power), "levels": [float(x) for x in self.levels],
-                "coverage": [float(x) for x in self.coverage], "untempered": [float(x) for x in self.untempered]}
+        return {"power": float(self.power), "outlier_weight": float(self.outlier_weight),
+                "levels": [float(x) for x in self.levels], "coverage": [float(x) for x in self.coverage],
+                "untempered": [float(x) for x in self.untempered]}
 
 
-def calibrate_coverage(beliefs, truth, *, powers=CALIBRATION_POWERS, levels=(0.5, 0.9), n_samples: int = 300,
-                       rng=0) -> CoverageCalibration:
-    """The output power whose tempered beliefs' HDRs hold the truth at the nominal rates.
+def _uniform_volume_above(beliefs, t: np.ndarray, n: int, seed) -> np.ndarray:
+    """Per belief, the uniform mass of ``{q : b(q) > b(truth)}`` from ``n`` shared uniform draws."""
+    u = Q.random(n, rng=np.random.default_rng(None if seed is None else seed + 1))
+    out = np.empty(len(beliefs))
+    for i, (b, ti) in enumerate(zip(beliefs, t)):
+        out[i] = np.mean(np.asarray(b.log_prob(u)) > float(b.log_prob(ti)))
+    return out
 
-    For each power ``lam`` in ``powers`` every belief is tempered, ``b(q)**lam / Z``
-    (:func:`tempered`), and the fraction of truths inside its highest-density regions of
-    masses ``levels`` is measured (:func:`orienttrack.hdr.ranks`, the same draws for every
-    power). The power minimising ``sum_a (coverage_a - a)**2`` is returned; among equally good
-    powers the one nearest 1 in ratio. Tempering keeps every region's shape and the point
-    estimate, and changes only how much mass the belief claims for them: a power below 1
-    widens an over-confident belief, one above 1 sharpens an under-confident one. Fit it on
-    held-out data (validation sequences), never on the data it is reported on.
+
+def calibrate_coverage(beliefs, truth, *, powers=CALIBRATION_POWERS, outlier_weights=OUTLIER_WEIGHTS,
+                       levels=(0.5, 0.9), n_samples: int = 300, rng=0) -> CoverageCalibration:
+    """How to report beliefs so that their HDRs hold the truth at the nominal rates.
+
+    The reported belief is ``(1 - eps) b(q)**lam / Z + eps / pi**2``: the belief tempered by a
+    power ``lam`` (:func:`tempered`; below 1 widens an over-confident belief, above 1 sharpens
+    an under-confident one) with a uniform part of weight ``eps`` (the chance that the belief
+    has lost the truth altogether, which gives the heavy tails that a Bingham or a histogram
+    fitted to a filter's errors lacks). Both keep the point estimate and the nesting of the
+    regions ``{q : b(q) > c}``, so the HDR rank of a truth under the reported belief is
+    ``(1 - eps) r_lam + eps v`` with ``r_lam`` its rank under the tempered belief
+    (:func:`orienttrack.hdr.ranks`, the same draws for every power) and ``v`` the uniform
+    volume of the region denser than the truth (from ``n_samples`` shared uniform draws).
+    The pair in ``powers x outlier_weights`` minimising ``sum_a (coverage_a - a)**2`` is
+    returned; among equally good pairs the smallest ``eps``, then the power nearest 1 in
+    ratio. Fit it on held-out data (validation sequences), never on the data it is
+    reported on.
 
     Parameters
     ----------
@@ -142,12 +175,14 @@ def calibrate_coverage(beliefs, truth, *, powers=CALIBRATION_POWERS, levels=(0.5
         The true rotation for each belief.
     powers : sequence of float
         Candidate powers, each positive and finite.
+    outlier_weights : sequence of float
+        Candidate uniform weights, each in ``[0, 1)``; ``(0,)`` tempers only.
     levels : sequence of float in (0, 1)
         Nominal masses of the regions.
     n_samples : int
-        Draws per belief for the kinds without an exact HDR.
+        Draws per belief for the kinds without an exact HDR, and uniform draws for ``v``.
     rng : int or None
-        Seed of the draws (the same for every power).
+        Seed of the draws (the same for every candidate).
 
     Returns
     -------
@@ -156,7 +191,7 @@ def calibrate_coverage(beliefs, truth, *, powers=CALIBRATION_POWERS, levels=(0.5
     Raises
     ------
     ValueError
-        For no beliefs, a truth of the wrong shape, or bad powers or levels.
+        For no beliefs, a truth of the wrong shape, or bad powers, weights or levels.
     """
     beliefs = list(beliefs)
     if not beliefs:
@@ -167,20 +202,25 @@ def calibrate_coverage(beliefs, truth, *, powers=CALIBRATION_POWERS, levels=(0.5
     ps = tuple(float(p) for p in powers)
     if not ps or not all(math.isfinite(p) and p > 0 for p in ps):
         raise ValueError(f"powers must be non-empty positive finite numbers, got {powers!r}")
+    es = tuple(sorted(float(e) for e in outlier_weights))
+    if not es or not all(0.0 <= e < 1.0 for e in es):
+        raise ValueError(f"outlier_weights must be non-empty numbers in [0, 1), got {outlier_weights!r}")
     lv = check_levels(levels)
+    n_samples = int(n_samples)
     seed = None if rng is None else int(rng)
-    best, base = None, None
-    for p in sorted(ps, key=lambda x: abs(math.log(x))):
+    v = _uniform_volume_above(beliefs, t, n_samples, seed) if any(e > 0 for e in es) else np.zeros(len(beliefs))
+    by_power = {}
+    for p in sorted(set(ps) | {1.0}, key=lambda x: abs(math.log(x))):
         b = beliefs if p == 1.0 else [tempered(x, p) for x in beliefs]
-        cov = coverage(ranks(b, t, n_samples=n_samples, rng=seed), lv)
-        err = float(np.sum((cov - lv) ** 2))
-        if best is None or err < best[0] - 1e-12:
-            best = (err, p, cov)
-        if p == 1.0:
-            base = cov
-    if base is None:
-        base = coverage(ranks(beliefs, t, n_samples=n_samples, rng=seed), lv)
-    return CoverageCalibration(best[1], lv, best[2], base)
+        by_power[p] = ranks(b, t, n_samples=n_samples, rng=seed)
+    best = None
+    for e in es:
+        for p in sorted(ps, key=lambda x: abs(math.log(x))):
+            cov = coverage((1.0 - e) * by_power[p] + e * v, lv)
+            err = float(np.sum((cov - lv) ** 2))
+            if best is None or err < best[0] - 1e-12:
+                best = (err, p, e, cov)
+    return CoverageCalibration(best[1], best[2], lv, best[3], coverage(by_power[1.0], lv))
 
 
 def integrated_autocorrelation(errors, max_lag: int = 20) -> float:
@@ -268,8 +308,9 @@ class FittedSettings:
     tau : float or None
         The integrated autocorrelation time of the per-frame errors (``"autocorrelation"``).
     calibration : CoverageCalibration or None
-        How ``inflation`` was chosen by coverage (``calibration="coverage"``); ``None`` when it
-        is the chosen method's log-likelihood power.
+        How the beliefs are reported when calibrated by coverage (``calibration="coverage"``:
+        ``inflation`` is its power, plus its uniform part); ``None`` when ``inflation`` is the
+        chosen method's log-likelihood power. :meth:`reported` applies either.
     """
 
     params: dict
@@ -279,6 +320,13 @@ class FittedSettings:
     held_out: dict = field(default_factory=dict)
     tau: float | None = None
     calibration: CoverageCalibration | None = None
+
+    def reported(self, belief):
+        """``belief`` as these settings report it: :meth:`CoverageCalibration.apply` when
+        calibrated by coverage, else tempered by ``inflation``."""
+        if self.calibration is not None:
+            return self.calibration.apply(belief)
+        return belief if self.inflation == 1.0 else tempered(belief, self.inflation)
 
     def as_dict(self) -> dict:
         """JSON-friendly form."""
@@ -337,8 +385,8 @@ def _fit(sequences, grid, method, inflations, scored, frames):
 
 
 def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFLATIONS,
-                 calibration: str = "coverage", calibration_powers=CALIBRATION_POWERS, levels=(0.5, 0.9),
-                 hdr_samples: int = 300) -> FittedSettings:
+                 calibration: str = "coverage", calibration_powers=CALIBRATION_POWERS,
+                 outlier_weights=OUTLIER_WEIGHTS, levels=(0.5, 0.9), hdr_samples: int = 300) -> FittedSettings:
     """Choose a filter's settings on validation sequences by held-out log-likelihood.
 
     Parameters
@@ -362,8 +410,8 @@ def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFL
         validation truths (:func:`calibrate_coverage` over ``calibration_powers`` at
         ``levels``, with ``hdr_samples`` draws per belief; one more run of the chosen settings
         per sequence), or as the chosen method's log-likelihood power.
-    calibration_powers, levels, hdr_samples
-        See :func:`calibrate_coverage`.
+    calibration_powers, outlier_weights, levels, hdr_samples
+        See :func:`calibrate_coverage` (``powers``, ``outlier_weights``, ``levels``, ``n_samples``).
 
     Returns
     -------
@@ -429,6 +477,7 @@ def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFL
     if calibration == "coverage":
         beliefs = [b for s in sequences for b in run(s, **params)]
         truth = np.concatenate([np.asarray(s.truth, dtype=float) for s in sequences])
-        calib = calibrate_coverage(beliefs, truth, powers=calibration_powers, levels=levels, n_samples=hdr_samples)
+        calib = calibrate_coverage(beliefs, truth, powers=calibration_powers, outlier_weights=outlier_weights,
+                                   levels=levels, n_samples=hdr_samples)
         inflation = calib.power
     return FittedSettings(params, inflation, method, score, scores, tau, calib)

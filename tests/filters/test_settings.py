@@ -146,6 +146,38 @@ def test_calibrate_coverage_recovers_the_concentration_ratio(kappa_belief, lo, h
         assert np.any(np.abs(c.untempered - [0.5, 0.9]) > 0.2)
 
 
+def _lost(frac, n=600, seed=0):
+    """Beliefs IsotropicBingham(mu_i, 20); truths about mu_i with kappa 20, a fraction ``frac`` uniform."""
+    gen = np.random.default_rng(seed)
+    mu = Q.random(n, rng=gen)
+    truth = Q.multiply(mu, IsotropicBingham(Q.identity(), 20.0).sample(n, rng=gen))
+    lost = gen.uniform(size=n) < frac
+    truth[lost] = Q.random(int(lost.sum()), rng=gen)
+    return [IsotropicBingham(m, 20.0) for m in mu], truth
+
+
+def test_calibrate_coverage_adds_a_uniform_part_for_lost_tracks():
+    # 15 % of the truths are anywhere: the tempered belief alone cannot hold 90 % without
+    # giving up the 50 % region; the uniform part of about that weight restores both
+    beliefs, truth = _lost(0.15)
+    c = calibrate_coverage(beliefs, truth)
+    assert 0.05 <= c.outlier_weight <= 0.2
+    assert np.all(np.abs(c.coverage - [0.5, 0.9]) < 0.05)
+    only_power = calibrate_coverage(beliefs, truth, outlier_weights=(0.0,))
+    assert only_power.outlier_weight == 0.0
+    assert np.sum((c.coverage - [0.5, 0.9]) ** 2) < np.sum((only_power.coverage - [0.5, 0.9]) ** 2)
+    # the reported belief is the mixture, and its coverage holds on fresh draws (Monte Carlo ranks)
+    reported = c.apply(beliefs[0])
+    assert isinstance(reported, Mixture)
+    q = Q.random(5, rng=1)
+    expected = np.logaddexp(np.log1p(-c.outlier_weight) + tempered(beliefs[0], c.power).log_prob(q),
+                            np.log(c.outlier_weight) - np.log(np.pi**2))
+    np.testing.assert_allclose(reported.log_prob(q), expected, rtol=1e-10)
+    fresh, t2 = _lost(0.15, n=400, seed=4)
+    held = coverage(ranks([c.apply(b) for b in fresh], t2, rng=2))
+    assert np.all(np.abs(held - [0.5, 0.9]) < 0.08)
+
+
 def test_fit_settings_calibrates_coverage_on_held_out_sequences():
     seqs, fresh = _sequences(4), _sequences(4, seed=9)
     grid = {"power": (0.05, 0.2, 1.0), "noise": (1.0,)}
@@ -153,10 +185,15 @@ def test_fit_settings_calibrates_coverage_on_held_out_sequences():
     by_ll = fit_settings(_average, seqs, grid, calibration="log_likelihood")
     assert by_ll.calibration is None and by_cov.calibration is not None
     assert by_cov.inflation == by_cov.calibration.power
+    b0 = _average(seqs[0], 1.0, 1.0)[3]
+    assert by_cov.reported(b0).log_prob(Q.identity()) == pytest.approx(
+        by_cov.calibration.apply(b0).log_prob(Q.identity()))
+    assert by_ll.reported(b0).log_prob(Q.identity()) == pytest.approx(
+        tempered(b0, by_ll.inflation).log_prob(Q.identity()))
     assert by_cov.as_dict()["calibration"]["power"] == by_cov.inflation
 
     def held_out(fit):
-        b = [tempered(x, fit.inflation) for s in fresh for x in _average(s, fit.params["power"], 1.0)]
+        b = [fit.reported(x) for s in fresh for x in _average(s, fit.params["power"], 1.0)]
         return coverage(ranks(b, np.concatenate([s.truth for s in fresh]), rng=2))
 
     err_cov = np.abs(held_out(by_cov) - [0.5, 0.9])
@@ -174,5 +211,7 @@ def test_calibrate_coverage_bad_input():
         calibrate_coverage(beliefs, truth, powers=(0.5, -1.0))
     with pytest.raises(ValueError, match="powers must be non-empty positive"):
         calibrate_coverage(beliefs, truth, powers=())
+    with pytest.raises(ValueError, match=r"outlier_weights must be non-empty numbers in \[0, 1\)"):
+        calibrate_coverage(beliefs, truth, outlier_weights=(0.5, 1.0))
     with pytest.raises(ValueError, match="calibration must be one of"):
         fit_settings(_average, _sequences(1, frames=5), {"power": (1.0,)}, calibration="magic")
