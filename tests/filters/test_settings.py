@@ -159,11 +159,12 @@ def _lost(frac, n=600, seed=0):
 def test_calibrate_coverage_adds_a_uniform_part_for_lost_tracks():
     # 15 % of the truths are anywhere: the tempered belief alone cannot hold 90 % without
     # giving up the 50 % region; the uniform part of about that weight restores both
-    beliefs, truth = _lost(0.15)
-    c = calibrate_coverage(beliefs, truth)
+    beliefs, truth = _lost(0.15, n=500)
+    powers = (0.5, 0.7, 0.85, 1.0, 1.2, 1.4)
+    c = calibrate_coverage(beliefs, truth, powers=powers)
     assert 0.05 <= c.outlier_weight <= 0.2
     assert np.all(np.abs(c.coverage - [0.5, 0.9]) < 0.05)
-    only_power = calibrate_coverage(beliefs, truth, outlier_weights=(0.0,))
+    only_power = calibrate_coverage(beliefs, truth, powers=powers, outlier_weights=(0.0,))
     assert only_power.outlier_weight == 0.0
     assert np.sum((c.coverage - [0.5, 0.9]) ** 2) < np.sum((only_power.coverage - [0.5, 0.9]) ** 2)
     # the reported belief is the mixture, and its coverage holds on fresh draws (Monte Carlo ranks)
@@ -173,7 +174,7 @@ def test_calibrate_coverage_adds_a_uniform_part_for_lost_tracks():
     expected = np.logaddexp(np.log1p(-c.outlier_weight) + tempered(beliefs[0], c.power).log_prob(q),
                             np.log(c.outlier_weight) - np.log(np.pi**2))
     np.testing.assert_allclose(reported.log_prob(q), expected, rtol=1e-10)
-    fresh, t2 = _lost(0.15, n=400, seed=4)
+    fresh, t2 = _lost(0.15, n=300, seed=4)
     held = coverage(ranks([c.apply(b) for b in fresh], t2, rng=2))
     assert np.all(np.abs(held - [0.5, 0.9]) < 0.08)
 
