@@ -24,7 +24,7 @@ import numpy as np
 #: that switching it on changes no result.
 PARALLEL = False
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _product(a0, a1, a2, a3, b0, b1, b2, b3):
     """Hamilton product ``a ⊗ b`` of two quaternions given by components."""
     return (
@@ -35,7 +35,7 @@ def _product(a0, a1, a2, a3, b0, b1, b2, b3):
     )
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _store_unit(out, i, p0, p1, p2, p3):
     inv = 1.0 / math.sqrt(p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3)
     out[i, 0] = p0 * inv
@@ -44,7 +44,7 @@ def _store_unit(out, i, p0, p1, p2, p3):
     out[i, 3] = p3 * inv
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _inverse_cdf(u, cdf, values, lookup):
     """Linear interpolation of ``values`` at ``u`` on the table ``cdf`` (as ``numpy.interp``).
 
@@ -67,7 +67,7 @@ def _inverse_cdf(u, cdf, values, lookup):
     return values[lo] + (values[lo + 1] - values[lo]) * ((u - cdf[lo]) / width)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _uniform_axis(u, v):
     """Unit vector uniform on the sphere from two uniforms in ``[0, 1)``, with one ``sin``.
 
@@ -94,7 +94,7 @@ def _uniform_axis(u, v):
     return r * c, r * s, z
 
 
-@numba.njit(cache=True, parallel=PARALLEL)
+@numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
 def predict_isotropic(q, uniforms, cdf, t_nodes, lookup, delta, body, out):
     """``q_i ⊗ delta ⊗ w_i`` (``body``) or ``w_i ⊗ delta ⊗ q_i``, normalised, into ``out``.
 
@@ -119,7 +119,7 @@ def predict_isotropic(q, uniforms, cdf, t_nodes, lookup, delta, body, out):
         _store_unit(out, i, p[0], p[1], p[2], p[3])
 
 
-@numba.njit(cache=True, parallel=PARALLEL)
+@numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
 def predict_draws(q, w, delta, body, out):
     """As :func:`predict_isotropic` with the noise draws ``w`` (n, 4) given."""
     n = q.shape[0]
@@ -134,7 +134,7 @@ def predict_draws(q, w, delta, body, out):
         _store_unit(out, i, p[0], p[1], p[2], p[3])
 
 
-@numba.njit(cache=True, parallel=PARALLEL)
+@numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
 def reweight(weights, loglik, log_keep, log_floor, out):
     """Normalised ``w_i l_i`` into ``out``; returns ``(status, ess)``.
 
@@ -184,7 +184,7 @@ def search_sorted(cumulative, positions, out):
         out[j] = i
 
 
-@numba.njit(cache=True, parallel=PARALLEL)
+@numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
 def roughen(q, index, uniforms, cdf, radii, lookup, scale, out):
     """``q[index[i]] ⊗ exp(scale · e_i)``, normalised, into ``out``, ``e_i ~ N(0, I_3)``.
 
@@ -203,7 +203,7 @@ def roughen(q, index, uniforms, cdf, radii, lookup, scale, out):
         _store_unit(out, i, p[0], p[1], p[2], p[3])
 
 
-@numba.njit(cache=True, parallel=PARALLEL)
+@numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
 def gather(q, index, out):
     """``out[i] = q[index[i]]`` (the resampled particles without roughening)."""
     for i in numba.prange(index.shape[0]):
