@@ -204,8 +204,8 @@ class Grid:
         -----
         The answer is a function of each query alone (not of the batch, earlier calls or
         the number of threads): the ``k`` smallest ``(chord, index)`` pairs over all
-        vertices. The first call for a given ``k`` builds the candidate lists (about 0.1 s
-        at level 2 and 1 s at level 3 of :func:`~orienttrack.grids.so3_grid`).
+        vertices. The first call for a given ``k`` builds the candidate lists (about 0.5-0.8 s
+        at level 2 and 1-2 s at level 3 of :func:`~orienttrack.grids.so3_grid`).
         """
         n = len(self)
         if isinstance(k, bool) or not isinstance(k, (numbers.Integral, np.integer)):
