@@ -187,7 +187,7 @@ def run_row(row: Row, record: VideoRecord, *, settings, seed: int = 0, symmetry=
             model = flt.Gyro(noise, bias_sigma=math.radians(1.0) if row.motion == "gyro" else 0.0,
                              bias_walk=math.radians(params.get("bias_walk", 0.0)))
             rates = record.gyro if row.motion == "gyro" else record.angular_velocities
-        pf = flt.MotionParticleFilter(model, n_particles=settings.n_particles, outlier_weight=eps, rng=seed)
+        pf = flt.ParticleFilter(n_particles=settings.n_particles, motion=model, outlier_weight=eps, rng=seed)
         beliefs = [Bingham.fit(b.quats, b.weights) for b in pf.run(zs, rates=rates)]
         if is_symmetric(symmetry):
             beliefs = [symmetrize(b, symmetry) for b in beliefs]

@@ -10,7 +10,7 @@ outlier_weight=None)``, ``belief`` and ``run(measurements, deltas=None)``.
 * :class:`ParticleFilter` -- particle filter with ESS-triggered resampling and roughening;
 * motion models (:mod:`~orienttrack.filters.motion`): :class:`RandomWalk`,
   :class:`ConstantVelocity` (angular-velocity state), :class:`Gyro` (measured rate with noise
-  and a bias state); :class:`MotionParticleFilter` carries their state per particle and
+  and a bias state); :class:`ParticleFilter` carries their state per particle (``motion=``) and
   :func:`run_with_steps` hands a :class:`StepEstimator`'s steps to the other filters;
 * :func:`fit_settings` -- a filter's settings (likelihood power, noise, belief inflation)
   chosen on validation sequences by held-out log-likelihood, comparing calibration methods;
@@ -31,7 +31,6 @@ from .evaluation import hdr_coverage, mean_angular_error, mean_log_likelihood, p
 from .fusion import fuse_views
 from .histogram_filter import HistogramFilter
 from .motion import ConstantVelocity, Gyro, MotionModel, RandomWalk, StepEstimator, run_with_steps
-from .motion_particle_filter import MotionParticleFilter
 from .settings import (
     CoverageCalibration,
     FittedSettings,
@@ -54,7 +53,6 @@ __all__ = [
     "BinghamFilter",
     "HistogramFilter",
     "ParticleFilter",
-    "MotionParticleFilter",
     "MotionModel",
     "RandomWalk",
     "ConstantVelocity",

@@ -16,7 +16,7 @@ frame (``Exp`` as :func:`orienttrack.quaternion.from_rotvec`):
   ``N(0, bias_sigma² I)``) and ``v_t = r_t - b_{t+1} + N(0, noise_sigma² I)``.
 
 :meth:`MotionModel.propagate` moves a set of samples (the particles of
-:class:`~orienttrack.filters.motion_particle_filter.MotionParticleFilter`).
+:class:`~orienttrack.filters.ParticleFilter` with ``motion=``).
 Filters that hold one parametric belief (Bingham, histogram) take the motion as a known
 step with noise, ``predict(delta, noise)``; :class:`StepEstimator` supplies both for every
 model: it keeps a point estimate of the state (velocity or bias), updated from the

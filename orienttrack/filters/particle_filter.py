@@ -1,9 +1,18 @@
-"""Particle filter over one orientation, with vectorised resamplers and roughening.
+"""Particle filter over one orientation, or over an orientation and a motion state, with
+vectorised resamplers and roughening.
 
 * **predict** moves every particle by the motion model, ``q_i ⊗ delta ⊗ w_i`` (body frame)
   or ``w_i ⊗ delta ⊗ q_i`` (world frame), with one independent noise draw ``w_i`` per
   particle (an isotropic Bingham about the identity is drawn by inverse-CDF sampling of its
-  rotation angle, :func:`sample_isotropic_noise`);
+  rotation angle, :func:`sample_isotropic_noise`); or, with a
+  :class:`~orienttrack.filters.motion.MotionModel` (``motion=``), each particle also carries
+  the model's three-vector state ``s_i`` (the body-frame angular velocity of
+  :class:`~orienttrack.filters.motion.ConstantVelocity`, the bias of
+  :class:`~orienttrack.filters.motion.Gyro`) and the model moves both
+  (:meth:`MotionModel.propagate <orienttrack.filters.motion.MotionModel.propagate>`, given the
+  step's measured ``rate`` for a gyro), so the filter learns how fast the object turns or how
+  the gyro is biased from the frames alone: particles whose state explains the measurements
+  survive the resampling;
 * **update** multiplies the weights by the likelihood at the particles (log space), then
   resamples when the effective sample size ``1 / Σ w_i²`` falls below
   ``ess_threshold · n``, and roughens the resampled set.
@@ -17,7 +26,8 @@ They are used instead of ``filterpy.monte_carlo``'s, which loop in Python over t
 (measured in ``benchmarks/bench_filters.py``: tens of milliseconds at 10^5 particles against
 about a millisecond here), draw from numpy's global random state (so a filter seeded with
 ``rng=`` would not be reproducible), and whose ``residual_resample`` forms the residuals as
-``w - floor(N w)`` instead of ``N w - floor(N w)``.
+``w - floor(N w)`` instead of ``N w - floor(N w)``. The motion states are resampled with
+their orientations.
 
 Roughening
 ----------
@@ -26,8 +36,9 @@ frame, ``q_i ⊗ exp(s · e_i)`` with ``e_i ~ N(0, I_3)`` and
 ``s = roughening · sigma · n^(-1/3)`` (Gordon, Salmond and Smith, 1993), ``sigma`` being
 the per-axis standard deviation (radians) of the particles' rotation vectors about their
 mean before resampling (from the weighted scatter matrix). ``e_i`` is drawn as a chi-3
-radius (inverse CDF, tabulated once) times a uniform direction. ``roughening=0`` switches
-it off.
+radius (inverse CDF, tabulated once) times a uniform direction. Motion states are roughened
+alike, ``s_i + roughening · sigma_s · n^(-1/3) · N(0, I_3)`` with ``sigma_s`` their weighted
+per-axis standard deviation before resampling. ``roughening=0`` switches it off.
 
 Kernels and determinism
 -----------------------
@@ -57,6 +68,7 @@ from ..distributions.bingham import IsotropicBingham
 from ..distributions.particles import Particles
 from ..distributions.uniform import Uniform
 from .base import Filter, as_delta
+from .motion import MotionModel, as_rates
 
 __all__ = [
     "ParticleFilter",
@@ -280,13 +292,22 @@ class ParticleFilter(Filter):
         Roughening constant ``K >= 0`` (see the module notes).
     bandwidth : float, optional
         Kernel concentration of the :class:`Particles` belief (``None``: rule of thumb).
+    motion : MotionModel, optional
+        A motion model with a per-particle state (see the module notes); the states start
+        from ``motion.initial_state``. With it, :meth:`predict` moves the particles by the
+        model (given ``rate`` for a gyro) and takes no ``delta``, ``noise`` or ``frame``.
     rng : None, int or numpy.random.Generator
     """
 
     def __init__(self, prior=None, n_particles: int = 1000, noise=None, outlier_weight=None,
                  frame: str = "body", resampler: str = "systematic", ess_threshold: float = 0.5,
-                 roughening: float = 0.2, bandwidth=None, rng=None):
+                 roughening: float = 0.2, bandwidth=None, motion=None, rng=None):
         super().__init__(noise=noise, outlier_weight=outlier_weight, frame=frame)
+        if motion is not None and not isinstance(motion, MotionModel):
+            raise TypeError(f"motion must be a MotionModel or None, got {type(motion).__name__}")
+        if motion is not None and noise is not None:
+            raise ValueError("noise is the motion model's with motion=...; pass one of them, not both")
+        self.motion = motion
         self.n_particles = as_positive_int(n_particles, "n_particles")
         if not isinstance(resampler, str) or resampler not in RESAMPLERS:
             raise ValueError(f"resampler must be one of {sorted(RESAMPLERS)}, got {resampler!r}")
@@ -307,6 +328,7 @@ class ParticleFilter(Filter):
         else:
             self._q = np.ascontiguousarray(Q.as_quaternion(prior.sample(self.n_particles, rng=self.rng), "prior samples"))
             self._w = np.full(self.n_particles, 1.0 / self.n_particles)
+        self._s = None if motion is None else motion.initial_state(self.n_particles, self.rng)
 
     # ----------------------------------------------------------------- state
     @property
@@ -325,6 +347,16 @@ class ParticleFilter(Filter):
     def weights(self) -> np.ndarray:
         """Normalised weights (n,) (a copy)."""
         return self._w.copy()
+
+    @property
+    def states(self) -> np.ndarray | None:
+        """Motion states (n, 3) (a copy; radians per frame), ``None`` without a motion model."""
+        return None if self._s is None else self._s.copy()
+
+    @property
+    def state_mean(self) -> np.ndarray | None:
+        """Weighted mean motion state (3,), the velocity or bias estimate; ``None`` without a motion model."""
+        return None if self._s is None else self._w @ self._s
 
     def effective_sample_size(self) -> float:
         """Kish's effective sample size ``1 / Σ w_i²`` (a method, as on
@@ -347,12 +379,29 @@ class ParticleFilter(Filter):
         return Q.average(self._q, self._w)
 
     # --------------------------------------------------------------- predict
-    def predict(self, delta=None, noise=None, frame=None) -> None:
+    def predict(self, delta=None, noise=None, frame=None, rate=None) -> None:
         """Move every particle: ``q_i ⊗ delta ⊗ w_i`` (body) or ``w_i ⊗ delta ⊗ q_i`` (world).
 
         See :meth:`Filter.predict`; ``noise`` may be any distribution with ``sample``.
-        ``Uniform`` noise redraws every particle uniformly.
+        ``Uniform`` noise redraws every particle uniformly. With a motion model the model
+        moves orientations and states instead, given ``rate`` (3,), the step's measured body
+        rate in radians per frame, when the model needs one (a gyro).
+
+        Raises
+        ------
+        ValueError
+            For ``delta``, ``noise`` or ``frame`` with a motion model, a missing ``rate`` that
+            the model needs, or a ``rate`` without a motion model.
         """
+        if self.motion is not None:
+            if delta is not None or noise is not None or frame is not None:
+                raise ValueError("a ParticleFilter with a motion model moves by it: pass rate=, not delta, "
+                                 "noise or frame")
+            self._q, self._s = self.motion.propagate(self._q, self._s, self.rng, rate=rate)
+            self._q = np.ascontiguousarray(self._q)
+            return
+        if rate is not None:
+            raise ValueError("rate is the measured rate of a motion model's step; this filter has no motion model")
         frame = self._frame(frame)
         noise = self._noise(noise)
         d = as_delta(delta, "delta")
@@ -403,6 +452,7 @@ class ParticleFilter(Filter):
 
         n = self.n_particles
         sigma = self._spread() if self.roughening > 0 else 0.0
+        sigma_s = self._state_spread() if self.roughening > 0 else 0.0
         idx = _RESAMPLE[self.resampler](self._w, self.rng)  # the filter's weights are normalised
         out = np.empty((n, 4))
         if sigma > 0:
@@ -411,8 +461,43 @@ class ParticleFilter(Filter):
         else:
             kernels.gather(self._q, idx, out)
         self._q = out
+        if self._s is not None:
+            self._s = self._s[idx]
+            if sigma_s > 0:
+                self._s += self.roughening * sigma_s * n ** (-1.0 / 3.0) * self.rng.standard_normal((n, 3))
         self._w = np.full(n, 1.0 / n)
         self.n_resamples += 1
+
+    def _state_spread(self) -> float:
+        """Weighted per-axis standard deviation of the motion states (0 without a state)."""
+        if self._s is None or not self.motion.has_state:
+            return 0.0
+        d = self._s - self._w @ self._s
+        return math.sqrt(float(self._w @ np.sum(d * d, axis=1)) / 3.0)
+
+    # ------------------------------------------------------------- sequences
+    def run(self, measurements, deltas=None, rates=None) -> list:
+        """Filter a whole sequence (see :meth:`Filter.run`).
+
+        With a motion model every later frame ``t`` predicts with the model (given
+        ``rates[t - 1]``, shape ``(T - 1, 3)`` in radians per frame, when it needs a measured
+        rate) instead of ``deltas``.
+        """
+        if self.motion is None:
+            if rates is not None:
+                raise ValueError("rates are the measured rates of a motion model; this filter has no motion model")
+            return super().run(measurements, deltas)
+        if deltas is not None:
+            raise ValueError("a ParticleFilter with a motion model moves by it: pass rates=, not deltas")
+        measurements = list(measurements)
+        r = as_rates(rates, max(len(measurements) - 1, 0)) if self.motion.needs_rates else None
+        out = []
+        for t, z in enumerate(measurements):
+            if t > 0:
+                self.predict(rate=None if r is None else r[t - 1])
+            self.update(z)
+            out.append(self.belief)
+        return out
 
     def _spread(self) -> float:
         """Per-axis std (radians) of the particles' rotation vectors about their mean.
@@ -428,4 +513,5 @@ class ParticleFilter(Filter):
         return math.sqrt(max(4.0 * (1.0 - min(top, 1.0)) / 3.0, 0.0))
 
     def __repr__(self) -> str:
-        return f"ParticleFilter(n_particles={self.n_particles}, resampler={self.resampler!r})"
+        motion = "" if self.motion is None else f", motion={self.motion!r}"
+        return f"ParticleFilter(n_particles={self.n_particles}, resampler={self.resampler!r}{motion})"

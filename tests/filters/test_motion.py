@@ -7,7 +7,7 @@ import pytest
 
 from orienttrack import quaternion as Q
 from orienttrack.distributions import IsotropicBingham
-from orienttrack.filters import (BinghamFilter, ConstantVelocity, Gyro, MotionParticleFilter, RandomWalk,
+from orienttrack.filters import (ParticleFilter, BinghamFilter, ConstantVelocity, Gyro, RandomWalk,
                                  StepEstimator, run_with_steps)
 from orienttrack.filters.motion import sigma_to_kappa
 from orienttrack.trajectory import integrate_angular_velocities
@@ -56,7 +56,8 @@ def test_gyro_subtracts_the_bias_state():
     (lambda: ConstantVelocity(0.1, damping=1.5), "damping must lie in"),
     (lambda: Gyro(float("nan")), "noise_sigma must be a finite number"),
     (lambda: StepEstimator(RandomWalk(0.1), gain=2.0), "gain must lie in"),
-    (lambda: MotionParticleFilter(RandomWalk(0.1), n_particles=0), "n_particles"),
+    (lambda: ParticleFilter(motion=RandomWalk(0.1), n_particles=0), "n_particles"),
+    (lambda: ParticleFilter(motion=RandomWalk(0.1), noise=IsotropicBingham(Q.identity(), 10.0)), "not both"),
 ])
 def test_bad_parameters_are_named(make, match):
     with pytest.raises(ValueError, match=match):
@@ -68,8 +69,24 @@ def test_bad_types_are_named():
         RandomWalk("0.1")
     with pytest.raises(TypeError, match="model must be a MotionModel"):
         StepEstimator(0.1)
-    with pytest.raises(TypeError, match="motion must be a MotionModel"):
-        MotionParticleFilter(None)
+    with pytest.raises(TypeError, match="motion must be a MotionModel or None"):
+        ParticleFilter(motion=0.1)
+
+
+def test_motion_particle_filter_refuses_the_other_motion_inputs():
+    pf = ParticleFilter(n_particles=50, motion=ConstantVelocity(0.01), rng=0)
+    with pytest.raises(ValueError, match="pass rate=, not delta"):
+        pf.predict(delta=Q.identity())
+    with pytest.raises(ValueError, match="pass rates=, not deltas"):
+        pf.run([None, None], deltas=np.tile(Q.identity(), (1, 1)))
+    plain = ParticleFilter(n_particles=50, rng=0)
+    assert plain.states is None and plain.state_mean is None
+    with pytest.raises(ValueError, match="has no motion model"):
+        plain.predict(rate=[0.0, 0.0, 0.1])
+    with pytest.raises(ValueError, match="has no motion model"):
+        plain.run([None, None], rates=np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="Gyro needs the measured rate"):
+        ParticleFilter(n_particles=50, motion=Gyro(0.01), rng=0).predict()
 
 
 def test_sigma_to_kappa_matches_the_isotropic_bingham_tangent_variance():
@@ -119,7 +136,7 @@ def test_step_estimator_learns_a_gyro_bias():
 def test_motion_particle_filter_learns_the_velocity():
     q, omega = _spin(50)
     zs = _noisy_measurements(q, 5.0, 3)
-    pf = MotionParticleFilter(ConstantVelocity(0.004, initial_sigma=0.06), n_particles=3000, rng=4)
+    pf = ParticleFilter(n_particles=3000, motion=ConstantVelocity(0.004, initial_sigma=0.06), rng=4)
     beliefs = pf.run(zs)
     np.testing.assert_allclose(pf.state_mean, omega[0], atol=0.012)
     err = np.degrees(Q.angle(np.stack([Q.average(b.quats, b.weights) for b in beliefs[25:]]), q[25:])).mean()
@@ -132,7 +149,7 @@ def test_motion_particle_filter_with_a_biased_gyro():
     q, omega = _spin(80)
     bias = np.array([0.02, 0.0, -0.02])
     zs = _noisy_measurements(q, 5.0, 5)
-    pf = MotionParticleFilter(Gyro(0.002, bias_sigma=0.03, bias_walk=0.002), n_particles=3000, rng=6)
+    pf = ParticleFilter(n_particles=3000, motion=Gyro(0.002, bias_sigma=0.03, bias_walk=0.002), rng=6)
     pf.run(zs, rates=omega + bias)
     np.testing.assert_allclose(pf.state_mean, bias, atol=0.01)
     with pytest.raises(ValueError, match="rates must have shape"):
