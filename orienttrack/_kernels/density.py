@@ -13,14 +13,15 @@ from __future__ import annotations
 import numba
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def bingham_log_density(q, M, Z, shift, tol, out):
     """``Σ_j Z_j (M_jᵀ q_i)² / |q_i|² + shift`` into ``out`` (n,); returns the number of bad rows.
 
     The sum over the principal axes with ``Z_j <= 0`` has no cancellation (unlike
     ``qᵀ A q`` at high concentration); since ``M`` is orthogonal, ``Σ_j (M_jᵀ q)²`` is
     ``|q|²``, used for the exact rescaling and the unit check. A row is bad when
-    ``| |q|² - 1 | <= tol`` fails (NaN and inf fail it too); the caller raises.
+    ``| |q|² - 1 | <= tol`` fails (NaN and inf fail it too, and a zero row, whose division
+    gives NaN under numpy's error model instead of raising); the caller raises.
 
     Parameters
     ----------
