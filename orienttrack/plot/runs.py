@@ -128,26 +128,28 @@ def tracking(errors=None, log_likelihoods=None, *, posteriors=None, estimates=No
     (n,) = lengths
     x = np.arange(n) if times is None else _as_series(times, "times", n)
     rows = [kind for kind, data in (("error", errs), ("loglik", lls)) if data]
-    fig = new_figure(figsize or (8.0, 2.8 * len(rows) + 0.6), layout="constrained")
+    fig = new_figure(figsize or (10.0, 2.8 * len(rows) + 0.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(rows), 1, sharex=True, squeeze=False)[:, 0])
     names = list(dict.fromkeys(list(errs) + list(lls)))
-    colours = {name: f"C{i % 10}" for i, name in enumerate(names)}
+    # ten colours, then the same colours dashed and dash-dotted: no two lines look alike
+    styles = {name: {"color": f"C{i % 10}", "ls": ("-", "--", "-.")[(i // 10) % 3]} for i, name in enumerate(names)}
     for axis, kind in zip(axes, rows):
         if kind == "error":
             for name, e in errs.items():
-                axis.plot(x, np.degrees(e) if degrees else e, color=colours[name], lw=1.4,
+                axis.plot(x, np.degrees(e) if degrees else e, **styles[name], lw=1.4,
                           label=name, gid=f"error:{name}")
             axis.set_ylabel("rotation error (deg)" if degrees else "rotation error (rad)")
             axis.set_ylim(bottom=0)
         else:
             for name, ll in lls.items():
-                axis.plot(x, ll, color=colours[name], lw=1.4, label=name, gid=f"loglik:{name}")
+                axis.plot(x, ll, **styles[name], lw=1.4, label=name, gid=f"loglik:{name}")
             if uniform_reference:
                 axis.axhline(LOG_UNIFORM, color="0.5", ls="--", lw=1.0, gid="uniform",
                              label="uniform (-2.29)")
             axis.set_ylabel("log-likelihood of truth")
         axis.grid(True, alpha=0.3)
-        axis.legend(fontsize="small", loc="best")
+        # beside the axes, so that the legend never hides a line
+        axis.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     axes[-1].set_xlabel("frame" if times is None else "time")
     if title:
         fig.suptitle(title)
