@@ -61,10 +61,13 @@ def test_bingham_log_density_counts_rows_off_the_unit_sphere():
     q = Q.random(1000, rng=2)
     q[3] *= 1.01
     q[7, 2] = np.nan
+    q[9] = 1e-308  # |q|^2 underflows to 0: the row is NaN, not a ZeroDivisionError
     out = np.empty(1000)
     bad = density.bingham_log_density(q, b.M, b.Z, 0.25, 2e-6, out)
-    assert bad == 2
+    assert bad == 3 and np.isnan(out[9])
+    with pytest.raises(ValueError, match="must be unit quaternions"):
+        b.log_prob(q[9])
     u = q / np.linalg.norm(q, axis=1, keepdims=True)
     ref = np.einsum("ij,jk,ik->i", u, b.exponent_matrix, u) + 0.25
-    keep = np.arange(1000) != 7
+    keep = (np.arange(1000) != 7) & (np.arange(1000) != 9)
     np.testing.assert_allclose(out[keep], ref[keep], rtol=1e-12, atol=1e-12)
