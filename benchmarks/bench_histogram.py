@@ -30,11 +30,8 @@ import numpy as np  # noqa: E402
 
 from orienttrack import quaternion as Q  # noqa: E402
 from orienttrack.distributions.bingham import Bingham, IsotropicBingham  # noqa: E402
-from orienttrack.distributions.histogram import (  # noqa: E402
-    GridHistogram,
-    clear_diffusion_kernel_cache,
-    diffusion_kernel,
-)
+from orienttrack.distributions.diffusion_kernel import clear_diffusion_kernel_cache, diffusion_kernel  # noqa: E402
+from orienttrack.distributions.histogram import GridHistogram  # noqa: E402
 from orienttrack.distributions.particles import Particles  # noqa: E402
 from orienttrack.grids import so3_grid  # noqa: E402
 

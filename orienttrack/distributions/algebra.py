@@ -83,7 +83,7 @@ class ComposeOptions:
         Randomness for results made of samples (particles); unused by deterministic rules.
     tol : float
         Relative truncation, in ``(0, 1)``, of the transition kernel of a grid histogram
-        (see :func:`~orienttrack.distributions.histogram.diffusion_kernel`).
+        (see :func:`~orienttrack.distributions.diffusion_kernel.diffusion_kernel`).
     match_noise : bool
         Whether a grid histogram replaces isotropic noise about the identity that its grid
         does not resolve by its grid-matched noise

@@ -144,7 +144,7 @@ class Distribution(ABC):
             Randomness for a result made of samples (particles); unused otherwise.
         tol : float
             Relative truncation in ``(0, 1)`` of a grid histogram's transition kernel
-            (:func:`~orienttrack.distributions.histogram.diffusion_kernel`); unused otherwise.
+            (:func:`~orienttrack.distributions.diffusion_kernel.diffusion_kernel`); unused otherwise.
         match_noise : bool
             Whether a grid histogram replaces isotropic noise about the identity that its
             grid does not resolve by its grid-matched noise

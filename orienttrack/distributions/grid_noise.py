@@ -2,7 +2,7 @@
 
 A grid histogram composed with a noise (``GridHistogram.compose``, a histogram filter's
 predict) diffuses its cell masses with the kernel ``T[i, j] ∝ p_w(v_j⁻¹ ⊗ v_i)``
-(:func:`~orienttrack.distributions.histogram.diffusion_kernel`), the noise density sampled
+(:func:`~orienttrack.distributions.diffusion_kernel.diffusion_kernel`), the noise density sampled
 at the grid's vertices. When the noise is narrow against the grid spacing, that point-sampled
 kernel is far too narrow: on the level-2 grid (spacing about 13 degrees) an isotropic Bingham
 noise of ``kappa = 150`` (``E[theta²]`` = 133 deg²) gives a kernel whose mean squared step is

@@ -1,10 +1,11 @@
-"""Histogram distributions on a grid of rotations (``GridHistogram``) and diffusion kernels.
+"""Histogram distributions on a grid of rotations (``GridHistogram``).
 
 A :class:`GridHistogram` holds non-negative values at the vertices of a
 :class:`~orienttrack.grids.Grid` and interpolates them with inverse-distance weighting over
 the ``k`` nearest vertices, normalised as in the paper's appendix "Normalizing Histogram
-Distribution". :func:`diffusion_kernel` builds the sparse transition matrix that composes a
-histogram with a noise distribution (a prediction step of a grid Bayes filter).
+Distribution". Its composition with a noise distribution (a prediction step of a grid Bayes
+filter) is the sparse transition matrix of :mod:`~orienttrack.distributions.diffusion_kernel`,
+and its mode is refined off the grid by :mod:`~orienttrack.distributions.peak_refinement`.
 
 Conventions: scalar-first ``(w, x, y, z)`` Hamilton quaternions, active rotations, densities
 w.r.t. the rotation measure of total volume ``pi**2`` (uniform density ``1/pi**2``), distances
@@ -13,16 +14,12 @@ are rotation angles ``2 arccos|<p, q>|`` in radians.
 
 from __future__ import annotations
 
-import functools
 import math
-import numbers
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 from .. import quaternion as Q
-from .._validation import as_finite_array, as_nonnegative_int, as_normalized_weights, as_positive_int, as_rng
+from .._validation import as_finite_array, as_nonnegative_int, as_normalized_weights, as_rng
 from ..grids import Grid, covering_radius, healpix_so3_grid, so3_grid
 from .._memo import BoundedCache
 from .algebra import POINTWISE, check_power, rule, tabulator
@@ -32,16 +29,24 @@ from .base import (
     register,
     restored_probabilities,
 )
+from .diffusion_kernel import (
+    cached_kernel,
+    check_grid,
+    check_tol,
+    clear_diffusion_kernel_cache,
+    diffusion_kernel,
+    is_conjugation_invariant,
+    is_identity,
+)
+from .peak_refinement import refined_peak
 
-__all__ = ["GridHistogram", "diffusion_kernel", "clear_diffusion_kernel_cache"]
+__all__ = ["GridHistogram", "diffusion_kernel", "clear_diffusion_kernel_cache"]  # the kernel's names re-exported
 
 _PI2 = math.pi**2
 #: Distance (radians) below which a query counts as an exact vertex hit.
 _HIT_TOL = 1e-12
 #: Safety factor on the estimated covering radius for within-cell sampling.
 _RADIUS_FACTOR = 1.3
-#: Largest number of (query, vertex) pairs evaluated at once in dense kernels.
-_DENSE_BLOCK = 1 << 21
 _LIBRARY_GRIDS = {"so3": so3_grid, "healpix": healpix_so3_grid}
 #: Vertex count of each library grid by level (checked against a file's arrays before a
 #: stored grid is built, so a tiny file cannot make :func:`load` build a huge grid).
@@ -52,12 +57,6 @@ _LIBRARY_GRID_SIZES = {
 
 
 # ----------------------------------------------------------------------- helpers
-def _check_grid(grid) -> Grid:
-    if not isinstance(grid, Grid):
-        raise TypeError(f"grid must be an orienttrack.grids.Grid, got {type(grid).__name__}")
-    return grid
-
-
 def _check_k(k, n: int) -> int:
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
         raise TypeError(f"k must be an integer, got {k!r}")
@@ -85,10 +84,6 @@ def _sampling_radius(grid: Grid) -> float:
     return _RADII.get_or_build(grid.fingerprint, build)
 
 
-def _is_identity(q: np.ndarray) -> bool:
-    return bool(abs(abs(q[0]) - 1.0) < 1e-15 and not np.any(q[1:]))
-
-
 def _ball_proposals(centres: np.ndarray, radius: float, gen: np.random.Generator):
     """Points uniform (Haar) in the ball of rotation angle ``radius`` around each centre.
 
@@ -106,252 +101,9 @@ def _ball_proposals(centres: np.ndarray, radius: float, gen: np.random.Generator
     return Q.hamilton_product(centres, delta), accept
 
 
-# --------------------------------------------------------------- diffusion kernel
-#: Kernels of isotropic Bingham noise, keyed by content (grid fingerprint, noise, tol);
-#: thread-safe, at most 256 MiB.
-KERNEL_CACHE = BoundedCache(256 << 20)
-
-
-def clear_diffusion_kernel_cache() -> None:
-    """Drop every kernel cached by :func:`diffusion_kernel`."""
-    KERNEL_CACHE.clear()
-
-
-def _kernel_key(grid: Grid, noise, side: str, tol: float):
-    from .bingham import IsotropicBingham
-
-    if type(noise) is not IsotropicBingham:
-        return None
-    mean = noise.mean()  # stored with the canonical sign
-    # exp(kappa <e, x>^2) is invariant under conjugation x -> g x g*: both sides coincide.
-    side_key = "both" if _is_identity(mean) else side
-    return (grid.fingerprint, side_key, tuple(np.round(mean, 15).tolist()), float(noise.kappa), tol)
-
-
-def _is_conjugation_invariant(noise) -> bool:
-    """Whether ``noise`` is an isotropic Bingham about the identity, ``exp(kappa (e·x)^2)``,
-    whose law is unchanged by ``x -> g ⊗ x ⊗ g⁻¹`` for every ``g``."""
-    from .bingham import IsotropicBingham
-
-    return type(noise) is IsotropicBingham and _is_identity(noise.mean())
-
-
-def _check_tol(tol) -> float:
-    if isinstance(tol, bool) or not isinstance(tol, numbers.Real):
-        raise TypeError(f"tol must be a real number, got {type(tol).__name__}")
-    tol = float(tol)
-    if not 0.0 < tol < 1.0:
-        raise ValueError(f"tol must lie in (0, 1), got {tol}")
-    return tol
-
-
-def _cached_kernel(grid: Grid, noise, side: str, tol: float) -> sp.csr_matrix:
-    """:func:`diffusion_kernel` on validated arguments: a cache look-up by content (O(1):
-    the grid's stored fingerprint, the noise's parameters) for isotropic Bingham noise."""
-    key = _kernel_key(grid, noise, side, tol)
-    if key is None:
-        return _build_kernel(grid, noise, side, tol)
-    return KERNEL_CACHE.get_or_build(key, lambda: _build_kernel(grid, noise, side, tol))
-
-
-def diffusion_kernel(grid, noise, side: str = "right", tol: float = 1e-8) -> sp.csr_matrix:
-    """Sparse transition matrix of a grid histogram under composition with ``noise``.
-
-    Parameters
-    ----------
-    grid : Grid
-        Grid with vertices ``v_1..v_N``.
-    noise : Distribution
-        Distribution of the increment ``w``.
-    side : {"right", "left"}
-        ``"right"``: body-frame noise, ``q' = q ⊗ w``; the density of ``q'`` at ``v_i`` is
-        ``Σ_j mass_j p_w(v_j⁻¹ ⊗ v_i)``. ``"left"``: world-frame noise, ``q' = w ⊗ q``;
-        ``Σ_j mass_j p_w(v_i ⊗ v_j⁻¹)``.
-    tol : float
-        Relative truncation threshold in ``(0, 1)``: in each column, entries below ``tol``
-        times the column's largest entry are dropped.
-
-    Returns
-    -------
-    scipy.sparse.csr_matrix of shape (N, N)
-        ``T[i, j] ∝ p_w(v_j⁻¹ ⊗ v_i)`` (right) or ``p_w(v_i ⊗ v_j⁻¹)`` (left), truncated,
-        with **columns summing to 1**: ``T[i, j]`` is the probability of moving from cell
-        ``j`` to cell ``i``, so ``T @ probabilities`` are the cell masses after the step and
-        mass is conserved exactly. Shared and cached: do not modify it in place.
-
-    Notes
-    -----
-    For a :class:`~orienttrack.distributions.Bingham` noise (isotropic or not) only pairs
-    within the cap where the density can exceed ``tol`` times its peak are evaluated, found
-    with a KD-tree range search (the cap uses the weakest concentration); every column
-    always keeps at least the vertex nearest to the noise mode's image, so a noise narrower
-    than the grid spacing moves mass to the nearest vertex rather than losing it. A
-    :class:`~orienttrack.distributions.Mixture` of Binghams gives the weighted sum of its
-    components' kernels (each truncated and normalised on its own). Other noise kinds are
-    evaluated densely in blocks of source columns, ``N^2`` density evaluations (fine up to
-    level 2, 3,240 cells, for closed-form densities; slow for a histogram noise, whose
-    every evaluation is a nearest-vertex search).
-
-    Kernels for :class:`~orienttrack.distributions.IsotropicBingham` noise are cached by
-    content (the grid's fingerprint, side, mean, kappa, tol) in :data:`KERNEL_CACHE`, which
-    takes a lock and holds at most 256 MiB; an isotropic Bingham with identity mean,
-    ``exp(kappa (e·x)^2)``, is invariant under conjugation, so its left and right kernels
-    coincide and share one cache entry. The grid must resolve the noise (spacing well
-    below ``sqrt(2/kappa)``) for the composed histogram to be accurate.
-    """
-    grid = _check_grid(grid)
-    if not isinstance(noise, Distribution):
-        raise TypeError(f"noise must be a Distribution, got {type(noise).__name__}")
-    if side not in ("right", "left"):
-        raise ValueError(f"side must be 'right' or 'left', got {side!r}")
-    return _cached_kernel(grid, noise, side, _check_tol(tol))
-
-
-def _relative(vi: np.ndarray, vj: np.ndarray, side: str) -> np.ndarray:
-    conj = vj * np.array([1.0, -1.0, -1.0, -1.0])
-    if side == "right":
-        return Q.hamilton_product(conj, vi)
-    return Q.hamilton_product(vi, conj)
-
-
-def _build_kernel(grid: Grid, noise, side: str, tol: float) -> sp.csr_matrix:
-    from .bingham import Bingham, IsotropicBingham
-
-    V = grid.vertices
-    n = V.shape[0]
-    log_tol = math.log(tol)
-    from .mixture import Mixture
-
-    if isinstance(noise, Mixture) and all(isinstance(c, Bingham) for c in noise.components):
-        # weighted sum of the (column-stochastic) component kernels, each sparse
-        parts = [w * _build_kernel(grid, c, side, tol) for w, c in zip(noise.weights, noise.components) if w > 0]
-        kernel = sp.csr_matrix(functools.reduce(lambda a, b: a + b, parts))
-        kernel.sort_indices()
-        for arr in (kernel.data, kernel.indices, kernel.indptr):
-            arr.flags.writeable = False
-        return kernel
-    rows = cols = logp = None
-    if isinstance(noise, Bingham):
-        kappa_weak = -float(noise.Z[2])
-        mode = noise.mode()
-        centres = Q.hamilton_product(V, mode) if side == "right" else Q.hamilton_product(mode, V)
-        peak = float(noise.log_prob(mode))
-        near = grid.nearest(centres, k=1)[0][:, 0]
-        lp_near = noise.log_prob(_relative(V[near], V, side))
-        # Column j's largest entry is >= its nearest vertex's, so an entry kept by the
-        # relative threshold has density >= peak * exp(-reach); since
-        # log p <= peak - kappa_weak sin^2(theta/2), theta the angle to the centre, it lies
-        # in the cap kappa_weak sin^2(theta/2) <= reach, which holds the nearest vertex too.
-        reach = -log_tol + max(peak - float(np.min(lp_near)), 0.0)
-        if kappa_weak > reach:
-            cmin = math.sqrt(1.0 - reach / kappa_weak)
-            radius = math.sqrt(max(2.0 - 2.0 * cmin, 0.0)) * (1.0 + 1e-9) + 1e-12
-            pairs = cKDTree(centres).sparse_distance_matrix(
-                cKDTree(np.concatenate([V, -V])), radius, output_type="ndarray"
-            )
-            cols = pairs["i"].astype(np.int64)
-            rows = pairs["j"].astype(np.int64) % n
-            del pairs
-            if type(noise) is IsotropicBingham:
-                # p(x) ∝ exp(kappa (mean·x)^2) and mean·(v_j* v_i) = <v_j mean, v_i>
-                c = np.einsum("ij,ij->i", centres[cols], V[rows])
-                logp = peak + noise.kappa * (c * c - 1.0)
-            else:
-                logp = noise.log_prob(_relative(V[rows], V[cols], side))
-    if rows is None:
-        rows, cols, logp = _dense_pairs(V, noise, side, log_tol)
-    order = np.argsort(cols, kind="stable")
-    rows, cols, logp = rows[order], cols[order], logp[order]
-    starts = np.searchsorted(cols, np.arange(n))
-    colmax = np.maximum.reduceat(logp, starts)
-    keep = logp >= colmax[cols] + log_tol
-    rows, cols, logp = rows[keep], cols[keep], logp[keep]
-    vals = np.exp(logp - colmax[cols])
-    colsum = np.bincount(cols, weights=vals, minlength=n)
-    vals /= colsum[cols]
-    # entries are sorted by column: build the CSC form directly, then convert
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=n))])
-    kernel = sp.csc_matrix((vals, rows, indptr), shape=(n, n)).tocsr()
-    kernel.sort_indices()
-    for arr in (kernel.data, kernel.indices, kernel.indptr):
-        arr.flags.writeable = False
-    return kernel
-
-
-def _dense_pairs(V: np.ndarray, noise, side: str, log_tol: float):
-    """All pairs evaluated in blocks of source columns; keep those within ``tol`` of their column max."""
-    n = V.shape[0]
-    block = max(1, _DENSE_BLOCK // n)
-    out_r, out_c, out_l = [], [], []
-    for start in range(0, n, block):
-        j = np.arange(start, min(start + block, n))
-        rel = _relative(V[None, :, :], V[j][:, None, :], side)  # (b, N, 4), rel[b, i]
-        lp = np.asarray(noise.log_prob(rel), dtype=float)
-        cmax = lp.max(axis=1, keepdims=True)
-        bb, ii = np.nonzero(lp >= cmax + log_tol)
-        out_r.append(ii)
-        out_c.append(j[bb])
-        out_l.append(lp[bb, ii])
-    return np.concatenate(out_r), np.concatenate(out_c), np.concatenate(out_l)
-
-
 # ------------------------------------------------------------------ GridHistogram
 #: Nearest vertices used by :meth:`GridHistogram.mode` to refine the best vertex.
 REFINE_NEIGHBOURS = 30
-
-
-def refined_peak(centre, points, values, max_step: float) -> np.ndarray:
-    """Maximum of a local quadratic fit of ``log values`` around ``centre`` (internal API).
-
-    The body-frame rotation vectors ``e_i = log(centre⁻¹ ⊗ points_i)`` and the log values
-    ``l_i = log(values_i / max(values))`` are fitted by weighted least squares (weights
-    ``values_i / max(values)``, so the peak counts most) with
-    ``l ≈ c + gᵀe - eᵀ H e / 2``; the maximum ``e* = H⁻¹ g`` gives
-    ``centre ⊗ Exp(e*)``. For the values of a Bingham or isotropic Bingham density the fit is
-    exact to second order about its mode.
-
-    Parameters
-    ----------
-    centre : array_like of shape (4,)
-        The vertex of largest value.
-    points : array_like of shape (n, 4)
-        Neighbouring vertices (``centre`` may be among them).
-    values : array_like of shape (n,)
-        Non-negative density values at ``points``.
-    max_step : float
-        Largest accepted distance (radians) of the refined peak from ``centre``.
-
-    Returns
-    -------
-    numpy.ndarray of shape (4,)
-        The refined peak, or ``centre`` itself when fewer than 10 points carry at least
-        ``1e-6`` of the largest value, the fitted ``H`` is not positive definite or
-        ``|e*| > max_step``.
-    """
-    c = np.asarray(centre, dtype=float)
-    v = np.asarray(values, dtype=float)
-    rel = v / v.max()
-    use = rel >= 1e-6
-    if int(use.sum()) < 10:
-        return c.copy()
-    d = Q.canonical(Q.hamilton_product(np.array([c[0], -c[1], -c[2], -c[3]]), np.asarray(points, float)[use]))
-    e = Q.to_rotvec(d)
-    l = np.log(rel[use])
-    w = np.sqrt(rel[use])
-    x, y, z = e[:, 0], e[:, 1], e[:, 2]
-    # columns: 1, e (3), then the six entries of -H/2 (xx, yy, zz, xy, xz, yz)
-    A = np.stack([np.ones_like(x), x, y, z, x * x, y * y, z * z, x * y, x * z, y * z], axis=1)
-    coef, *_ = np.linalg.lstsq(A * w[:, None], l * w, rcond=None)
-    g = coef[1:4]
-    a = coef[4:]
-    H = -np.array([[2 * a[0], a[3], a[4]], [a[3], 2 * a[1], a[5]], [a[4], a[5], 2 * a[2]]])
-    evals = np.linalg.eigvalsh(H)
-    if not evals[0] > 0:
-        return c.copy()
-    step = np.linalg.solve(H, g)
-    if not np.linalg.norm(step) <= max_step:
-        return c.copy()
-    return Q.hamilton_product(c, Q.from_rotvec(step))
 
 
 @register
@@ -405,7 +157,7 @@ class GridHistogram(Distribution):
     kind = "grid_histogram"
 
     def __init__(self, grid, values, k: int = 4):
-        grid = _check_grid(grid)
+        grid = check_grid(grid)
         n = len(grid)
         p = as_normalized_weights(values, "values", n)
         self._init(grid, p, _check_k(k, n), Q.identity(), Q.identity())
@@ -420,7 +172,7 @@ class GridHistogram(Distribution):
         self._k = k
         self._left = left
         self._right = right
-        self._transformed = not (_is_identity(left) and _is_identity(right))
+        self._transformed = not (is_identity(left) and is_identity(right))
         self._vertices = None
 
     @classmethod
@@ -692,12 +444,12 @@ class GridHistogram(Distribution):
             raise TypeError(f"noise must be a Distribution, got {type(noise).__name__}")
         if side not in ("right", "left"):
             raise ValueError(f"side must be 'right' or 'left', got {side!r}")
-        tol = _check_tol(tol)
+        tol = check_tol(tol)
         noise = self._matched(noise, match_noise)
         g = self._right if side == "right" else Q.conjugate(self._left)
-        if not (_is_identity(g) or _is_conjugation_invariant(noise)):
+        if not (is_identity(g) or is_conjugation_invariant(noise)):
             noise = noise.rotate(left=g, right=Q.conjugate(g))
-        return _cached_kernel(self._grid, noise, side, tol)
+        return cached_kernel(self._grid, noise, side, tol)
 
     def _matched(self, noise: Distribution, match_noise) -> Distribution:
         """``noise``, or its grid-matched replacement on this histogram's grid."""
@@ -727,7 +479,7 @@ class GridHistogram(Distribution):
         """
         if not isinstance(dist, Distribution):
             raise TypeError(f"dist must be a Distribution, got {type(dist).__name__}")
-        grid = _check_grid(grid)
+        grid = check_grid(grid)
         k = _check_k(k, len(grid))
         lv = np.asarray(dist.log_prob(grid.vertices), dtype=float)
         try:

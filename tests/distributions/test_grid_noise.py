@@ -6,7 +6,7 @@ from scipy.integrate import quad
 
 from orienttrack import quaternion as Q
 from orienttrack.distributions.bingham import Bingham, IsotropicBingham
-from orienttrack.distributions.histogram import diffusion_kernel
+from orienttrack.distributions.diffusion_kernel import diffusion_kernel
 from orienttrack.distributions.grid_noise import grid_matched_noise, kernel_mean_squared_angle, mean_squared_angle
 from orienttrack.grids import so3_grid
 
@@ -94,7 +94,8 @@ def test_caches_do_not_keep_grids_alive_and_stay_bounded():
     import weakref
 
     from orienttrack.distributions import grid_noise as gn
-    from orienttrack.distributions.histogram import KERNEL_CACHE, GridHistogram
+    from orienttrack.distributions.diffusion_kernel import KERNEL_CACHE
+    from orienttrack.distributions.histogram import GridHistogram
     from orienttrack.grids import Grid
 
     noise = IsotropicBingham(Q.identity(), 200.0)
@@ -121,7 +122,7 @@ def test_caches_do_not_keep_grids_alive_and_stay_bounded():
 def test_kernel_cache_is_safe_under_eight_threads():
     import concurrent.futures
 
-    from orienttrack.distributions.histogram import clear_diffusion_kernel_cache
+    from orienttrack.distributions.diffusion_kernel import clear_diffusion_kernel_cache
     from orienttrack.grids import so3_grid as grid_of
 
     g = grid_of(1)
@@ -136,7 +137,7 @@ def test_kernel_cache_is_safe_under_eight_threads():
             out.append((k, diffusion_kernel(g, IsotropicBingham(Q.identity(), k))))
         return out
 
-    from orienttrack.distributions import histogram as hm
+    from orienttrack.distributions import diffusion_kernel as hm
 
     budget = hm.KERNEL_CACHE.max_bytes
     from orienttrack._memo import nbytes

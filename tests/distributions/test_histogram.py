@@ -13,7 +13,8 @@ from scipy.stats import qmc
 from orienttrack import quaternion as Q
 from orienttrack.distributions.base import from_dict, load
 from orienttrack.distributions.bingham import Bingham, IsotropicBingham, compose_scatter
-from orienttrack.distributions.histogram import GridHistogram, clear_diffusion_kernel_cache, diffusion_kernel
+from orienttrack.distributions.diffusion_kernel import clear_diffusion_kernel_cache, diffusion_kernel
+from orienttrack.distributions.histogram import GridHistogram
 from orienttrack.distributions.mixture import Mixture
 from orienttrack.distributions.uniform import Uniform
 from orienttrack.grids import Grid, healpix_so3_grid, so3_grid

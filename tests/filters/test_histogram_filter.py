@@ -3,7 +3,8 @@ import pytest
 
 from orienttrack import quaternion as Q
 from orienttrack.distributions.bingham import Bingham, IsotropicBingham, compose_scatter
-from orienttrack.distributions.histogram import GridHistogram, diffusion_kernel
+from orienttrack.distributions.diffusion_kernel import diffusion_kernel
+from orienttrack.distributions.histogram import GridHistogram
 from orienttrack.distributions.uniform import Uniform
 from orienttrack.filters import HistogramFilter, ParticleFilter, evaluation as ev
 from orienttrack.filters.simulate import simulate_sequence
