@@ -39,7 +39,35 @@ def _iso_log_likelihood(truth, mean, kappa) -> np.ndarray:
 
 
 class _SharedKappaEstimator(NonNeuralEstimator):
-    """Non-neural estimators whose fitted state is one shared concentration ``kappa``."""
+    """Non-neural estimators whose fitted state is one shared concentration ``kappa``.
+
+    ``kappa`` maximises the mean validation log-likelihood :meth:`_kappa_log_likelihood` over
+    ``2**search_m`` candidates of a scrambled Sobol sequence in ``log10 kappa`` within
+    ``log10_range``; subclasses give that log-likelihood and their prediction.
+    """
+
+    def __init__(self, log10_range=(-1.0, 5.0), search_m: int = 7):
+        super().__init__()
+        self.log10_range = (float(log10_range[0]), float(log10_range[1]))
+        self.search_m = int(search_m)
+        self.kappa = None
+
+    def _kappa_log_likelihood(self, batch, kappa) -> np.ndarray:
+        """Per-frame log-likelihood (n,) of ``batch``'s truth for the concentration ``kappa``."""
+        raise NotImplementedError
+
+    def fit(self, train, val=None, *, epochs=1, time_budget_s=None, seed=0, progress=True):
+        train, val = self._start_fit(train, val, epochs, time_budget_s, seed)
+        self.kappa, best = sobol_search(lambda k: float(np.mean(self._kappa_log_likelihood(val, k))),
+                                        self.log10_range, self.search_m, seed)
+        self.history_ = [{"kappa": self.kappa, "val_log_likelihood": best}]
+        self._fitted = True
+        return self
+
+    def log_likelihood(self, batch):
+        self._check_fitted()
+        batch = self._check_batch(batch, need_truth=True)
+        return self._kappa_log_likelihood(batch, self.kappa)
 
     def _get_state(self):
         return {}, {"kappa": self.kappa}
@@ -70,9 +98,7 @@ class FixedIsotropicBingham(_SharedKappaEstimator):
     """
 
     def __init__(self, log10_range=(-1.0, 5.0), search_m: int = 7, kappa: float | None = None):
-        super().__init__()
-        self.log10_range = (float(log10_range[0]), float(log10_range[1]))
-        self.search_m = int(search_m)
+        super().__init__(log10_range, search_m)
         self.kappa = None if kappa is None else as_real_number(kappa, "kappa", minimum=0.0)
         self._fixed_kappa = self.kappa is not None
         if self._fixed_kappa:
@@ -82,25 +108,19 @@ class FixedIsotropicBingham(_SharedKappaEstimator):
         return {"log10_range": list(self.log10_range), "search_m": self.search_m,
                 "kappa": self.kappa if self._fixed_kappa else None}
 
+    def _kappa_log_likelihood(self, batch, kappa):
+        return _iso_log_likelihood(batch.truth, batch.point, kappa)
+
     def fit(self, train, val=None, *, epochs=1, time_budget_s=None, seed=0, progress=True):
-        train, val = self._start_fit(train, val, epochs, time_budget_s, seed)
         if self._fixed_kappa:
+            self._start_fit(train, val, epochs, time_budget_s, seed)
             return self
-        self.kappa, best = sobol_search(lambda k: float(np.mean(_iso_log_likelihood(val.truth, val.point, k))),
-                                        self.log10_range, self.search_m, seed)
-        self.history_ = [{"kappa": self.kappa, "val_log_likelihood": best}]
-        self._fitted = True
-        return self
+        return super().fit(train, val, epochs=epochs, time_budget_s=time_budget_s, seed=seed, progress=progress)
 
     def predict(self, batch):
         self._check_fitted()
         batch = self._check_batch(batch)
         return [IsotropicBingham(p, self.kappa) for p in batch.point]
-
-    def log_likelihood(self, batch):
-        self._check_fitted()
-        batch = self._check_batch(batch, need_truth=True)
-        return _iso_log_likelihood(batch.truth, batch.point, self.kappa)
 
 
 # ------------------------------------------------------------ mixture of Binghams
@@ -123,17 +143,10 @@ class IsotropicBinghamMixture(_SharedKappaEstimator):
 
     requires = ("hypotheses", "confidences")
 
-    def __init__(self, log10_range=(-1.0, 5.0), search_m: int = 7):
-        super().__init__()
-        self.log10_range = (float(log10_range[0]), float(log10_range[1]))
-        self.search_m = int(search_m)
-        self.kappa = None
-
     def _config(self):
         return {"log10_range": list(self.log10_range), "search_m": self.search_m}
 
-    @staticmethod
-    def _mixture_ll(batch, kappa):
+    def _kappa_log_likelihood(self, batch, kappa):
         n, H, _ = batch.hypotheses.shape
         truth = np.repeat(batch.truth, H, axis=0)
         comp = _iso_log_likelihood(truth, batch.hypotheses.reshape(-1, 4), kappa).reshape(n, H)
@@ -141,24 +154,11 @@ class IsotropicBinghamMixture(_SharedKappaEstimator):
             log_w = np.log(batch.normalized_confidences())
         return logsumexp(comp + log_w, axis=1)
 
-    def fit(self, train, val=None, *, epochs=1, time_budget_s=None, seed=0, progress=True):
-        train, val = self._start_fit(train, val, epochs, time_budget_s, seed)
-        self.kappa, best = sobol_search(lambda k: float(np.mean(self._mixture_ll(val, k))),
-                                        self.log10_range, self.search_m, seed)
-        self.history_ = [{"kappa": self.kappa, "val_log_likelihood": best}]
-        self._fitted = True
-        return self
-
     def predict(self, batch):
         self._check_fitted()
         batch = self._check_batch(batch)
         w = batch.normalized_confidences()
         return [Mixture([IsotropicBingham(h, self.kappa) for h in hyps], wi) for hyps, wi in zip(batch.hypotheses, w)]
-
-    def log_likelihood(self, batch):
-        self._check_fitted()
-        batch = self._check_batch(batch, need_truth=True)
-        return self._mixture_ll(batch, self.kappa)
 
 
 # -------------------------------------------------------------------- MC dropout
