@@ -34,6 +34,7 @@ import numpy as np
 
 from .. import quaternion as Q
 from ..distributions.base import Distribution
+from ..distributions.diffusion_kernel import is_identity
 from ..distributions.histogram import GridHistogram
 from ..distributions.uniform import Uniform
 from ..grids import Grid
@@ -42,10 +43,6 @@ from .base import Filter, as_delta, as_deltas
 __all__ = ["HistogramFilter"]
 
 _LOG_PI2 = math.log(math.pi**2)
-
-
-def _is_identity(q) -> bool:
-    return q is None or abs(abs(float(q[0])) - 1.0) < 1e-15
 
 
 def _log_likelihood_at(measurement, points, eps):
@@ -144,9 +141,9 @@ class HistogramFilter(Filter):
 
     def _support(self, left, right):
         v = self.grid.vertices
-        if not _is_identity(left):
+        if left is not None and not is_identity(left):
             v = Q.hamilton_product(left, v)
-        if not _is_identity(right):
+        if right is not None and not is_identity(right):
             v = Q.hamilton_product(v, right)
         return v
 
