@@ -70,3 +70,27 @@ def test_gyro_and_true_motion_beat_the_per_frame_error():
     # the standard error is that of the mean over videos
     v = np.array([x["mean_error_deg"] for x in per_video["bingham"]])
     assert by["bingham"]["mean_error_deg_se"] == pytest.approx(v.std(ddof=1) / math.sqrt(3))
+
+
+def test_fit_rows_runs_each_candidate_once_per_video(monkeypatch):
+    # fit_settings runs the chosen candidate again for its coverage calibration: the memo
+    # answers that run, so no (video, settings) pair reaches the filter twice
+    val = [_record(20, seed=s) for s in (1, 2)]
+    rows = R.rows_for(OBJ, ["bingham"])
+    calls = []
+    real = R.run_row
+
+    def counting(row, record, **kwargs):
+        calls.append((id(record), tuple(sorted((k, float(v)) for k, v in kwargs.items() if k not in
+                                               ("settings", "seed", "symmetry")))))
+        return real(row, record, **kwargs)
+
+    monkeypatch.setattr(R, "run_row", counting)
+    fitted = R.fit_rows(rows, val, settings=SETTINGS)
+    assert len(calls) == len(set(calls)) >= 2 * len(rows[0].grid["power"])
+    monkeypatch.setattr(R, "MEMO_BELIEFS", 0)  # nothing kept: the same settings, from repeated runs
+    calls.clear()
+    again = R.fit_rows(rows, val, settings=SETTINGS)
+    assert len(calls) > len(set(calls))
+    assert again["bingham"].params == fitted["bingham"].params
+    assert again["bingham"].inflation == fitted["bingham"].inflation
