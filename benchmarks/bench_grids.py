@@ -35,8 +35,8 @@ def median_time(fn, repeats):
 def clear_grid_caches():
     from orienttrack.grids import construction, healpix
 
-    for f in (construction._so3_grid_cached, construction._sphere_vertices, construction._sphere_mesh,
-              construction._cells_600, construction.binary_icosahedral, healpix._healpix_grid_cached):
+    for f in (construction._so3_grid_cached, construction._sphere_vertices, construction.sphere_mesh,
+              construction.cells_600, construction.binary_icosahedral, healpix._healpix_grid_cached):
         f.cache_clear()
 
 

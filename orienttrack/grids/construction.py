@@ -3,7 +3,8 @@
 Construction after Straub et al., as in the paper's appendix "Orientation Gridding": the
 120 vertices of the 600-cell and its 600 tetrahedral cells, each split into 8 per level
 with the edge midpoints projected onto the 3-sphere, antipodal pairs merged at the end.
-Quaternions are scalar-first ``(w, x, y, z)``.
+Quaternions are scalar-first ``(w, x, y, z)``. :func:`cells_600` and :func:`sphere_mesh`
+expose the tetrahedral mesh behind the grid (internal API, for tests and benchmarks).
 """
 
 from __future__ import annotations
@@ -69,8 +70,16 @@ def _adjacency(vertices: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=None)
-def _cells_600() -> np.ndarray:
-    """The 600 tetrahedral cells of the 600-cell as (600, 4) vertex indices."""
+def cells_600() -> np.ndarray:
+    """The 600 tetrahedral cells of the 600-cell (internal API: the mesh behind :func:`so3_grid`).
+
+    Returns
+    -------
+    numpy.ndarray of int64, shape (600, 4)
+        Read-only. Each row holds the indices into :func:`binary_icosahedral` of four
+        vertices pairwise 36 degrees apart on S^3 (``<p, q> = phi / 2``): the 4-cliques of
+        the 600-cell's edge graph, each listed once with ascending indices.
+    """
     v = binary_icosahedral()
     adj = _adjacency(v)
     n = v.shape[0]
@@ -84,6 +93,7 @@ def _cells_600() -> np.ndarray:
     cells = np.concatenate([tri[t], l_[:, None]], axis=1)
     if cells.shape[0] != 600:  # pragma: no cover - guards the construction itself
         raise RuntimeError(f"expected 600 cells of the 600-cell, found {cells.shape[0]}")
+    cells.flags.writeable = False
     return cells
 
 
@@ -168,22 +178,45 @@ def _refine(vertices: np.ndarray, cells: np.ndarray, with_cells: bool):
 
 
 @functools.lru_cache(maxsize=None)
-def _sphere_mesh(level: int):
-    """Vertices on S^3 (both signs), antipode index and cells at ``level``."""
+def sphere_mesh(level: int):
+    """The tetrahedral mesh of S^3 behind :func:`so3_grid` at ``level`` (internal API).
+
+    Parameters
+    ----------
+    level : int
+        Number of subdivisions of the 600-cell, ``>= 0`` (memory grows by 8 per level;
+        :func:`so3_grid` itself never builds the cells of its finest level).
+
+    Returns
+    -------
+    vertices : numpy.ndarray of shape (V, 4)
+        Unit quaternions of both signs: the 120 vertices of :func:`binary_icosahedral`, then
+        each level's projected edge midpoints in edge order.
+    antipode : numpy.ndarray of int64, shape (V,)
+        ``vertices[antipode] == -vertices``.
+    cells : numpy.ndarray of int64, shape (600 * 8**level, 4)
+        Vertex indices of the tetrahedra; together they tile S^3.
+
+    All three are read-only and cached per level.
+    """
     if level == 0:
         v = np.array(binary_icosahedral())
-        return v, _antipode_index(v), _cells_600()
-    v, _, cells = _sphere_mesh(level - 1)
-    return _refine(v, cells, with_cells=True)
+        out = v, _antipode_index(v), cells_600()
+    else:
+        v, _, cells = sphere_mesh(level - 1)
+        out = _refine(v, cells, with_cells=True)
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 @functools.lru_cache(maxsize=None)
 def _sphere_vertices(level: int):
     """Vertices on S^3 and antipode index at ``level``; finest level needs no cells."""
     if level == 0:
-        v, antipode, _ = _sphere_mesh(0)
+        v, antipode, _ = sphere_mesh(0)
         return v, antipode
-    v, _, cells = _sphere_mesh(level - 1)
+    v, _, cells = sphere_mesh(level - 1)
     v, antipode, _ = _refine(v, cells, with_cells=False)
     return v, antipode
 

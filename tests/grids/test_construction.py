@@ -84,7 +84,7 @@ def test_level0_is_600_cell_mod_sign():
 
 
 def test_600_cell_cells_and_euler_characteristic():
-    cells = construction._cells_600()
+    cells = construction.cells_600()
     v = construction.binary_icosahedral()
     assert cells.shape == (600, 4)
     phi = (1 + np.sqrt(5)) / 2
@@ -103,7 +103,7 @@ def _euler_characteristic(cells):
 
 @pytest.mark.parametrize("level", [0, 1])
 def test_refined_mesh_is_a_3_sphere(level):
-    v, antipode, cells = construction._sphere_mesh(level)
+    v, antipode, cells = construction.sphere_mesh(level)
     assert cells.shape == (600 * 8**level, 4)
     assert _euler_characteristic(cells) == 0
     np.testing.assert_array_equal(v[antipode], -v)
@@ -277,7 +277,7 @@ def test_covering_radius_level0_against_closed_form():
     assert mx > LEVEL0_COVERING_DEG - 2.0
     # The deep holes are the cell centres: exactly the closed form there.
     v = construction.binary_icosahedral()
-    centres = v[construction._cells_600()].sum(axis=1)
+    centres = v[construction.cells_600()].sum(axis=1)
     centres /= np.linalg.norm(centres, axis=1, keepdims=True)
     _, ang = grids.so3_grid(0).nearest(centres)
     np.testing.assert_allclose(np.degrees(ang[:, 0]), LEVEL0_COVERING_DEG, atol=1e-9)
