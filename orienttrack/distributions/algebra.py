@@ -60,6 +60,7 @@ __all__ = [
     "resolve",
     "rule",
     "rules",
+    "unregister",
     "check_power",
     "tabulate",
     "tabulator",
@@ -154,6 +155,23 @@ def rule(operation: str, left: type, right: type, level: int = EXACT):
         return func
 
     return decorate
+
+
+def unregister(operation: str, left: type, right: type) -> bool:
+    """Remove the rule registered for ``operation`` on exactly ``(left, right)``.
+
+    Rules of other pairs (those of base classes that matched the pair too) stay registered,
+    and the next dispatch resolves again.
+
+    Returns
+    -------
+    bool
+        Whether a rule was registered for the pair.
+    """
+    _check_operation(operation)
+    removed = _RULES[operation].pop((left, right), None) is not None
+    _RESOLVED.clear()
+    return removed
 
 
 def rules(operation: str) -> list[tuple[type, type, int]]:

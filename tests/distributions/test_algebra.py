@@ -198,8 +198,11 @@ def test_a_new_kind_needs_only_registry_entries():
         np.testing.assert_allclose(out.quats, Q.canonical(Q.multiply(KINDS["particles"].quats, p2.q)),
                                    atol=1e-12)
     finally:
-        algebra._RULES["compose"].pop((Point, Point), None)
-        algebra._RESOLVED.clear()
+        assert algebra.unregister("compose", Point, Point)
+    assert (Point, Point, algebra.EXACT) not in algebra.rules("compose")
+    with pytest.raises(TypeError, match="compose is not defined for Point with Point"):
+        p1.compose(p2)  # dispatch resolves again after the rule is gone
+    assert not algebra.unregister("compose", Point, Point)
 
 
 def test_compose_keywords_are_one_set_and_validated():
