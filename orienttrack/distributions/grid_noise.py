@@ -33,7 +33,8 @@ from .._validation import as_real_number
 from ..grids import Grid
 from .bingham import IsotropicBingham
 
-__all__ = ["grid_matched_noise", "mean_squared_angle", "kernel_mean_squared_angle"]
+__all__ = ["grid_matched_noise", "mean_squared_angle", "kernel_mean_squared_angle", "STENCIL_CACHE",
+           "MATCHED_NOISE_CACHE"]
 
 #: Source vertices at which the kernel's spread is measured.
 _N_SOURCES = 96
@@ -71,16 +72,18 @@ def mean_squared_angle(kappa: float) -> float:
     return float(np.sum(w * dens * theta**2) / np.sum(w * dens))
 
 
-#: Stencils by grid fingerprint (thread-safe, at most 64 MiB; they hold no grid).
-_STENCILS = BoundedCache(64 << 20)
-#: Matched noises by (grid fingerprint, kappa): the ``IsotropicBingham`` to diffuse with, or
-#: ``None`` when the grid resolves the noise (a few hundred bytes each, 4,096 at most).
-_MATCHED = BoundedCache(1 << 18)
+#: Stencils of :func:`kernel_mean_squared_angle` by grid fingerprint (thread-safe, at most
+#: 64 MiB; they hold no grid).
+STENCIL_CACHE = BoundedCache(64 << 20)
+#: Matched noises of :func:`grid_matched_noise` by (grid fingerprint, kappa): the
+#: ``IsotropicBingham`` to diffuse with, or ``None`` when the grid resolves the noise (a few
+#: hundred bytes each, 4,096 at most).
+MATCHED_NOISE_CACHE = BoundedCache(1 << 18)
 
 
 def _stencils(grid: Grid):
     """``(s2, theta2)`` (S, M) from fixed source vertices, rows sorted by ``s2 = sin²(theta/2)``."""
-    return _STENCILS.get_or_build(grid.fingerprint, lambda: _build_stencils(grid))
+    return STENCIL_CACHE.get_or_build(grid.fingerprint, lambda: _build_stencils(grid))
 
 
 def _build_stencils(grid: Grid):
@@ -151,7 +154,7 @@ def grid_matched_noise(grid: Grid, noise):
     if not (isinstance(noise, IsotropicBingham) and abs(abs(float(noise.mean()[0])) - 1.0) < 1e-15):
         return noise
     kappa = float(noise.kappa)
-    matched = _MATCHED.get_or_build((grid.fingerprint, kappa), lambda: _matched_noise(grid, kappa))
+    matched = MATCHED_NOISE_CACHE.get_or_build((grid.fingerprint, kappa), lambda: _matched_noise(grid, kappa))
     return noise if matched is None else matched
 
 

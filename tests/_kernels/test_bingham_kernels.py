@@ -72,18 +72,22 @@ def _rows_at_mu(mu, rng, n=200):
     return np.ascontiguousarray(np.stack([np.zeros(n), -2.0 * a, -d, -d - 2.0 * c], axis=1))
 
 
-@pytest.mark.parametrize("rule", range(len(K._N_NODES)))
-def test_every_node_rule_keeps_the_48_node_accuracy(rule):
-    # each row's rule is chosen by mu: the hardest rows of a rule sit just below its bound
-    rng = np.random.default_rng(rule)
-    bound = K._MU_BELOW[rule]
-    mu = (bound if np.isfinite(bound) else 6.0) * (1.0 - 1e-9)
-    Z = _rows_at_mu(mu, rng)
+#: Sinh-map parameters just below every multiple of 1/8 up to 6. Each row's Gauss-Legendre
+#: rule is chosen by mu and the hardest rows of a rule sit just below its bound: the rules'
+#: bounds lie on this grid, and beyond 6 only the last (48-node) rule applies.
+MU_SWEEP = [k / 8 * (1.0 - 1e-9) for k in range(1, 49)]
+
+
+@pytest.mark.parametrize("mu", MU_SWEEP)
+def test_every_node_rule_keeps_the_48_node_accuracy(mu):
+    rng = np.random.default_rng(round(8 * mu))
+    Z = _rows_at_mu(mu, rng, n=100)
     np.testing.assert_allclose(K.log_normalizer(Z), log_normalizer_reference(Z), rtol=3e-14, atol=3e-14)
     moderate = np.abs(Z).max(axis=1) < 300
     if moderate.any():
         np.testing.assert_allclose(K.moments(Z[moderate])[1], moments_reference(Z[moderate]), rtol=1e-12, atol=1e-15)
-    for z in Z[:3]:  # and against mpmath
+    if round(8 * mu) % 3 == 0:  # and against mpmath, at 16 of the parameters
+        z = Z[0]
         assert float(K.log_normalizer(z[None])[0]) == pytest.approx(_mp_log_normalizer(z), rel=1e-13, abs=1e-13)
 
 

@@ -8,21 +8,51 @@ from orienttrack import quaternion as Q
 from orienttrack._kernels import density
 from orienttrack._kernels import particles as K
 from orienttrack.distributions.bingham import Bingham
-from orienttrack.filters import particle_filter as pfm
+
+#: Buckets of a table's uniform-spacing index (as the filter's tables).
+LOOKUP_SIZE = 1 << 14
+
+
+def _table(cdf, values):
+    """An inverse-CDF table ``(cdf, values, lookup)`` for the kernels: ``lookup[b]`` is the
+    last node with ``cdf <= b / LOOKUP_SIZE``, the bracket the kernels bisect from."""
+    lookup = np.searchsorted(cdf, np.arange(LOOKUP_SIZE + 1) / LOOKUP_SIZE, side="right") - 1
+    return cdf, values, np.minimum(lookup, cdf.size - 2).astype(np.int32)
+
+
+def _chi3_table():
+    """Inverse CDF of a chi-3 radius from scipy's CDF, 8,193 radii in [0, 12]."""
+    r = np.linspace(0.0, 12.0, 8193)
+    cdf = np.maximum.accumulate(stats.chi(3).cdf(r))
+    return _table(cdf / cdf[-1], r)
+
+
+def _axes(u, v):
+    """The unit axes the predict kernel draws from uniforms ``u`` (z) and ``v`` (azimuth).
+
+    A half-turn noise table (``t = sin^2(theta/2) = 1`` at every draw) about the identity makes
+    the kernel's output ``(0, axis)``: its vector part is the axis."""
+    n = len(v)
+    uniforms = np.ascontiguousarray(np.stack([np.full(n, 0.5), np.broadcast_to(u, n), v], axis=1))
+    out = np.empty((n, 4))
+    half_turn = _table(np.array([0.0, 1.0]), np.array([1.0, 1.0]))
+    K.predict_isotropic(np.tile(Q.identity(), (n, 1)), uniforms, *half_turn, Q.identity(), True, out)
+    assert np.all(out[:, 0] == 0.0)
+    return out[:, 1:]
 
 
 def test_uniform_axis_matches_cos_and_sin_of_the_azimuth():
     v = np.concatenate([np.linspace(0.0, 1.0, 4001, endpoint=False), [0.125, 0.375, 0.5, 0.625, 0.875, 1 - 1e-16],
                         np.random.default_rng(0).random(2000)])
-    got = np.array([K._uniform_axis(0.5, x) for x in v])  # u = 1/2: z = 0, r = 1
+    got = _axes(0.5, v)  # u = 1/2: z = 0, r = 1
     # (the reference rounds 2 pi v to about 4e-16 itself)
     np.testing.assert_allclose(got[:, 0], np.cos(2 * np.pi * v), rtol=0, atol=1e-15)
     np.testing.assert_allclose(got[:, 1], np.sin(2 * np.pi * v), rtol=0, atol=1e-15)
     assert np.all(got[:, 2] == 0.0)
-    # z = 2u - 1 and r = sqrt(1 - z^2)
+    # z = 2u - 1 and r = sqrt(1 - z^2) (z within the kernel's final normalisation, 1 ulp)
     for u in (0.0, 1e-12, 0.25, 0.7, 1 - 1e-12):
-        x, y, z = K._uniform_axis(u, 0.3)
-        assert z == 2 * u - 1
+        x, y, z = _axes(u, np.array([0.3]))[0]
+        assert abs(z - (2 * u - 1)) <= np.spacing(abs(2 * u - 1))
         assert np.hypot(np.hypot(x, y), z) == pytest.approx(1.0, abs=4e-16)
 
 
@@ -30,7 +60,7 @@ def test_roughening_steps_are_standard_normal_rotation_vectors():
     n, scale = 60_000, 1e-3
     idx = np.zeros(n, dtype=np.int64)
     out = np.empty((n, 4))
-    K.roughen(Q.identity()[None], idx, np.random.default_rng(2).random((n, 3)), *pfm._chi3_table(), scale, out)
+    K.roughen(Q.identity()[None], idx, np.random.default_rng(2).random((n, 3)), *_chi3_table(), scale, out)
     e = Q.to_rotvec(out) / scale
     np.testing.assert_allclose(e.mean(axis=0), 0.0, atol=0.02)
     np.testing.assert_allclose(np.cov(e.T), np.eye(3), atol=0.03)
@@ -46,7 +76,7 @@ def test_roughening_with_large_steps_is_the_exponential_map(scale):
     idx = rng.integers(0, 500, 500)
     uni = rng.random((500, 3))
     out = np.empty((500, 4))
-    cdf, r, lookup = pfm._chi3_table()
+    cdf, r, lookup = _chi3_table()
     K.roughen(q, idx, uni, cdf, r, lookup, scale, out)
     radius = np.interp(uni[:, 0], cdf, r)
     phi = 2 * np.pi * uni[:, 2]

@@ -130,24 +130,32 @@ def _write(path, header, **arrays):
     return path
 
 
-def test_tiny_file_naming_a_huge_grid_fails_before_building_it(tmp_path, monkeypatch):
-    import orienttrack.distributions.histogram as hist_module
+def test_tiny_file_naming_a_huge_grid_fails_before_building_it(tmp_path):
+    import tracemalloc
 
-    built = []
-    for name, builder in list(hist_module._LIBRARY_GRIDS.items()):
-        monkeypatch.setitem(hist_module._LIBRARY_GRIDS, name, lambda level, b=builder, n=name: built.append((n, level)) or b(level))
-    for name, level in [("so3", 5), ("healpix", 6), ("so3", 99), ("healpix", -1)]:
-        header = {"kind": "grid_histogram", "version": 1,
-                  "state": {"grid": {"name": name, "level": level}, "probabilities": {"__npz__": "a0"}, "k": 4}}
-        path = _write(tmp_path / f"{name}{level}.npz", header, a0=np.full(3, 1 / 3))
-        assert path.stat().st_size < 2000
-        with pytest.raises(FormatError, match=f"{path.name}.*(vertices but 3 probabilities|grid level)"):
-            load(path)
-    assert built == []
-    # a consistent file still loads
+    # so3 level 5 holds 1.6 million rotations (52 MB of vertices, 1.5 GB to build) and
+    # healpix level 6 19 million: a load that built either would allocate far beyond 4 MiB
+    tracemalloc.start()
+    try:
+        for name, level in [("so3", 5), ("healpix", 6), ("so3", 99), ("healpix", -1)]:
+            header = {"kind": "grid_histogram", "version": 1,
+                      "state": {"grid": {"name": name, "level": level}, "probabilities": {"__npz__": "a0"}, "k": 4}}
+            path = _write(tmp_path / f"{name}{level}.npz", header, a0=np.full(3, 1 / 3))
+            assert path.stat().st_size < 2000
+            tracemalloc.reset_peak()
+            with pytest.raises(FormatError, match=f"{path.name}.*(vertices but 3 probabilities|grid level)"):
+                load(path)
+            assert tracemalloc.get_traced_memory()[1] < 4 << 20
+    finally:
+        tracemalloc.stop()
+    # a consistent file still loads: a library grid is stored by name and level and rebuilt
     h = GridHistogram(so3_grid(0), np.ones(60))
-    _assert_bit_identical(load(h.save(tmp_path / "ok.npz")), h)
-    assert set(built) == {("so3", 0)}
+    path = h.save(tmp_path / "ok.npz")
+    header = json.loads(str(np.load(path)["__header__"]))
+    assert header["state"]["grid"] == {"name": "so3", "level": 0}
+    loaded = load(path)
+    _assert_bit_identical(loaded, h)
+    assert loaded.grid == so3_grid(0)
 
 
 def test_corrupt_files_raise_format_error_naming_the_file(tmp_path):

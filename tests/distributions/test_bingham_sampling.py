@@ -13,7 +13,6 @@ from scipy import integrate, stats
 from scipy.special import betainc, betaln, gammainc, gammaln, i0e
 from scipy.spatial.transform import Rotation
 
-from orienttrack._kernels.bingham import envelope_parameter, sample_acg
 from orienttrack.distributions.bingham_sampling import (
     kgm_acceptance_rate,
     kgm_envelope_parameter,
@@ -95,19 +94,13 @@ def test_isotropic_projection_ks(kappa):
     assert res.pvalue > 1e-3  # false alarm 0.1%
 
 
-def _proposals(Z, n, seed):
-    """``n`` principal-frame draws of the kernel and its number of proposals."""
-    lam = np.max(Z) - np.asarray(Z, dtype=float)
-    x = np.empty((n, 4))
-    return x, sample_acg(lam, envelope_parameter(lam), n, np.random.default_rng(seed), x)
-
-
 @pytest.mark.parametrize("kappa", [0.5, 5.0, 100.0, 1e4])
 def test_isotropic_projection_ks(kappa):
     # (mode.q)^2 against the exact CDF, and the direction of the remaining coordinates uniform
     # on S^2 (z-component uniform on [-1, 1], Archimedes) in each half of r, so it is also
     # independent of r
-    q, _ = _proposals(np.array([kappa, 0.0, 0.0, 0.0]), 20000, 17)
+    # (in the principal frame, M = I; the canonical sign flips whole draws, which keeps both laws)
+    q = sample_bingham(np.eye(4), np.array([kappa, 0.0, 0.0, 0.0]), 20000, rng=17)
     t = q[:, 0] ** 2
     assert stats.kstest(t, lambda x: _iso_cdf(x, kappa)).pvalue > 1e-3  # false alarm 0.1%
     rest = q[:, 1:] / np.linalg.norm(q[:, 1:], axis=1, keepdims=True)
@@ -160,13 +153,11 @@ def test_acceptance_rate_above_40_percent(kappa):
 @pytest.mark.parametrize(
     "Z", [(0.0, -1.0, -30.0, -1e4), (0.0, 0.0, -1e3, -1e5), (0.0, -2.0, -2.0, -5.0), (0.0, -1e3, -1e3, -1e3)]
 )
-def test_acceptance_rate_anisotropic_and_empirical(Z):
-    Z = np.array(Z)
-    rate = kgm_acceptance_rate(Z)
+def test_acceptance_rate_anisotropic(Z):
+    # (the sampler kernel's empirical acceptance is compared with this rate in
+    # tests/_kernels/test_bingham_sampler_kernel.py)
+    rate = kgm_acceptance_rate(np.array(Z))
     assert 0.4 < rate <= 1.0
-    _, proposed = _proposals(Z, 20000, 5)
-    se = math.sqrt(rate * (1 - rate) / proposed)
-    assert abs(20000 / proposed - rate) < N_SIGMA * se
 
 
 def test_envelope_parameter():

@@ -58,13 +58,15 @@ def test_resolved_and_other_noise_unchanged():
 
 def test_repeated_matching_returns_the_cached_noise():
     # a filter step looks the matched noise up: the same object, equal to a fresh match
-    from orienttrack.distributions.grid_noise import _matched_kappa
+    from orienttrack.distributions.grid_noise import MATCHED_NOISE_CACHE
 
     grid = so3_grid(2)
     noise = IsotropicBingham(Q.identity(), 700.0)
     first = grid_matched_noise(grid, noise)
     assert grid_matched_noise(grid, IsotropicBingham(Q.identity(), 700.0)) is first
-    assert first.kappa == _matched_kappa(grid, 700.0) < 700.0
+    MATCHED_NOISE_CACHE.clear()
+    fresh = grid_matched_noise(grid, noise)
+    assert fresh is not first and fresh.kappa == first.kappa < 700.0
     np.testing.assert_array_equal(first.mean(), Q.identity())
 
 
@@ -115,8 +117,8 @@ def test_caches_do_not_keep_grids_alive_and_stay_bounded():
         tracemalloc.stop()
     assert all(r() is None for r in refs)  # no cache pins a grid
     assert KERNEL_CACHE.total_bytes <= KERNEL_CACHE.max_bytes
-    assert gn._STENCILS.total_bytes <= gn._STENCILS.max_bytes
-    assert grown < KERNEL_CACHE.max_bytes + gn._STENCILS.max_bytes + (8 << 20)
+    assert gn.STENCIL_CACHE.total_bytes <= gn.STENCIL_CACHE.max_bytes
+    assert grown < KERNEL_CACHE.max_bytes + gn.STENCIL_CACHE.max_bytes + (8 << 20)
 
 
 def test_kernel_cache_is_safe_under_eight_threads():
@@ -140,7 +142,9 @@ def test_kernel_cache_is_safe_under_eight_threads():
     from orienttrack.distributions import diffusion_kernel as hm
 
     budget = hm.KERNEL_CACHE.max_bytes
-    from orienttrack._memo import nbytes
+
+    def nbytes(K):  # the buffers of a CSR matrix
+        return K.data.nbytes + K.indices.nbytes + K.indptr.nbytes
 
     one = max(nbytes(diffusion_kernel(g, IsotropicBingham(Q.identity(), k))) for k in kappas)
     clear_diffusion_kernel_cache()

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import stats
 
 from orienttrack import quaternion as Q
 from orienttrack.distributions.bingham import IsotropicBingham
@@ -36,10 +37,11 @@ def test_systematic_matches_filterpy_for_the_same_offset():
     w = np.random.default_rng(0).random(500)
     w /= w.sum()
     np.random.seed(3)
+    state = np.random.get_state(legacy=False)
     theirs = filterpy_mc.systematic_resample(w)
-    np.random.seed(3)
-    u = np.random.random()
-    ours = pfm._search(w, (u + np.arange(500)) / 500)
+    same = np.random.MT19937()
+    same.state = state  # a Generator whose first uniform is filterpy's offset
+    ours = pfm.systematic_resample(w, rng=np.random.Generator(same))
     assert np.array_equal(theirs, ours)
 
 
@@ -319,3 +321,22 @@ def test_filter_results_do_not_depend_on_call_history_or_two_threads():
     for again in (second, third):
         np.testing.assert_array_equal(first[0], again[0])
         np.testing.assert_array_equal(first[1], again[1])
+
+
+def test_roughening_moves_each_particle_by_a_standard_normal_rotation_vector():
+    # the filter's resampling: equal weights, so the systematic resampler keeps every particle
+    # in place, and each is moved by exp(scale e), e ~ N(0, I), scale = K sigma n^(-1/3)
+    n, roughening = 60_000, 0.2
+    rng = np.random.default_rng(2)
+    q = Q.from_rotvec(0.05 * rng.standard_normal((n, 3)))
+    pf = ParticleFilter(Particles(q), n_particles=n, roughening=roughening, resampler="systematic", rng=3)
+    before = pf.quats.copy()
+    top = np.linalg.eigvalsh((pf.weights[:, None] * before).T @ before)[-1]
+    scale = roughening * np.sqrt(4.0 * (1.0 - top) / 3.0) * n ** (-1.0 / 3.0)
+    pf.resample()
+    out = pf.quats
+    e = Q.to_rotvec(Q.multiply(Q.conjugate(before), out)) / scale
+    np.testing.assert_allclose(e.mean(axis=0), 0.0, atol=0.02)
+    np.testing.assert_allclose(np.cov(e.T), np.eye(3), atol=0.03)
+    assert stats.kstest(np.linalg.norm(e, axis=1), stats.chi(3).cdf).statistic < 0.01
+    np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, rtol=0, atol=4e-16)
