@@ -6,7 +6,9 @@ particles, and every sum over particles runs sequentially in particle order. So 
 depend on the inputs alone, never on the number of threads.
 
 Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions in C-contiguous float64
-``(n, 4)`` arrays.
+``(n, 4)`` arrays. The per-particle loops that make rotations read and write them through flat
+views (``4 i + t``) and call no library function, so that the compiler turns them into SIMD
+code; the table lookups, which cannot be, run in a pass of their own before.
 """
 
 from __future__ import annotations
@@ -36,12 +38,44 @@ def _product(a0, a1, a2, a3, b0, b1, b2, b3):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _store_unit(out, i, p0, p1, p2, p3):
+def _moved(q0, q1, q2, q3, d0, d1, d2, d3, w0, w1, w2, w3, body):
+    """``q ⊗ d ⊗ w`` (``body``) or ``w ⊗ d ⊗ q``, by selects rather than a branch (SIMD code)."""
+    a0, a1, a2, a3 = (d0, d1, d2, d3) if body else (w0, w1, w2, w3)
+    b0, b1, b2, b3 = (w0, w1, w2, w3) if body else (d0, d1, d2, d3)
+    m0, m1, m2, m3 = _product(a0, a1, a2, a3, b0, b1, b2, b3)
+    x0, x1, x2, x3 = (q0, q1, q2, q3) if body else (m0, m1, m2, m3)
+    y0, y1, y2, y3 = (m0, m1, m2, m3) if body else (q0, q1, q2, q3)
+    return _product(x0, x1, x2, x3, y0, y1, y2, y3)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _store_unit(flat, i, p0, p1, p2, p3):
+    """``p / |p|`` into row ``i`` of the flat view ``flat`` (4 n,) of an (n, 4) array."""
     inv = 1.0 / math.sqrt(p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3)
-    out[i, 0] = p0 * inv
-    out[i, 1] = p1 * inv
-    out[i, 2] = p2 * inv
-    out[i, 3] = p3 * inv
+    flat[4 * i] = p0 * inv
+    flat[4 * i + 1] = p1 * inv
+    flat[4 * i + 2] = p2 * inv
+    flat[4 * i + 3] = p3 * inv
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _sin_small(x):
+    """``sin x`` for ``0 <= x <= pi/4``, as a polynomial (no library call, so loops vectorise).
+
+    The Taylor series to ``x^19`` in Horner form: its truncation error is below
+    ``(pi/4)^21 / 21! < 1e-21``, so the result is within an ulp or two of ``math.sin``.
+    """
+    x2 = x * x
+    p = -1.0 / 121645100408832000.0
+    p = 1.0 / 355687428096000.0 + x2 * p
+    p = -1.0 / 1307674368000.0 + x2 * p
+    p = 1.0 / 6227020800.0 + x2 * p
+    p = -1.0 / 39916800.0 + x2 * p
+    p = 1.0 / 362880.0 + x2 * p
+    p = -1.0 / 5040.0 + x2 * p
+    p = 1.0 / 120.0 + x2 * p
+    p = -1.0 / 6.0 + x2 * p
+    return x + x * x2 * p
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -69,12 +103,12 @@ def _inverse_cdf(u, cdf, values, lookup):
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _uniform_axis(u, v):
-    """Unit vector uniform on the sphere from two uniforms in ``[0, 1)``, with one ``sin``.
+    """Unit vector uniform on the sphere from two uniforms in ``[0, 1)``, with one sine.
 
     ``z = 2 u - 1`` and the azimuth ``2 pi v``. The azimuth's cosine and sine come from
-    one ``sin`` of an angle in ``[0, pi/4]`` (the smaller of the two in magnitude) and the
-    other as ``sqrt((1 - s)(1 + s))``, which has no cancellation there, placed by quadrant:
-    both are within a few ulp of ``cos`` and ``sin`` of ``2 pi v``.
+    one sine (:func:`_sin_small`) of an angle in ``[0, pi/4]`` (the smaller of the two in
+    magnitude) and the other as ``sqrt((1 - s)(1 + s))``, which has no cancellation there,
+    placed by quadrant: both are within a few ulp of ``cos`` and ``sin`` of ``2 pi v``.
     """
     r = 2.0 * math.sqrt(u * (1.0 - u))  # sqrt(1 - z^2) without cancellation
     z = 2.0 * u - 1.0
@@ -82,7 +116,7 @@ def _uniform_axis(u, v):
     quadrant = int(b)
     f = b - quadrant  # exact: position in the quadrant, [0, 1)
     g = min(f, 1.0 - f)  # exact for f >= 1/2 (Sterbenz)
-    small = math.sin(0.5 * math.pi * g)
+    small = _sin_small(0.5 * math.pi * g)
     big = math.sqrt((1.0 - small) * (1.0 + small))
     # (cos, sin) is (big, small) rotated by the quadrant, with small and big swapped in the
     # second half of a quadrant; selects and signs rather than branches
@@ -104,19 +138,17 @@ def predict_isotropic(q, uniforms, cdf, t_nodes, lookup, delta, body, out):
     ``uniforms`` is (n, 3) in ``[0, 1)``, ``delta`` (4,).
     """
     n = q.shape[0]
+    t = np.empty(n)
+    for i in numba.prange(n):  # the table lookups
+        t[i] = min(max(_inverse_cdf(uniforms[i, 0], cdf, t_nodes, lookup), 0.0), 1.0)
     d0, d1, d2, d3 = delta[0], delta[1], delta[2], delta[3]
-    for i in numba.prange(n):
-        t = min(max(_inverse_cdf(uniforms[i, 0], cdf, t_nodes, lookup), 0.0), 1.0)
-        a1, a2, a3 = _uniform_axis(uniforms[i, 1], uniforms[i, 2])
-        s = math.sqrt(t)
-        w0, w1, w2, w3 = math.sqrt(1.0 - t), s * a1, s * a2, s * a3
-        if body:
-            m0, m1, m2, m3 = _product(d0, d1, d2, d3, w0, w1, w2, w3)
-            p = _product(q[i, 0], q[i, 1], q[i, 2], q[i, 3], m0, m1, m2, m3)
-        else:
-            m0, m1, m2, m3 = _product(w0, w1, w2, w3, d0, d1, d2, d3)
-            p = _product(m0, m1, m2, m3, q[i, 0], q[i, 1], q[i, 2], q[i, 3])
-        _store_unit(out, i, p[0], p[1], p[2], p[3])
+    qf, uf, of = q.reshape(-1), uniforms.reshape(-1), out.reshape(-1)
+    for i in numba.prange(n):  # SIMD code
+        a1, a2, a3 = _uniform_axis(uf[3 * i + 1], uf[3 * i + 2])
+        s = math.sqrt(t[i])
+        p = _moved(qf[4 * i], qf[4 * i + 1], qf[4 * i + 2], qf[4 * i + 3], d0, d1, d2, d3,
+                   math.sqrt(1.0 - t[i]), s * a1, s * a2, s * a3, body)
+        _store_unit(of, i, p[0], p[1], p[2], p[3])
 
 
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
@@ -124,14 +156,11 @@ def predict_draws(q, w, delta, body, out):
     """As :func:`predict_isotropic` with the noise draws ``w`` (n, 4) given."""
     n = q.shape[0]
     d0, d1, d2, d3 = delta[0], delta[1], delta[2], delta[3]
+    qf, wf, of = q.reshape(-1), w.reshape(-1), out.reshape(-1)
     for i in numba.prange(n):
-        if body:
-            m0, m1, m2, m3 = _product(d0, d1, d2, d3, w[i, 0], w[i, 1], w[i, 2], w[i, 3])
-            p = _product(q[i, 0], q[i, 1], q[i, 2], q[i, 3], m0, m1, m2, m3)
-        else:
-            m0, m1, m2, m3 = _product(w[i, 0], w[i, 1], w[i, 2], w[i, 3], d0, d1, d2, d3)
-            p = _product(m0, m1, m2, m3, q[i, 0], q[i, 1], q[i, 2], q[i, 3])
-        _store_unit(out, i, p[0], p[1], p[2], p[3])
+        p = _moved(qf[4 * i], qf[4 * i + 1], qf[4 * i + 2], qf[4 * i + 3], d0, d1, d2, d3,
+                   wf[4 * i], wf[4 * i + 1], wf[4 * i + 2], wf[4 * i + 3], body)
+        _store_unit(of, i, p[0], p[1], p[2], p[3])
 
 
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
@@ -144,13 +173,18 @@ def reweight(weights, loglik, log_keep, log_floor, out):
     normalised and ``ess = 1 / Σ out_i²``). Sums run in particle order.
     """
     n = weights.shape[0]
-    for i in numba.prange(n):
+    last_w = -1.0  # the previous weight and its log: equal weights (after resampling) take one log
+    last_log = 0.0
+    for i in range(n):
         ll = loglik[i]
         if log_floor > -np.inf:
             a = ll + log_keep
             hi = max(a, log_floor)
             ll = hi + math.log(math.exp(a - hi) + math.exp(log_floor - hi)) if hi > -np.inf else -np.inf
-        out[i] = (math.log(weights[i]) if weights[i] > 0.0 else -np.inf) + ll
+        if weights[i] != last_w:
+            last_w = weights[i]
+            last_log = math.log(last_w) if last_w > 0.0 else -np.inf
+        out[i] = last_log + ll
     top = -np.inf
     for i in range(n):
         v = out[i]
@@ -160,10 +194,9 @@ def reweight(weights, loglik, log_keep, log_floor, out):
             top = v
     if top == -np.inf:
         return 2, 0.0
-    for i in numba.prange(n):
-        out[i] = math.exp(out[i] - top)
     total = 0.0
     for i in range(n):
+        out[i] = math.exp(out[i] - top)
         total += out[i]
     squares = 0.0
     for i in range(n):
@@ -191,16 +224,31 @@ def roughen(q, index, uniforms, cdf, radii, lookup, scale, out):
     A standard normal 3-vector is a chi-3 radius times an independent uniform direction:
     the radius is interpolated in the inverse-CDF table ``(cdf, radii, lookup)`` at
     ``uniforms[i, 0]``, the direction from ``uniforms[i, 1:3]`` (:func:`_uniform_axis`).
+    The step's half angle ``h`` has ``sin h`` from :func:`_sin_small` and
+    ``cos h = sqrt((1 - sin h)(1 + sin h))`` up to a quarter turn; the rare larger ones
+    (a roughening scale of order one) take ``math.sin`` and ``math.cos`` in a last pass.
     """
     n = index.shape[0]
-    for i in numba.prange(n):
-        j = index[i]
-        h = 0.5 * scale * _inverse_cdf(uniforms[i, 0], cdf, radii, lookup)
-        a1, a2, a3 = _uniform_axis(uniforms[i, 1], uniforms[i, 2])
-        s = math.sin(h)
-        c = math.sqrt((1.0 - s) * (1.0 + s)) if h <= 0.25 * math.pi else math.cos(h)
-        p = _product(q[j, 0], q[j, 1], q[j, 2], q[j, 3], c, s * a1, s * a2, s * a3)
-        _store_unit(out, i, p[0], p[1], p[2], p[3])
+    h = np.empty(n)
+    for i in numba.prange(n):  # the table lookups and the gather
+        h[i] = 0.5 * scale * _inverse_cdf(uniforms[i, 0], cdf, radii, lookup)
+        for t in range(4):
+            out[i, t] = q[index[i], t]
+    uf, of = uniforms.reshape(-1), out.reshape(-1)
+    quarter = 0.25 * math.pi
+    for i in numba.prange(n):  # SIMD code
+        a1, a2, a3 = _uniform_axis(uf[3 * i + 1], uf[3 * i + 2])
+        s = _sin_small(min(h[i], quarter))
+        c = math.sqrt((1.0 - s) * (1.0 + s))
+        p = _product(of[4 * i], of[4 * i + 1], of[4 * i + 2], of[4 * i + 3], c, s * a1, s * a2, s * a3)
+        _store_unit(of, i, p[0], p[1], p[2], p[3])
+    for i in range(n):
+        if h[i] > quarter:
+            j = index[i]
+            a1, a2, a3 = _uniform_axis(uf[3 * i + 1], uf[3 * i + 2])
+            s = math.sin(h[i])
+            p = _product(q[j, 0], q[j, 1], q[j, 2], q[j, 3], math.cos(h[i]), s * a1, s * a2, s * a3)
+            _store_unit(of, i, p[0], p[1], p[2], p[3])
 
 
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
