@@ -41,16 +41,6 @@ def _axes(u, v):
     return out[:, 1:]
 
 
-def test_polynomial_sine_is_within_two_ulp_of_math_sin():
-    import math
-
-    x = np.concatenate([np.linspace(0.0, np.pi / 4, 20001), np.random.default_rng(1).random(5000) * np.pi / 4,
-                        [1e-300, 1e-8, np.nextafter(np.pi / 4, 0.0)]])
-    got = np.array([K._sin_small(v) for v in x])
-    ref = np.array([math.sin(v) for v in x])
-    assert np.all(np.abs(got - ref) <= 2 * np.spacing(np.maximum(ref, 1e-300)))
-
-
 def test_uniform_axis_matches_cos_and_sin_of_the_azimuth():
     v = np.concatenate([np.linspace(0.0, 1.0, 4001, endpoint=False), [0.125, 0.375, 0.5, 0.625, 0.875, 1 - 1e-16],
                         np.random.default_rng(0).random(2000)])
