@@ -4,8 +4,11 @@ A :class:`GridHistogram` holds non-negative values at the vertices of a
 :class:`~orienttrack.grids.Grid` and interpolates them with inverse-distance weighting over
 the ``k`` nearest vertices, normalised as in the paper's appendix "Normalizing Histogram
 Distribution". Its composition with a noise distribution (a prediction step of a grid Bayes
-filter) is the sparse transition matrix of :mod:`~orienttrack.distributions.diffusion_kernel`,
-and its mode is refined off the grid by :mod:`~orienttrack.distributions.peak_refinement`.
+filter) is the sparse transition matrix of :mod:`~orienttrack.distributions.diffusion_kernel`;
+its rules in the algebra registry (products and compositions with any distribution) are
+:mod:`~orienttrack.distributions.histogram_rules`, its samples are drawn within the grid's
+cells by :mod:`~orienttrack.distributions.cell_sampling`, and its mode is refined off the grid
+by :mod:`~orienttrack.distributions.peak_refinement`.
 
 Conventions: scalar-first ``(w, x, y, z)`` Hamilton quaternions, active rotations, densities
 w.r.t. the rotation measure of total volume ``pi**2`` (uniform density ``1/pi**2``), distances
@@ -20,8 +23,8 @@ import numpy as np
 
 from .. import quaternion as Q
 from .._validation import as_finite_array, as_nonnegative_int, as_normalized_weights, as_rng
-from ..grids import Grid, covering_radius, healpix_so3_grid, so3_grid
-from .._memo import BoundedCache
+from ..grids import Grid, healpix_so3_grid, so3_grid
+from . import histogram_rules
 from .algebra import POINTWISE, check_power, rule, tabulator
 from .base import (
     Distribution,
@@ -38,6 +41,7 @@ from .diffusion_kernel import (
     is_conjugation_invariant,
     is_identity,
 )
+from .cell_sampling import cell_radius, sample_in_cells
 from .peak_refinement import refined_peak
 
 __all__ = ["GridHistogram", "diffusion_kernel", "clear_diffusion_kernel_cache"]  # the kernel's names re-exported
@@ -45,8 +49,6 @@ __all__ = ["GridHistogram", "diffusion_kernel", "clear_diffusion_kernel_cache"] 
 _PI2 = math.pi**2
 #: Distance (radians) below which a query counts as an exact vertex hit.
 _HIT_TOL = 1e-12
-#: Safety factor on the estimated covering radius for within-cell sampling.
-_RADIUS_FACTOR = 1.3
 _LIBRARY_GRIDS = {"so3": so3_grid, "healpix": healpix_so3_grid}
 #: Vertex count of each library grid by level (checked against a file's arrays before a
 #: stored grid is built, so a tiny file cannot make :func:`load` build a huge grid).
@@ -63,42 +65,6 @@ def _check_k(k, n: int) -> int:
     if not 1 <= k <= n:
         raise ValueError(f"k must be between 1 and the number of grid vertices ({n}), got {k}")
     return int(k)
-
-
-#: Sampling radii by grid fingerprint (a few bytes each).
-_RADII = BoundedCache(1 << 16)
-
-
-def _sampling_radius(grid: Grid) -> float:
-    """Radius (radians) of a ball around each vertex that contains its Voronoi cell.
-
-    ``1.3`` times the covering radius estimated from random rotations (a lower bound of the
-    true covering radius that is within a few percent of it for the library grids).
-    """
-
-    def build():
-        n = int(min(max(20 * len(grid), 50_000), 300_000))
-        max_deg, _ = covering_radius(grid, n=n, rng=12345)
-        return _RADIUS_FACTOR * math.radians(max_deg)
-
-    return _RADII.get_or_build(grid.fingerprint, build)
-
-
-def _ball_proposals(centres: np.ndarray, radius: float, gen: np.random.Generator):
-    """Points uniform (Haar) in the ball of rotation angle ``radius`` around each centre.
-
-    Rejection from the uniform 3-ball in exponential coordinates: the Haar density there is
-    proportional to ``2 (1 - cos t) / t**2 <= 1`` with ``t = |v|``. Returns the proposals
-    ``(m, 4)`` and a boolean acceptance mask ``(m,)``.
-    """
-    m = centres.shape[0]
-    direction = gen.standard_normal((m, 3))
-    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-    t = radius * np.cbrt(gen.random(m))
-    ratio = np.where(t > 1e-8, 2.0 * (1.0 - np.cos(t)) / np.maximum(t, 1e-300) ** 2, 1.0)
-    accept = gen.random(m) < ratio
-    delta = Q.from_rotvec(direction * t[:, None])
-    return Q.hamilton_product(centres, delta), accept
 
 
 # ------------------------------------------------------------------ GridHistogram
@@ -201,9 +167,20 @@ class GridHistogram(Distribution):
         return obj
 
     @classmethod
-    def _from_parts(cls, grid, probabilities, k, left, right) -> "GridHistogram":
+    def from_masses(cls, grid: Grid, masses: np.ndarray, k: int, left: np.ndarray,
+                    right: np.ndarray) -> "GridHistogram":
+        """A histogram from unnormalised cell masses on parts the library produced (internal API).
+
+        As :meth:`assemble`, but ``masses`` (float, shape (N,)) may be unnormalised and
+        slightly negative from round-off: they are clipped at 0 and normalised to sum 1.
+
+        Raises
+        ------
+        ValueError
+            If the masses are zero everywhere (or their sum is not finite).
+        """
         obj = cls.__new__(cls)
-        p = np.asarray(probabilities, dtype=float)
+        p = np.asarray(masses, dtype=float)
         total = float(p.sum())
         if not (np.isfinite(total) and total > 0):
             raise ValueError("the resulting histogram is zero at every grid vertex")
@@ -211,14 +188,22 @@ class GridHistogram(Distribution):
         return obj
 
     @classmethod
-    def _from_log_values(cls, grid, log_values, k, left, right) -> "GridHistogram":
+    def from_log_values(cls, grid: Grid, log_values: np.ndarray, k: int, left: np.ndarray,
+                        right: np.ndarray) -> "GridHistogram":
+        """:meth:`from_masses` of ``exp(log_values - max)`` (internal API).
+
+        Raises
+        ------
+        ValueError
+            If a log value is NaN or ``+inf``, or all are ``-inf``.
+        """
         lv = np.asarray(log_values, dtype=float)
         if np.any(np.isnan(lv)) or np.any(lv == np.inf):
             raise ValueError("log values must not be NaN or +inf")
         top = lv.max()
         if top == -np.inf:
             raise ValueError("the resulting histogram is zero at every grid vertex")
-        return cls._from_parts(grid, np.exp(lv - top), k, left, right)
+        return cls.from_masses(grid, np.exp(lv - top), k, left, right)
 
     # --------------------------------------------------------------- attributes
     @property
@@ -266,8 +251,9 @@ class GridHistogram(Distribution):
     def __len__(self) -> int:
         return len(self._grid)
 
-    def _same_support(self, other: "GridHistogram") -> bool:
-        """Whether both histograms have the same support points in the same order."""
+    def same_support(self, other: "GridHistogram") -> bool:
+        """Whether both histograms have the same support points in the same order (grids
+        compared by content, the same recorded rotation)."""
         same_grid = other._grid == self._grid  # by content
         return (
             same_grid
@@ -331,22 +317,7 @@ class GridHistogram(Distribution):
         n = as_nonnegative_int(n, "n")
         gen = as_rng(rng)
         cells = gen.choice(len(self._grid), size=n, p=self._probs)
-        radius = _sampling_radius(self._grid)
-        V = self._grid.vertices
-        out = np.empty((n, 4))
-        pending = np.arange(n)
-        while pending.size:
-            reps = 4
-            target = np.repeat(cells[pending], reps)
-            prop, ok = _ball_proposals(V[target], radius, gen)
-            near, _ = self._grid.nearest(prop, k=1)
-            ok &= near[:, 0] == target
-            ok = ok.reshape(-1, reps)
-            got = ok.any(axis=1)
-            first = np.argmax(ok, axis=1)
-            chosen = prop.reshape(-1, reps, 4)[np.arange(pending.size), first]
-            out[pending[got]] = chosen[got]
-            pending = pending[~got]
+        out = sample_in_cells(self._grid, cells, gen)
         if self._transformed:
             out = self._push(out)
         return Q.canonical(out)
@@ -382,7 +353,7 @@ class GridHistogram(Distribution):
         k = min(REFINE_NEIGHBOURS, len(self._grid))
         idx, _ = self._grid.nearest(v0, k=k)
         peak = refined_peak(v0, self._grid.vertices[idx], self._values[idx],
-                            max_step=_sampling_radius(self._grid) / _RADIUS_FACTOR)
+                            max_step=cell_radius(self._grid))
         if self._transformed:
             peak = self._push(peak)
         return Q.canonical(peak)
@@ -422,7 +393,7 @@ class GridHistogram(Distribution):
             return self
         with np.errstate(divide="ignore"):
             lv = power * np.log(self._probs)
-        return GridHistogram._from_log_values(self._grid, lv, self._k, self._left, self._right)
+        return GridHistogram.from_log_values(self._grid, lv, self._k, self._left, self._right)
 
     def transition_matrix(self, noise: Distribution, side: str = "right", tol: float = 1e-8,
                           match_noise: bool = True):
@@ -483,7 +454,7 @@ class GridHistogram(Distribution):
         k = _check_k(k, len(grid))
         lv = np.asarray(dist.log_prob(grid.vertices), dtype=float)
         try:
-            return cls._from_log_values(grid, lv, k, Q.identity(), Q.identity())
+            return cls.from_log_values(grid, lv, k, Q.identity(), Q.identity())
         except ValueError:
             raise ValueError(f"{type(dist).__name__} has zero density at every grid vertex") from None
 
@@ -576,66 +547,8 @@ def _tabulate(dist: Distribution, grid, k: int) -> GridHistogram:
     return GridHistogram.from_distribution(dist, grid, k=k)
 
 
-@rule("multiply", GridHistogram, Distribution, level=POINTWISE)
-def _multiply_histogram(h: GridHistogram, other: Distribution) -> GridHistogram:
-    """Pointwise product on ``h``'s vertices, renormalised.
-
-    The new values are ``values_i · other.prob(vertices_i)`` (``other`` any distribution;
-    a histogram on another grid is evaluated through its interpolant), computed in log
-    space. The grid, ``k`` and any recorded rotation are kept.
-
-    Raises
-    ------
-    ValueError
-        If the product is zero at every vertex.
-    """
-    with np.errstate(divide="ignore"):
-        lv = np.log(h._probs) + np.asarray(other.log_prob(h.vertices), dtype=float)
-    try:
-        return GridHistogram._from_log_values(h._grid, lv, h._k, h._left, h._right)
-    except ValueError:
-        raise ValueError(
-            f"the product of this histogram and {type(other).__name__} is zero at every grid vertex"
-        ) from None
-
-
-@rule("multiply", GridHistogram, GridHistogram, level=POINTWISE)
-def _multiply_histograms(h: GridHistogram, other: GridHistogram) -> GridHistogram:
-    """As for any partner; on the same support points the other's interpolant at the
-    shared vertices is exactly its vertex values, so the cell masses multiply."""
-    if not h._same_support(other):
-        return _multiply_histogram(h, other)
-    prod = h._probs * other._probs
-    if not prod.any():
-        raise ValueError("the product of these histograms is zero at every grid vertex")
-    return GridHistogram._from_parts(h._grid, prod, h._k, h._left, h._right)
-
-
-@rule("multiply", Distribution, GridHistogram, level=POINTWISE)
-def _multiply_into_histogram(other: Distribution, h: GridHistogram) -> GridHistogram:
-    return _multiply_histogram(h, other)
-
-
-@rule("compose", GridHistogram, Distribution, level=POINTWISE)
-def _compose_histogram_left(h: GridHistogram, other: Distribution, options) -> GridHistogram:
-    """``q_a ⊗ q_b``, ``q_a ~ h``, on ``h``'s vertices: ``p(v_i) ≈ Σ_j mass_j p_b(v_j⁻¹ ⊗ v_i)``.
-
-    The cell masses are pushed through the (cached, sparse for Bingham noise) transition
-    matrix of :func:`diffusion_kernel` with ``side="right"``. A recorded rotation ``(L, R)``
-    is handled exactly by conjugating the noise, ``p_b(R⁻¹ y R)``, on the base grid.
-    ``options.match_noise``: an isotropic Bingham about the identity that the grid does not
-    resolve is replaced by its grid-matched noise, whose kernel keeps the noise's mean
-    squared step (the point-sampled kernel of such a noise is far too narrow). The matrix
-    is :meth:`GridHistogram.transition_matrix`, which the filters use too.
-    """
-    kernel = h.transition_matrix(other, side="right", tol=options.tol, match_noise=options.match_noise)
-    return GridHistogram._from_parts(h._grid, kernel @ h._probs, h._k, h._left, h._right)
-
-
-@rule("compose", Distribution, GridHistogram, level=POINTWISE)
-def _compose_histogram_right(left: Distribution, h: GridHistogram, options) -> GridHistogram:
-    """``q_l ⊗ q`` for ``q_l ~ left``, ``q ~ h`` (world-frame noise):
-    ``p(v_i) ≈ Σ_j mass_j p_l(v_i ⊗ v_j⁻¹)`` through :func:`diffusion_kernel` with
-    ``side="left"``; ``match_noise`` as for the other side."""
-    kernel = h.transition_matrix(left, side="left", tol=options.tol, match_noise=options.match_noise)
-    return GridHistogram._from_parts(h._grid, kernel @ h._probs, h._k, h._left, h._right)
+rule("multiply", GridHistogram, Distribution, level=POINTWISE)(histogram_rules.multiply_pointwise)
+rule("multiply", GridHistogram, GridHistogram, level=POINTWISE)(histogram_rules.multiply_histograms)
+rule("multiply", Distribution, GridHistogram, level=POINTWISE)(histogram_rules.multiply_into_histogram)
+rule("compose", GridHistogram, Distribution, level=POINTWISE)(histogram_rules.compose_with_right)
+rule("compose", Distribution, GridHistogram, level=POINTWISE)(histogram_rules.compose_with_left)
