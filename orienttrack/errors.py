@@ -3,8 +3,10 @@
 * :class:`FormatError` -- a file is not a valid orienttrack file;
 * :class:`MissingDependencyError` -- torch, gtsam or matplotlib is needed and not installed;
   raised by :func:`missing_dependency`, the guard used where the package loads them: the
-  lazy names of :mod:`orienttrack.learn` and :mod:`orienttrack.data` (torch) and the
-  experiments' check before any work (:func:`orienttrack.experiments.reproduce.preflight`).
+  lazy names of :mod:`orienttrack.learn` and :mod:`orienttrack.data` (torch), the gtsam
+  smoothers' constructors and :func:`orienttrack.quaternion.to_gtsam` / ``from_gtsam``
+  (gtsam), and the experiments' check before any work
+  (:func:`orienttrack.experiments.reproduce.preflight`).
 """
 
 from __future__ import annotations

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._validation import as_finite_array, as_real_array, as_rng, as_shape
+from .errors import missing_dependency
 
 __all__ = [
     "UNIT_TOLERANCE",
@@ -473,7 +474,8 @@ def from_gtsam(rot3) -> np.ndarray:
 
     Returns shape ``(4,)`` for one ``Rot3`` and ``(n, 4)`` for a sequence.
     """
-    import gtsam
+    with missing_dependency("orienttrack.quaternion.from_gtsam"):
+        import gtsam
 
     if isinstance(rot3, gtsam.Rot3):
         m = rot3.matrix()
@@ -488,7 +490,8 @@ def from_gtsam(rot3) -> np.ndarray:
 
 def to_gtsam(q):
     """``gtsam.Rot3`` for one quaternion ``(4,)``, or a list of them for ``(n, 4)``."""
-    import gtsam
+    with missing_dependency("orienttrack.quaternion.to_gtsam"):
+        import gtsam
 
     q = as_quaternion(q)
     if q.ndim == 1:

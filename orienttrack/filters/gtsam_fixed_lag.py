@@ -26,7 +26,8 @@ Jacobians of the motion factor (right perturbations ``R exp(d)``, gtsam's conven
 ``de/dw = -Jr⁻¹(e) D⁻¹ Jr(w)``, with the right Jacobians of SO(3) from ``gtsam.Rot3``'s
 ``LogmapDerivative`` / ``ExpmapDerivative``.
 
-gtsam is imported when a smoother is built, never by ``import orienttrack``.
+gtsam is imported when a smoother is built, never by ``import orienttrack``; without it,
+building one raises :class:`~orienttrack.errors.MissingDependencyError`.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ import math
 import numpy as np
 
 from .. import quaternion as Q
+from ..errors import missing_dependency
 from .._validation import as_positive_int
 from ..distributions.bingham import Bingham
 from .gtsam_smoother import bingham_tangent_covariance, covariance_to_bingham
@@ -73,7 +75,8 @@ class FixedLagSmoother:
 
     def __init__(self, rotation_sigma: float, accel_sigma: float, initial_velocity_sigma: float = 0.05,
                  lag: int = 10, power: float = 1.0, robust_scale: float = 2.0):
-        import gtsam  # noqa: F401  (fail early if missing)
+        with missing_dependency("orienttrack.filters.gtsam_fixed_lag.FixedLagSmoother"):  # fail early
+            import gtsam  # noqa: F401
 
         self.rotation_sigma = _positive(rotation_sigma, "rotation_sigma")
         self.accel_sigma = _positive(accel_sigma, "accel_sigma")

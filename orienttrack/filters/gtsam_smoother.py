@@ -24,7 +24,8 @@ axis of DESIGN.md. Back from a marginal covariance ``Sigma`` the isotropic belie
 ``kappa = 2 / (trace(Sigma) / 3)`` (2 over the mean per-axis variance); with ``full=True``
 the Bingham with ``B = diag(0, -2 Sigma⁻¹)`` in the frame of the mode is returned instead.
 
-gtsam is imported when a smoother is built, never by ``import orienttrack``.
+gtsam is imported when a smoother is built, never by ``import orienttrack``; without it,
+building one raises :class:`~orienttrack.errors.MissingDependencyError`.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import math
 import numpy as np
 
 from .. import quaternion as Q
+from ..errors import missing_dependency
 from .._validation import as_positive_int, as_real_array, as_real_number
 from ..distributions.base import Distribution
 from ..distributions.bingham import Bingham, IsotropicBingham
@@ -127,7 +129,8 @@ class GtsamSmoother:
 
     def __init__(self, noise=None, robust=None, robust_scale=None, full: bool = False,
                  max_iterations: int = 100):
-        import gtsam  # noqa: F401  (fail early if missing)
+        with missing_dependency("orienttrack.filters.GtsamSmoother"):  # fail early if missing
+            import gtsam  # noqa: F401
 
         check_noise(noise)
         if noise is not None and not isinstance(noise, Bingham):
