@@ -12,7 +12,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from .. import data
 from ..filters.settings import tempered
@@ -159,7 +159,9 @@ class TrackSize:
     Attributes: the base estimator's settings, the number of images for fitting the
     per-frame estimator and an optional wall-clock budget of that fit (``None``: it stops on
     validation patience or its maximum of epochs), the frames per video, the filters'
-    settings, the fit's maximum epochs and the frames of the validation video.
+    settings, the fit's maximum epochs, the frames of the validation video and
+    ``fit_options``, the constructor arguments of a per-frame estimator by method key
+    (``{"comparison": {"hidden": 128}}``; a method without an entry gets its defaults).
     """
 
     base: BaseEstimatorSettings
@@ -169,6 +171,7 @@ class TrackSize:
     settings: TrackingSettings
     fit_epochs: int = 60
     validation_frames: int = 60
+    fit_options: dict = field(default_factory=dict)
 
 
 def track_size(tiny: bool, seed: int) -> TrackSize:
@@ -214,7 +217,11 @@ def prepare_estimator(obj_name: str, method_key: str, size, *, seed: int = 0, ca
     -------
     (PoseNet, Estimator, GridFeatures or None, dict)
         The base estimator, the fitted per-frame estimator, the evaluation-grid features of
-        a comparison method (else ``None``) and a dict of training information.
+        a comparison method (else ``None``) and a dict of training information: the base
+        estimator's (:func:`~.pipeline.base_estimator`), ``fit_time_s``, ``method``, ``fit``
+        (:meth:`~orienttrack.learn.base.Estimator.training_summary`), ``fit_options`` and
+        ``fit_val_log_likelihood``, the validation log-likelihood after each epoch (empty
+        for an estimator without epochs), which shows whether the fit converged.
     """
     log = progress or Progress(False)
     net, info = base_estimator(obj_name, size.base, cache=cache, progress=log)
@@ -233,8 +240,10 @@ def prepare_estimator(obj_name: str, method_key: str, size, *, seed: int = 0, ca
                    else grid_features(net, obj_name, size.settings.histogram_level, size.base.image_size))
     log(f"{obj_name}: fitting {method.long_label}")
     est, fit_time = fit_method(method, train, val, grid_features_train=gf_train, time_budget_s=size.fit_budget_s,
-                               epochs=size.fit_epochs, seed=seed)
-    info = {**info, "fit_time_s": fit_time, "method": method.key}
+                               epochs=size.fit_epochs, seed=seed, options=size.fit_options.get(method.key))
+    info = {**info, "fit_time_s": fit_time, "method": method.key, "fit": est.training_summary(),
+            "fit_options": dict(size.fit_options.get(method.key, {})),
+            "fit_val_log_likelihood": [float(r["val_log_likelihood"]) for r in est.history_]}
     return net, est, gf_eval, info
 
 

@@ -26,6 +26,9 @@ def test_demo_sizes():
     assert demo.DEMO_VIDEOS[0] >= 3
     assert set(demo.DEMO_ROWS["box"]) <= {r.name for r in R.ROWS}
     assert not any(name.startswith("bingham") for name in demo.DEMO_ROWS["block"])
+    # no wall-clock budget: the per-frame estimators stop on convergence or their maximum of epochs
+    assert full.fit_budget_s is None and full.base.time_budget_s is None
+    assert full.fit_options["comparison"]["hidden"] == demo.DEMO_COMPARISON_HIDDEN
 
 
 def test_tiny_demo_reports_every_row_with_standard_errors(tiny_demo):
@@ -39,6 +42,10 @@ def test_tiny_demo_reports_every_row_with_standard_errors(tiny_demo):
                 assert m in r and m + "_se" in r
             assert r["motion"] in ("none", "gyro", "true")
         assert {d["name"] for d in res["objects"][obj]["differences"]} == set(demo.DEMO_ROWS[obj])
+        info = res["objects"][obj]["base_estimator"]
+        # the per-frame fit's validation curve is recorded, one value per epoch run
+        assert len(info["fit_val_log_likelihood"]) == info["fit"]["epochs"] >= 1
+    assert res["objects"]["block"]["base_estimator"]["fit_options"] == {"hidden": demo.DEMO_COMPARISON_HIDDEN}
     saved = json.loads((out / "results.json").read_text())
     assert saved["objects"]["box"]["rows"][0]["name"] == "per-frame"
     text = (out / "report.md").read_text()
