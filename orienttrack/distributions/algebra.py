@@ -205,8 +205,18 @@ def _best(operation: str, left: type, right: type) -> _Rule | None:
     return best
 
 
-def _undefined(operation: str, a, b):
-    return TypeError(f"{operation} is not defined for {type(a).__name__} with {type(b).__name__}")
+def _rule_for(operation: str, a, b) -> Callable:
+    """The rule function of ``operation`` for the operands ``a`` and ``b``.
+
+    Raises
+    ------
+    TypeError
+        If no rule covers the pair.
+    """
+    func = resolve(operation, type(a), type(b))
+    if func is None:
+        raise TypeError(f"{operation} is not defined for {type(a).__name__} with {type(b).__name__}")
+    return func
 
 
 def compose(a, b, options: ComposeOptions | None = None):
@@ -217,10 +227,7 @@ def compose(a, b, options: ComposeOptions | None = None):
     TypeError
         If no rule covers the pair.
     """
-    func = resolve("compose", type(a), type(b))
-    if func is None:
-        raise _undefined("compose", a, b)
-    return func(a, b, ComposeOptions() if options is None else options)
+    return _rule_for("compose", a, b)(a, b, ComposeOptions() if options is None else options)
 
 
 def multiply(a, b):
@@ -231,10 +238,7 @@ def multiply(a, b):
     TypeError
         If no rule covers the pair.
     """
-    func = resolve("multiply", type(a), type(b))
-    if func is None:
-        raise _undefined("multiply", a, b)
-    return func(a, b)
+    return _rule_for("multiply", a, b)(a, b)
 
 
 def log_evidence(a, b) -> float:
