@@ -79,6 +79,20 @@ def _as_index_weights(index, weights, n_vertices: int, device, dtype):
     return index, weights
 
 
+def _rows(rows, name: str, index, weights):
+    """``rows`` (n, N) checked, with ``index`` and ``weights`` as tensors (n, K) on its device.
+
+    Returns ``(N, index, weights)``; a ``ValueError`` names the argument that is wrong.
+    """
+    if not isinstance(rows, torch.Tensor) or rows.ndim != 2:
+        raise ValueError(f"{name} must be a torch.Tensor of shape (n, N)")
+    n, N = rows.shape
+    index, weights = _as_index_weights(index, weights, N, rows.device, rows.dtype)
+    if index.shape[0] != n:
+        raise ValueError(f"index has {index.shape[0]} rows but {name} has {n}")
+    return N, index, weights
+
+
 def histogram_log_likelihood(values: torch.Tensor, index, weights) -> torch.Tensor:
     """Log density of the interpolated histogram at the queries, differentiable in ``values``.
 
@@ -94,12 +108,7 @@ def histogram_log_likelihood(values: torch.Tensor, index, weights) -> torch.Tens
     torch.Tensor of shape (n,)
         ``log p(q_i)`` w.r.t. the volume-``pi**2`` measure.
     """
-    if not isinstance(values, torch.Tensor) or values.ndim != 2:
-        raise ValueError("values must be a torch.Tensor of shape (n, N)")
-    n, N = values.shape
-    index, weights = _as_index_weights(index, weights, N, values.device, values.dtype)
-    if index.shape[0] != n:
-        raise ValueError(f"index has {index.shape[0]} rows but values has {n}")
+    N, index, weights = _rows(values, "values", index, weights)
     local = torch.gather(values, 1, index)
     return math.log(N) - _LOG_PI2 - torch.log(values.sum(dim=1)) + torch.log((local * weights).sum(dim=1))
 
@@ -118,12 +127,7 @@ def histogram_log_likelihood_from_logits(logits: torch.Tensor, index, weights) -
     -------
     torch.Tensor of shape (n,)
     """
-    if not isinstance(logits, torch.Tensor) or logits.ndim != 2:
-        raise ValueError("logits must be a torch.Tensor of shape (n, N)")
-    n, N = logits.shape
-    index, weights = _as_index_weights(index, weights, N, logits.device, logits.dtype)
-    if index.shape[0] != n:
-        raise ValueError(f"index has {index.shape[0]} rows but logits has {n}")
+    N, index, weights = _rows(logits, "logits", index, weights)
     logf = torch.nn.functional.logsigmoid(logits)
     local = torch.gather(logf, 1, index) + torch.log(weights.clamp_min(1e-300 if weights.dtype == torch.float64 else 1e-38))
     local = torch.where(weights > 0, local, torch.full_like(local, -math.inf))
