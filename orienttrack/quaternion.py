@@ -476,10 +476,8 @@ def from_gtsam(rot3) -> np.ndarray:
     """
     with missing_dependency("orienttrack.quaternion.from_gtsam"):
         import gtsam
-
     if isinstance(rot3, gtsam.Rot3):
-        m = rot3.matrix()
-        return from_matrix(m)
+        return from_matrix(rot3.matrix())
     items = list(rot3)
     if not all(isinstance(r, gtsam.Rot3) for r in items):
         raise TypeError("rot3 must be a gtsam.Rot3 or a sequence of gtsam.Rot3")
@@ -492,7 +490,6 @@ def to_gtsam(q):
     """``gtsam.Rot3`` for one quaternion ``(4,)``, or a list of them for ``(n, 4)``."""
     with missing_dependency("orienttrack.quaternion.to_gtsam"):
         import gtsam
-
     q = as_quaternion(q)
     if q.ndim == 1:
         return gtsam.Rot3.Quaternion(*q)
