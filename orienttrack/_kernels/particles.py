@@ -217,6 +217,37 @@ def search_sorted(cumulative, positions, out):
         out[j] = i
 
 
+@numba.njit(cache=True, error_model="numpy")
+def systematic(weights, u, out):
+    """Systematic resampling: ``out[j]`` = the first ``i`` with ``c_i > (u + j) / n`` (clipped
+    to ``n - 1``), as :func:`search_sorted` on those positions.
+
+    ``c`` is the running sum of ``weights`` in particle order with ``c_{n-1} = 1``, ``u`` the
+    offset in ``[0, 1)``. Counted from the particles' side, without a merge's unpredictable
+    branches: with ``top_i = max(c_0, ..., c_i)`` (rounding can put a sum above the final 1),
+    the number ``k_i`` of positions below ``top_i`` is about ``n top_i - u``, made exact
+    against the positions as computed, and ``out[j]`` is the number of particles with
+    ``k_i <= j``.
+    """
+    n = weights.shape[0]
+    count = np.zeros(n + 1, dtype=np.int64)
+    c = 0.0
+    top = 0.0  # the running maximum of c: the first c_i above a position is the first top_i above it
+    for i in range(n):
+        c = 1.0 if i == n - 1 else c + weights[i]
+        top = max(top, c)
+        k = int(min(max(math.ceil(top * n - u), 0.0), float(n)))
+        while k > 0 and (u + (k - 1)) / n >= top:
+            k -= 1
+        while k < n and (u + k) / n < top:
+            k += 1
+        count[k] += 1
+    total = 0
+    for j in range(n):
+        total += count[j]
+        out[j] = min(total, n - 1)
+
+
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
 def roughen(q, index, uniforms, cdf, radii, lookup, scale, out):
     """``q[index[i]] ⊗ exp(scale · e_i)``, normalised, into ``out``, ``e_i ~ N(0, I_3)``.

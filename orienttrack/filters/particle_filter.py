@@ -21,7 +21,9 @@ Resampling
 ----------
 The resamplers here (:func:`systematic_resample`, :func:`stratified_resample`,
 :func:`residual_resample`, :func:`multinomial_resample`) take one ``cumsum`` and one
-compiled merge of the sorted positions into it, and draw from a ``numpy.random.Generator``.
+compiled merge of the sorted positions into it (systematic: one compiled pass that counts,
+for each particle, the evenly spaced positions below its cumulative weight), and draw from a
+``numpy.random.Generator``.
 They are used instead of ``filterpy.monte_carlo``'s, which loop in Python over the particles
 (measured in ``benchmarks/bench_filters.py``: tens of milliseconds at 10^5 particles against
 about a millisecond here), draw from numpy's global random state (so a filter seeded with
@@ -104,8 +106,11 @@ def _search(weights, positions):
 
 
 def _systematic(w: np.ndarray, gen) -> np.ndarray:
-    n = w.size
-    return _search(w, (gen.random() + np.arange(n)) / n)
+    from .._kernels.particles import systematic
+
+    out = np.empty(w.size, dtype=np.int64)
+    systematic(w, gen.random(), out)  # = _search(w, (u + arange(n)) / n), counted per particle
+    return out
 
 
 def _stratified(w: np.ndarray, gen) -> np.ndarray:

@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import stats
 
 from orienttrack import quaternion as Q
@@ -101,3 +103,25 @@ def test_bingham_log_density_counts_rows_off_the_unit_sphere():
     ref = np.einsum("ij,jk,ik->i", u, b.exponent_matrix, u) + 0.25
     keep = (np.arange(1000) != 7) & (np.arange(1000) != 9)
     np.testing.assert_allclose(out[keep], ref[keep], rtol=1e-12, atol=1e-12)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 3000), st.integers(0, 2**31), st.sampled_from([1, 4, 20]), st.floats(0.0, 0.9),
+       st.sampled_from([None, 0.0, 0.5, 1 - 2**-53]))
+def test_systematic_counts_are_the_merge_of_the_evenly_spaced_positions(n, seed, power, zeros, u):
+    rng = np.random.default_rng(seed)
+    w = rng.random(n) ** power
+    w[rng.random(n) < zeros] = 0.0
+    w[rng.integers(n)] += 1e-3
+    w /= w.sum()
+    u = rng.random() if u is None else u
+    c = np.cumsum(w)
+    c[-1] = 1.0
+    ref = np.empty(n, dtype=np.int64)
+    K.search_sorted(c, (u + np.arange(n)) / n, ref)
+    out = np.empty(n, dtype=np.int64)
+    K.systematic(w, u, out)
+    np.testing.assert_array_equal(out, ref)
+    if np.all(np.diff(c) >= 0):  # (rounding can put a running sum above the final 1)
+        np.testing.assert_array_equal(out, np.minimum(np.searchsorted(c, (u + np.arange(n)) / n, side="right"), n - 1))
+
