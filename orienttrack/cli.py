@@ -78,7 +78,7 @@ def _cmd_demo(args) -> int:
     from .experiments import demo
 
     demo.run_demo(out=args.out, frames=args.frames, tiny=args.tiny, seed=args.seed, progress=not args.quiet,
-                  cache=not args.no_cache, threads=args.threads)
+                  cache=not args.no_cache, threads=args.threads, jobs=args.jobs)
     return 0
 
 
@@ -138,6 +138,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder (default ./orienttrack-demo)")
     p.add_argument("--frames", type=_positive_int, default=None, help="frames per video (default 60; 8 with --tiny)")
     p.add_argument("--tiny", action="store_true", help="a seconds-long smoke run with tiny data and models")
+    p.add_argument("--jobs", type=_positive_int, default=2,
+                   help="objects evaluated at once, one process each (default 2: the two objects side by side; "
+                        "1: one after the other)")
     _add_common(p)
     p.set_defaults(func=_cmd_demo)
 

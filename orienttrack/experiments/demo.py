@@ -26,7 +26,9 @@ numbers mean nothing).
 
 from __future__ import annotations
 
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
@@ -100,7 +102,8 @@ DEMO_VIDEOS = (3, 2)
 
 
 def run_demo(out="orienttrack-demo", frames: int | None = None, tiny: bool = False, seed: int = 0,
-             progress: bool = True, cache: bool = True, threads: int | None = 1, videos: int | None = None) -> dict:
+             progress: bool = True, cache: bool = True, threads: int | None = 1, videos: int | None = None,
+             jobs: int = 2) -> dict:
     """Run the demo and write its outputs to ``out``.
 
     Parameters
@@ -122,34 +125,65 @@ def run_demo(out="orienttrack-demo", frames: int | None = None, tiny: bool = Fal
         robust on busy machines; ``None`` keeps torch's setting).
     videos : int, optional
         Held-out (and validation) videos per object (default 3; 2 with ``tiny``).
+    jobs : int
+        Objects evaluated at once, each in its own process with ``threads`` torch threads
+        (default 2: the box and the block side by side on two cores; 1 runs them one after
+        the other in this process). The objects share nothing but the caches, so the results
+        do not depend on ``jobs``.
 
     Returns
     -------
     dict
         The contents of ``results.json``.
     """
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be a positive int, got {jobs!r}")
     with torch_threads(threads):
-        return _run_demo(out, frames, tiny, seed, progress, cache, videos)
+        return _run_demo(out, frames, tiny, seed, progress, cache, videos, jobs, threads)
 
 
-def _run_demo(out, frames, tiny, seed, progress, cache, videos) -> dict:
-    log = Progress(progress)
-    size = demo_size(tiny, seed)
-    n_frames = int(frames) if frames is not None else size.frames
-    n_videos = int(videos) if videos is not None else DEMO_VIDEOS[1 if tiny else 0]
-    out = Path(out)
-    report = Report(out, "orienttrack demo")
-    evaluations, figures = [], []
-    t0 = time.perf_counter()
-    for obj_name, method_key in DEMO_OBJECTS:
+def _demo_object(obj_name, method_key, size, n_videos, n_frames, seed, cache, progress, figure_dir, threads,
+                 t0=None):
+    """Evaluate one demo object and draw its figures: ``(ObjectEvaluation, beliefs figure, tracking figure)``.
+
+    The returned evaluation holds no beliefs and no video (the figures are drawn here), so that
+    it is small to send back from a worker process.
+    """
+    with torch_threads(threads):
+        log = Progress(progress)
+        if t0 is not None:  # a worker's timestamps count from the start of the demo
+            log.t0 = t0
         obj = data.get_object(obj_name)
         log(f"{obj_name}: symmetry {obj.symmetry!r}; per-frame estimator {get_method(method_key).long_label}")
         ev = evaluate_object(obj_name, method=method_key, size=size, videos=n_videos, validation_videos=n_videos,
                              frames=n_frames, rows=DEMO_ROWS[obj_name], seed=seed, cache=cache, progress=log)
         log(f"{obj_name}: drawing figures")
-        figures.append((obj_name, belief_figure(ev, report.figure_dir / f"beliefs-{obj_name}.png"),
-                        error_figure(ev, report.figure_dir / f"tracking-{obj_name}.png")))
-        evaluations.append(ev)
+        beliefs = belief_figure(ev, Path(figure_dir) / f"beliefs-{obj_name}.png")
+        tracking = error_figure(ev, Path(figure_dir) / f"tracking-{obj_name}.png")
+    return replace(ev, beliefs={}, first_video=None), beliefs, tracking
+
+
+def _run_demo(out, frames, tiny, seed, progress, cache, videos, jobs, threads) -> dict:
+    size = demo_size(tiny, seed)
+    n_frames = int(frames) if frames is not None else size.frames
+    n_videos = int(videos) if videos is not None else DEMO_VIDEOS[1 if tiny else 0]
+    out = Path(out)
+    report = Report(out, "orienttrack demo")
+    t0 = time.perf_counter()
+    tasks = [(obj_name, method_key, size, n_videos, n_frames, seed, cache, progress, report.figure_dir, threads)
+             for obj_name, method_key in DEMO_OBJECTS]
+    n_jobs = min(int(jobs), len(tasks))
+    if n_jobs == 1:
+        done = [_demo_object(*task, t0=t0) for task in tasks]
+    else:
+        # spawned workers (fresh interpreters): no torch, renderer or thread state is inherited;
+        # perf_counter is system-wide on the platforms we run on, so the workers' timestamps
+        # count from t0 too
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx) as pool:
+            done = list(pool.map(_demo_object, *zip(*tasks), [t0] * len(tasks)))
+    evaluations = [ev for ev, _, _ in done]
+    figures = [(ev.object_name, b, t) for ev, b, t in done]
     wall = time.perf_counter() - t0
 
     table = rows_table(evaluations)
@@ -166,7 +200,7 @@ def _run_demo(out, frames, tiny, seed, progress, cache, videos) -> dict:
         report.figure(tracking, f"{name}: error and log-likelihood over time on the first held-out video")
     report.results = {
         "tiny": tiny, "frames": n_frames, "videos": n_videos, "validation_videos": n_videos, "seed": seed,
-        "wall_time_s": wall,
+        "wall_time_s": wall, "jobs": n_jobs,
         "objects": {ev.object_name: {"method": ev.method, "base_estimator": ev.info, "rows": ev.rows,
                                      "differences": ev.differences} for ev in evaluations},
     }

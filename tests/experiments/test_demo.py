@@ -52,3 +52,22 @@ def test_tiny_demo_reports_every_row_with_standard_errors(tiny_demo):
     assert "Tiny run" in text and "standard error" in text and "Paired differences" in text
     for name in ("beliefs-box.png", "beliefs-block.png", "tracking-box.png", "tracking-block.png"):
         assert (out / "figures" / name).stat().st_size > 0
+
+
+def test_objects_side_by_side_give_the_results_of_one_after_the_other(tiny_demo, tmp_path, monkeypatch):
+    # the fixture ran the two objects in two worker processes (the default); in this process,
+    # one after the other, on the same cache, every row comes out the same
+    out, res = tiny_demo
+    assert res["jobs"] == 2
+    monkeypatch.setenv("ORIENTTRACK_CACHE", str(out.parent / "cache"))
+    again = demo.run_demo(out=tmp_path / "out", tiny=True, progress=False, frames=6, jobs=1)
+    assert again["jobs"] == 1
+    for obj in ("box", "block"):
+        assert again["objects"][obj]["rows"] == res["objects"][obj]["rows"]
+        assert again["objects"][obj]["differences"] == res["objects"][obj]["differences"]
+
+
+@pytest.mark.parametrize("jobs", [0, -1, 1.5, True, "2"])
+def test_bad_jobs_are_refused(jobs, tmp_path):
+    with pytest.raises(ValueError, match="jobs"):
+        demo.run_demo(out=tmp_path / "out", tiny=True, progress=False, jobs=jobs)
