@@ -33,8 +33,9 @@ def bingham_log_density(q, M, Z, shift, tol, out):
     out : float64 (n,), written
     """
     bad = 0
+    flat = q.reshape(-1)  # a flat view: the loop becomes SIMD code
     for i in range(q.shape[0]):
-        q0, q1, q2, q3 = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        q0, q1, q2, q3 = flat[4 * i], flat[4 * i + 1], flat[4 * i + 2], flat[4 * i + 3]
         s = 0.0
         n2 = 0.0
         for j in range(4):
@@ -42,7 +43,6 @@ def bingham_log_density(q, M, Z, shift, tol, out):
             p2 = p * p
             s += Z[j] * p2
             n2 += p2
-        if not abs(n2 - 1.0) <= tol:
-            bad += 1
+        bad += not abs(n2 - 1.0) <= tol
         out[i] = s / n2 + shift
     return bad
