@@ -104,7 +104,9 @@ _FIRST_USE = """
 import json, time
 t0 = time.perf_counter()
 import numpy as np
-from orienttrack._kernels import bingham as K
+from orienttrack._kernels import bingham_fit as fit
+from orienttrack._kernels import bingham_normaliser as K
+from orienttrack._kernels import bingham_sampler as sampler
 out = {"import (the package, numpy, scipy, numba; compiles nothing)": (time.perf_counter() - t0, time.process_time())}
 one = np.array([[0.0, -2.0, -10.0, -30.0]])
 batch = np.ascontiguousarray(np.tile(one, (100, 1)))
@@ -113,11 +115,11 @@ sb = np.ascontiguousarray(np.tile(s1, (100, 1)))
 calls = [
     ("log F, moments, Hessian: one row", lambda: K.moment_hessian(one)),
     ("log F, moments, Hessian: batch (threaded)", lambda: K.moment_hessian(batch)),
-    ("moment fit, one row", lambda: K.fit_rows(s1.copy(), -1e6, 1e-12, 100)),
-    ("moment fit, batch", lambda: K.fit_rows(sb.copy(), -1e6, 1e-12, 100)),
-    ("scatter fit (eigendecomposition and moment fit)", lambda: K.scatter_fit(np.diag(s1[0]), -1e6, 1e-12, 100)),
-    ("sampler (envelope and proposals)", lambda: K.sample_acg(np.array([0.0, 1.0, 2.0, 3.0]),
-        K.envelope_parameter(np.array([0.0, 1.0, 2.0, 3.0])), 10, np.random.default_rng(0), np.empty((10, 4)))),
+    ("moment fit, one row", lambda: fit.fit_rows(s1.copy(), -1e6, 1e-12, 100)),
+    ("moment fit, batch", lambda: fit.fit_rows(sb.copy(), -1e6, 1e-12, 100)),
+    ("scatter fit (eigendecomposition and moment fit)", lambda: fit.scatter_fit(np.diag(s1[0]), -1e6, 1e-12, 100)),
+    ("sampler (envelope and proposals)", lambda: sampler.sample_acg(np.array([0.0, 1.0, 2.0, 3.0]),
+        sampler.envelope_parameter(np.array([0.0, 1.0, 2.0, 3.0])), 10, np.random.default_rng(0), np.empty((10, 4)))),
 ]
 for name, fn in calls:
     t0, c0 = time.perf_counter(), time.process_time()

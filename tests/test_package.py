@@ -20,7 +20,7 @@ def test_import_is_light():
 def test_kernels_load_on_first_use():
     code = ("import sys, orienttrack\n"
             "v = float(orienttrack.bingham_log_normalizer([0.0, -1.0, -2.0, -3.0]))\n"
-            "print('numba' in sys.modules, 'orienttrack._kernels.bingham' in sys.modules, repr(v))")
+            "print('numba' in sys.modules, 'orienttrack._kernels.bingham_normaliser' in sys.modules, repr(v))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     loaded_numba, loaded_kernel, value = out.stdout.split()
     assert loaded_numba == "True" and loaded_kernel == "True"

@@ -279,7 +279,7 @@ class Bingham(Distribution):
         scatter : array_like of shape (4, 4)
             Symmetric positive semi-definite with trace 1 (within 1e-6).
         """
-        from .._kernels import bingham as kernels  # numba loads on first use
+        from .._kernels import bingham_fit as kernels  # numba loads on first use
 
         S = _check_scatter(scatter, psd=False)
         status, M, Z = kernels.scatter_fit(S, -MAX_CONCENTRATION, 1e-12, 100)  # eigh and fit, compiled

@@ -9,7 +9,7 @@ propose ``x = y / |y|`` with ``y ~ N(0, Ω⁻¹)``, ``Ω = I + 2A/b``, where ``b
 probability ``exp(-xᵀAx) (xᵀΩx)² e^{(4-b)/2} (b/4)²`` (at most 1 for any ``b`` in
 ``(0, 4]``, so the sampler is exact whatever the precision of ``b``). The acceptance rate is
 above 44% for all concentrations (:func:`kgm_acceptance_rate`). The proposal loop is the
-compiled kernel :func:`orienttrack._kernels.bingham.sample_acg`, drawing from the caller's
+compiled kernel :func:`orienttrack._kernels.bingham_sampler.sample_acg`, drawing from the caller's
 :class:`numpy.random.Generator` (same seed, same samples).
 """
 
@@ -80,7 +80,7 @@ def kgm_envelope_parameter(Z) -> float:
     float
         ``b`` in ``[1, 4]``; exactly 4 when all ``z_i`` are equal.
     """
-    from .._kernels import bingham as kernels  # numba loads on first use
+    from .._kernels import bingham_sampler as kernels  # numba loads on first use
 
     lam = _check_Z(Z)
     return float(kernels.envelope_parameter(lam.max() - lam))
@@ -120,7 +120,7 @@ def _kgm(M, Z, total, rng):
     """``total`` exact draws rotated by ``M``; returns (samples (total, 4), proposed).
 
     The samples have the canonical sign (first non-zero component positive)."""
-    from .._kernels import bingham as kernels  # numba loads on first use
+    from .._kernels import bingham_sampler as kernels  # numba loads on first use
 
     lam = Z.max() - Z
     x = np.empty((total, 4))

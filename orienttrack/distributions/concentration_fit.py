@@ -6,7 +6,7 @@ The MLE of a Bingham for a scatter matrix with eigenvalues ``s`` solves
 the normaliser, backtracking line search, bound ``z_i >= -max_concentration``) from the
 analytic start (the Gaussian limit ``z_i ≈ -1/(2 s_i) - 1/2`` for concentrated axes, the
 linearisation ``z_i - z_j ≈ 12 (s_i - s_j)`` near the uniform), compiled in
-:mod:`orienttrack._kernels.bingham`. The isotropic fit is the same solver on
+:mod:`orienttrack._kernels.bingham_fit`. The isotropic fit is the same solver on
 ``s = (m, t, t, t)``.
 """
 
@@ -70,7 +70,7 @@ def fit_bingham_concentrations(moments, *, max_concentration: float = MAX_CONCEN
         If ``moments`` has the wrong shape, is not finite, is negative or does not sum to 1, or
         ``max_concentration`` is out of range.
     """
-    from .._kernels import bingham as kernels  # numba loads on first use
+    from .._kernels import bingham_fit as kernels  # numba loads on first use
 
     s, shape = concentration_rows(moments, "moments", copy=True)  # the kernel renormalises s
     status, Z = kernels.fit_rows(s, -_bound(max_concentration), float(tol), int(max_iter))
@@ -97,7 +97,7 @@ def isotropic_concentration_from_small_moment(t, max_concentration: float = MAX_
     -------
     numpy.ndarray of shape (...)
     """
-    from .._kernels import bingham as kernels  # numba loads on first use
+    from .._kernels import bingham_fit as kernels  # numba loads on first use
 
     t_arr = np.minimum(np.asarray(t, dtype=np.float64), 0.25)
     if not np.isfinite(t_arr).all() or np.any(t_arr < 0.0):
@@ -136,7 +136,7 @@ def fit_isotropic_concentration(m, *, allow_negative: bool = False,
     ValueError
         If ``m`` is not finite or outside ``[0, 1]``.
     """
-    from .._kernels import bingham as kernels  # numba loads on first use
+    from .._kernels import bingham_fit as kernels  # numba loads on first use
 
     m_arr = np.asarray(m, dtype=np.float64)
     if not np.isfinite(m_arr).all():

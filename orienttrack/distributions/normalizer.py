@@ -7,7 +7,7 @@ w.r.t. the volume-``pi**2`` rotation measure is ``2 exp(...) / F(Z)``).
 ``log F``, the moments ``E[q_i²] = ∂ log F/∂z_i`` and the Hessian ``Cov(q_i², q_j²)`` come from
 one Gauss-Legendre quadrature (24 to 48 nodes by the row's concentrations) of the exact
 1-D Hopf formula per row, compiled in
-:mod:`orienttrack._kernels.bingham` (method and accuracy there: about 1e-14 relative for any
+:mod:`orienttrack._kernels.bingham_normaliser` (method and accuracy there: about 1e-14 relative for any
 concentrations up to ``MAX_SPREAD``). A single ``Z`` and a batch run the same row kernel.
 :mod:`~orienttrack.distributions.normalizer_reference` is the deliberately simple numpy
 version the tests compare against. The fits of concentrations to moments are in
@@ -58,9 +58,9 @@ def concentration_rows(Z, name: str = "Z", copy: bool = False):
 
 
 def raise_for_status(status: int, name: str = "Z") -> None:
-    """Raise the ``ValueError`` of a kernel status code (:mod:`orienttrack._kernels.bingham`);
+    """Raise the ``ValueError`` of a kernel status code (:mod:`orienttrack._kernels.bingham_normaliser`);
     internal API."""
-    from .._kernels import bingham as kernels  # numba loads on first use
+    from .._kernels import bingham_normaliser as kernels  # numba loads on first use
 
     if status == kernels.OK:
         return
@@ -73,7 +73,7 @@ def raise_for_status(status: int, name: str = "Z") -> None:
 
 
 def _evaluate(Z, level, name="Z"):
-    from .._kernels import bingham as kernels  # numba loads on first use
+    from .._kernels import bingham_normaliser as kernels  # numba loads on first use
 
     rows, shape = concentration_rows(Z, name)
     status, log_F, m, H = kernels.normalizer_rows(rows, level, MAX_SPREAD)
@@ -180,7 +180,7 @@ def isotropic_bingham_log_normalizer(kappa) -> np.ndarray:
     -------
     numpy.ndarray of shape (...)
     """
-    from .._kernels import bingham as kernels  # numba loads on first use
+    from .._kernels import bingham_normaliser as kernels  # numba loads on first use
 
     rows, shape = _isotropic_rows(kappa)
     return kernels.normalizer_rows(rows, 0)[1].reshape(shape)
@@ -199,7 +199,7 @@ def isotropic_bingham_moment(kappa):
     -------
     m, dm_dkappa : numpy.ndarray of shape (...)
     """
-    from .._kernels import bingham as kernels  # numba loads on first use
+    from .._kernels import bingham_normaliser as kernels  # numba loads on first use
 
     rows, shape = _isotropic_rows(kappa)
     _, _, m, H = kernels.normalizer_rows(rows, 2)

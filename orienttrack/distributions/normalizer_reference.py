@@ -1,7 +1,7 @@
 """Deliberately simple numpy version of the Bingham normaliser and moments (test reference).
 
 Not used by the library: it is the readable statement of the method that the compiled
-kernel (:mod:`orienttrack._kernels.bingham`) is tested against, as roma keeps
+kernel (:mod:`orienttrack._kernels.bingham_normaliser`) is tested against, as roma keeps
 ``procrustes_naive`` beside its fast Procrustes. It differs from the kernel where it can
 without losing accuracy: the integral is taken in ``θ`` (``v = sin²θ``) instead of
 ``w = sinθ``, and the Bessel functions are scipy's.

@@ -19,7 +19,7 @@ import math
 import numpy as np
 import torch
 
-from .._kernels.bingham import asymptotic_coefficients
+from .._kernels.bingham_normaliser import asymptotic_coefficients
 from ..distributions.normalizer import (
     bingham_log_normalizer,
     bingham_moment_hessian,

@@ -1,4 +1,5 @@
-"""The compiled Bingham row kernels against independent references and their own invariants."""
+"""The compiled Bingham row kernels (normaliser, moment fit, sampler envelope) against independent
+references and their own invariants."""
 
 import json
 import os
@@ -12,7 +13,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from orienttrack._kernels import bingham as K
+from orienttrack._kernels import bingham_fit as fit
+from orienttrack._kernels import bingham_normaliser as K
+from orienttrack._kernels import bingham_sampler as sampler
 from orienttrack.distributions.normalizer_reference import log_normalizer_reference, moments_reference
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -138,29 +141,31 @@ def test_shift_identity_and_moments_sum(z, c):
 def test_fit_round_trip(log_lams, perm):
     Z = np.r_[0.0, -(10.0 ** np.array(log_lams))][list(perm)][None]
     _, s = K.moments(Z)
-    Zf = K.fit_rows(s, -1e6, 1e-12, 100)[1]
+    Zf = fit.fit_rows(s, -1e6, 1e-12, 100)[1]
     np.testing.assert_allclose(K.moments(Zf)[1], s, rtol=5e-12, atol=0)
     np.testing.assert_allclose(Zf, Z, rtol=1e-7, atol=1e-8)
 
 
 def test_single_rows_and_batches_are_identical():
     Z = _random_rows(300, 2)
-    batch = (K.log_normalizer(Z), *K.moment_hessian(Z), K.fit_rows(K.moments(Z)[1], -1e6, 1e-12, 100)[1])
+    batch = (K.log_normalizer(Z), *K.moment_hessian(Z), fit.fit_rows(K.moments(Z)[1], -1e6, 1e-12, 100)[1])
     for i in (0, 1, 150, 299):
         row = Z[i : i + 1]
-        one = (K.log_normalizer(row), *K.moment_hessian(row), K.fit_rows(K.moments(row)[1], -1e6, 1e-12, 100)[1])
+        one = (K.log_normalizer(row), *K.moment_hessian(row), fit.fit_rows(K.moments(row)[1], -1e6, 1e-12, 100)[1])
         for a, b in zip(one, batch):
             np.testing.assert_array_equal(a[0], b[i])
 
 
 _THREADS_SCRIPT = """
 import json, hashlib, numpy as np
-from orienttrack._kernels import bingham as K
+from orienttrack._kernels import bingham_fit as fit
+from orienttrack._kernels import bingham_normaliser as K
+from orienttrack._kernels import bingham_sampler as sampler
 rng = np.random.default_rng(5)
 Z = np.ascontiguousarray(-(10.0 ** rng.uniform(-2, 5, size=(2000, 4))))
-out = [K.log_normalizer(Z), *K.moment_hessian(Z), K.fit_rows(K.moments(Z)[1], -1e6, 1e-12, 100)[1]]
+out = [K.log_normalizer(Z), *K.moment_hessian(Z), fit.fit_rows(K.moments(Z)[1], -1e6, 1e-12, 100)[1]]
 x = np.empty((500, 4))
-K.sample_acg(np.array([0.0, 3.0, 30.0, 300.0]), 2.0, 500, np.random.default_rng(1), x)
+sampler.sample_acg(np.array([0.0, 3.0, 30.0, 300.0]), 2.0, 500, np.random.default_rng(1), x)
 out.append(x)
 print(json.dumps([hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest() for a in out]))
 """
@@ -193,7 +198,7 @@ print(len(compiled), compiled)
 def test_envelope_parameter_solves_its_equation():
     for lam in ([0.0, 0.0, 0.0, 0.0], [0.0, 1.0, 5.0, 100.0], [0.0, 0.0, 1e5, 1e5], [0.0, 1e300, 1e300, 1e300]):
         lam = np.array(lam)
-        b = K.envelope_parameter(lam)
+        b = sampler.envelope_parameter(lam)
         assert 1.0 <= b <= 4.0
         if b < 4.0:
             assert np.sum(1 / (b + 2 * lam)) == pytest.approx(1.0, abs=1e-14)
@@ -204,11 +209,11 @@ def test_scatter_fit_is_the_eigendecomposition_and_the_row_fit():
     M = np.linalg.qr(rng.standard_normal((4, 4)))[0]
     for s in ([0.7, 0.2, 0.07, 0.03], [0.4, 0.2, 0.2, 0.2], [0.5, 0.3, 0.2, 0.0]):
         S = (M * np.array(s)) @ M.T
-        status, V, Z = K.scatter_fit(S, -1e6, 1e-12, 100)
+        status, V, Z = fit.scatter_fit(S, -1e6, 1e-12, 100)
         assert status == K.OK and Z[3] == 0.0 and np.all(np.diff(Z) >= 0)
         np.testing.assert_allclose(V.T @ V, np.eye(4), atol=1e-14)
-        expected = np.sort(K.fit_rows(np.array([s]), -1e6, 1e-12, 100)[1][0])
+        expected = np.sort(fit.fit_rows(np.array([s]), -1e6, 1e-12, 100)[1][0])
         np.testing.assert_allclose(Z, expected, rtol=1e-10, atol=1e-10)
         # the Bingham (V, Z) has the scatter S (a zero moment is matched to 1/(2e6): the bound)
         np.testing.assert_allclose((V * K.moments(Z[None])[1][0]) @ V.T, S, atol=1e-12 if min(s) > 0 else 1e-6)
-    assert K.scatter_fit(np.diag([1.2, 0.0, 0.0, -0.2]), -1e6, 1e-12, 100)[0] == K.NEGATIVE
+    assert fit.scatter_fit(np.diag([1.2, 0.0, 0.0, -0.2]), -1e6, 1e-12, 100)[0] == K.NEGATIVE

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from orienttrack._kernels.bingham import envelope_parameter, sample_acg
+from orienttrack._kernels.bingham_sampler import envelope_parameter, sample_acg
 from orienttrack.distributions.bingham_sampling import kgm_acceptance_rate
 
 # 5-sigma two-sided CLT bound: false alarm 5.7e-7.

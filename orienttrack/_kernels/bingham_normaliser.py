@@ -1,13 +1,12 @@
-"""Row kernels of the Bingham maths on S^3: normaliser, moments, Hessian, moment fit, sampler.
+"""Row kernels of the Bingham normaliser on S^3: ``log F``, its moments and Hessian.
 
-One implementation of each operation, compiled with numba (``njit(cache=True)``). A kernel
-works on rows: ``Z`` and moments are C-contiguous float64 arrays of shape (n, 4), validated by
-the callers (:mod:`orienttrack.distributions.normalizer`,
-:mod:`orienttrack.distributions.concentration_fit`,
-:mod:`orienttrack.distributions.bingham_sampling`). A single ``Z`` is a batch of one row and
-runs the same per-row code; batches of at least ``PARALLEL_FROM`` rows are spread over
+One implementation, compiled with numba (``njit(cache=True)``). A kernel works on rows: ``Z``
+is a C-contiguous float64 array of shape (n, 4), validated by the caller
+(:mod:`orienttrack.distributions.normalizer`). A single ``Z`` is a batch of one row and runs
+the same per-row code (:func:`row`); batches of at least ``PARALLEL_FROM`` rows are spread over
 threads with ``prange``, each row computed alone, so no result depends on the batch, the call
-history or the thread count.
+history or the thread count. The moment fit (:mod:`orienttrack._kernels.bingham_fit`) calls
+:func:`row` and :func:`sort_descending`; the sampler is :mod:`orienttrack._kernels.bingham_sampler`.
 
 Normaliser
 ----------
@@ -37,14 +36,6 @@ Horner, degree growing with ``x``) with ``e^{-x}`` folded into the node's single
 and above from their asymptotic series in ``1/x`` (6 to 27 terms; the differences from their own
 series, which start at ``1/x`` and ``1/x²``, so they keep full relative accuracy). Both are
 within a few 1e-16 of mpmath (tested).
-
-Fit and sampler
----------------
-:func:`fit_rows` solves ``∂ log F/∂z_i = s_i`` (``max Z = 0``) per row by damped Newton on the
-convex ``log F(Z) - s·Z`` from the analytic start (Gaussian limit ``z_i ≈ -1/(2 s_i) - 1/2``
-with its first correction, linear near the uniform). :func:`sample_acg` is the exact rejection sampler of Kent,
-Ganeiber and Mardia (2013) from the angular central Gaussian envelope, drawing from a
-:class:`numpy.random.Generator`.
 """
 
 from __future__ import annotations
@@ -57,7 +48,7 @@ from numba import njit, prange
 __all__ = [
     "PARALLEL_FROM", "OK", "NOT_FINITE", "TOO_SPREAD", "NEGATIVE", "NOT_NORMALISED",
     "asymptotic_coefficients", "normalizer_rows", "log_normalizer", "moments", "moment_hessian",
-    "fit_rows", "scatter_fit", "envelope_parameter", "sample_acg", "bessel_factors",
+    "bessel_factors", "row", "sort_descending",
 ]
 
 #: Rows from which a batch is spread over threads (smaller ones run on the calling thread).
@@ -195,7 +186,7 @@ def _circle(x, level):
 
 
 @njit(cache=True)
-def _sort_desc(z, order):
+def sort_descending(z, order):
     """Stable descending order of the 4 values ``z`` into ``order``; returns the sorted values."""
     for i in range(4):
         order[i] = i
@@ -208,11 +199,14 @@ def _sort_desc(z, order):
 
 
 @njit(cache=True)
-def _row(z, level, m, H):
+def row(z, level, m, H):
     """``log F`` of one row ``z`` (4,), any order; ``level >= 1`` writes the moments into ``m``
-    (4,), ``level == 2`` the Hessian into ``H`` (4, 4), both in the order of ``z``."""
+    (4,), ``level == 2`` the Hessian into ``H`` (4, 4), both in the order of ``z``.
+
+    Internal API of the kernels (the per-row code of :func:`normalizer_rows` and of the fit);
+    ``z`` must be finite with a spread of at most 1e300."""
     order = np.empty(4, np.int64)
-    z1, z2, z3, z4 = _sort_desc(z, order)
+    z1, z2, z3, z4 = sort_descending(z, order)
     a = 0.5 * (z1 - z2)
     c = 0.5 * (z3 - z4)
     d = z1 - z3
@@ -322,7 +316,7 @@ def _rows_serial(Z, level, max_spread):
     status = _check_rows(Z, max_spread)
     if status == OK:
         for i in range(Z.shape[0]):
-            log_F[i] = _row(Z[i], level, m[i], H[i])
+            log_F[i] = row(Z[i], level, m[i], H[i])
     return status, log_F, m, H
 
 
@@ -332,7 +326,7 @@ def _rows_parallel(Z, level, max_spread):
     status = _check_rows(Z, max_spread)
     if status == OK:
         for i in prange(Z.shape[0]):
-            log_F[i] = _row(Z[i], level, m[i], H[i])
+            log_F[i] = row(Z[i], level, m[i], H[i])
     return status, log_F, m, H
 
 
@@ -376,257 +370,3 @@ def bessel_factors(x: np.ndarray) -> np.ndarray:
     The kernels' Bessel evaluation, exposed for the tests (against mpmath)."""
     return _bessel_factors(np.ascontiguousarray(x, dtype=np.float64), 2)
 
-
-# ------------------------------------------------------------------------------ fit
-@njit(cache=True)
-def _objective(y, t, level, z, m, H):
-    """``log F(0, y) - t·y`` for the 3 free concentrations ``y``; fills ``m``, ``H`` (level 2)."""
-    z[0] = 0.0
-    z[1], z[2], z[3] = y[0], y[1], y[2]
-    return _row(z, level, m, H) - (t[0] * y[0] + t[1] * y[1] + t[2] * y[2])
-
-
-@njit(cache=True)
-def _newton_step(H, g, free, step):
-    """``step = -H⁻¹ g`` on the free variables (others 0): diagonally scaled Cholesky of the
-    free block of ``H[1:, 1:]``; a scaled gradient step if it is not numerically positive definite."""
-    sc = np.empty(3)
-    A = np.zeros((3, 3))
-    b = np.zeros(3)
-    for i in range(3):
-        sc[i] = 1.0 / math.sqrt(max(H[i + 1, i + 1], 1e-300))
-    for i in range(3):
-        if not free[i]:
-            A[i, i] = 1.0
-            continue
-        b[i] = -g[i] * sc[i]
-        for j in range(3):
-            if free[j]:
-                A[i, j] = H[i + 1, j + 1] * sc[i] * sc[j]
-    L = np.zeros((3, 3))
-    ok = True
-    for j in range(3):
-        dj = A[j, j]
-        for k in range(j):
-            dj -= L[j, k] * L[j, k]
-        if not dj > 1e-14:
-            ok = False
-            break
-        L[j, j] = math.sqrt(dj)
-        for i in range(j + 1, 3):
-            sij = A[i, j]
-            for k in range(j):
-                sij -= L[i, k] * L[j, k]
-            L[i, j] = sij / L[j, j]
-    if ok:
-        for i in range(3):  # forward
-            acc = b[i]
-            for k in range(i):
-                acc -= L[i, k] * b[k]
-            b[i] = acc / L[i, i]
-        for i in range(2, -1, -1):  # backward
-            acc = b[i]
-            for k in range(i + 1, 3):
-                acc -= L[k, i] * b[k]
-            b[i] = acc / L[i, i]
-    for i in range(3):
-        step[i] = b[i] * sc[i] if free[i] else 0.0
-
-
-@njit(cache=True)
-def _fit_row(s_in, lo, tol, max_iter, out):
-    """Concentrations (in the order of ``s_in``, ``max == 0``, ``>= lo``) for one row of moments."""
-    order = np.empty(4, np.int64)
-    s = _sort_desc(s_in, order)
-    t = np.array([s[1], s[2], s[3]])
-    thresh = tol * t + 1e-300
-    # analytic start: linear near the uniform, Gaussian limit with its first correction
-    # (z_i ≈ -1/(2 t_i) - 1/2 - t_i - Σ_j t_j / 2 over the concentrated axes) otherwise
-    y = np.empty(3)
-    half_sum = 0.0
-    for i in range(3):
-        if t[i] <= 0.2:
-            half_sum += 0.5 * t[i]
-    for i in range(3):
-        if t[i] > 0.2:
-            yi = 12.0 * (t[i] - s[0])
-        elif t[i] > 0.0:
-            yi = min(-0.5 / t[i] - 0.5 - t[i] - half_sum, 0.0)
-        else:
-            yi = lo
-        y[i] = min(max(yi, lo), 0.0)
-    z, m, H = np.empty(4), np.empty(4), np.empty((4, 4))
-    g, step, trial = np.empty(3), np.empty(3), np.empty(3)
-    free = np.empty(3, np.bool_)
-    f = _objective(y, t, 2, z, m, H)
-    for _ in range(max_iter):
-        done = True
-        for i in range(3):
-            g[i] = m[i + 1] - t[i]
-            free[i] = not (y[i] <= lo and g[i] > 0.0)
-            if free[i] and abs(g[i]) > thresh[i]:
-                done = False
-        if done:
-            break
-        _newton_step(H, g, free, step)
-        slope = g[0] * step[0] + g[1] * step[1] + g[2] * step[2]
-        accept = f + 1e-13 * abs(f)
-        for i in range(3):
-            trial[i] = max(y[i] + step[i], lo)
-        f1 = _objective(trial, t, 2, z, m, H)
-        if f1 <= accept + 1e-4 * slope:
-            y[:] = trial
-            f = f1
-            continue
-        length = 0.5
-        for _ls in range(40):  # backtracking on the objective alone
-            for i in range(3):
-                trial[i] = max(y[i] + length * step[i], lo)
-            if _objective(trial, t, 0, z, m, H) <= accept + 1e-4 * length * slope:
-                break
-            length *= 0.5
-        y[:] = trial
-        f = _objective(y, t, 2, z, m, H)
-    zs = np.array([0.0, y[0], y[1], y[2]])
-    tied = np.array([0.0, y[0], y[1], y[2]])
-    for i in range(4):  # exactly equal targets -> exactly equal concentrations (their mean)
-        total = 0.0
-        count = 0
-        for j in range(4):
-            if s[j] == s[i]:
-                total += tied[j]
-                count += 1
-        zs[i] = total / count
-    top = zs.max()
-    for i in range(4):
-        out[order[i]] = max(zs[i] - top, lo)
-
-
-@njit(cache=True)
-def _check_moments(s):
-    """``OK``, ``NOT_FINITE``, ``NEGATIVE`` (below -1e-12) or ``NOT_NORMALISED`` (a row's sum
-    off 1 by more than 1e-8); valid rows are clipped at 0 and renormalised in place."""
-    for i in range(s.shape[0]):
-        total = 0.0
-        for j in range(4):
-            x = s[i, j]
-            if not math.isfinite(x):
-                return NOT_FINITE
-            if x < -1e-12:
-                return NEGATIVE
-            total += x
-        if abs(total - 1.0) > 1e-8:
-            return NOT_NORMALISED
-    for i in range(s.shape[0]):
-        total = 0.0
-        for j in range(4):
-            s[i, j] = max(s[i, j], 0.0)
-            total += s[i, j]
-        for j in range(4):
-            s[i, j] /= total
-    return OK
-
-
-@njit(cache=True)
-def _fit_serial(s, lo, tol, max_iter):
-    out = np.empty(s.shape)
-    status = _check_moments(s)
-    if status == OK:
-        for i in range(s.shape[0]):
-            _fit_row(s[i], lo, tol, max_iter, out[i])
-    return status, out
-
-
-@njit(cache=True, parallel=True)
-def _fit_parallel(s, lo, tol, max_iter):
-    out = np.empty(s.shape)
-    status = _check_moments(s)
-    if status == OK:
-        for i in prange(s.shape[0]):
-            _fit_row(s[i], lo, tol, max_iter, out[i])
-    return status, out
-
-
-def fit_rows(s: np.ndarray, lo: float, tol: float, max_iter: int):
-    """``(status, Z (n, 4))``: maximum-likelihood concentrations for rows of moments ``s``
-    (n, 4, C-contiguous float64, renormalised in place): ``max Z = 0`` per row, ``Z >= lo``, in
-    the rows' order. ``status`` is ``OK`` or the first problem found (``NOT_FINITE``,
-    ``NEGATIVE``, ``NOT_NORMALISED``), in which case nothing is fitted."""
-    return (_fit_parallel if s.shape[0] >= PARALLEL_FROM else _fit_serial)(s, float(lo), float(tol), int(max_iter))
-
-
-@njit(cache=True)
-def scatter_fit(S, lo, tol, max_iter):
-    """``(status, M, Z)``: the maximum-likelihood Bingham of one symmetric scatter ``S`` (4, 4)
-    of trace 1: its eigenvectors ``M`` (columns) and concentrations ``Z`` sorted ascending,
-    ``Z[3] == 0``, ``Z >= lo``. ``status`` is ``NEGATIVE`` if an eigenvalue is below -1e-8."""
-    w, V = np.linalg.eigh(S)
-    if w[0] < -1e-8:
-        return NEGATIVE, V, w
-    s = np.maximum(w, 0.0)
-    s /= s.sum()
-    Z = np.empty(4)
-    _fit_row(s, lo, tol, max_iter, Z)
-    order = np.argsort(Z, kind="mergesort")  # stable; ascending moments give ascending Z
-    return OK, np.ascontiguousarray(V[:, order]), Z[order]
-
-
-# -------------------------------------------------------------------------- sampler
-@njit(cache=True)
-def envelope_parameter(lam):
-    """``b`` in ``[1, 4]`` solving ``Σ_i 1/(b + 2 λ_i) = 1`` for ``λ_i >= 0`` with ``min λ = 0``.
-
-    The left side is convex and decreasing in ``b`` and at least 1 at ``b = 1``, so Newton's
-    iterates from ``b = 1`` increase monotonically to the root; ``b = 4`` when ``λ = 0``."""
-    b = 1.0
-    for _ in range(100):
-        f = -1.0
-        df = 0.0
-        for i in range(4):
-            r = 1.0 / (b + 2.0 * lam[i])
-            f += r
-            df -= r * r
-        if f <= 0.0:
-            break
-        nb = b - f / df
-        if nb >= 4.0:
-            return 4.0
-        if nb - b <= 1e-15 * nb:
-            b = nb
-            break
-        b = nb
-    return b
-
-
-@njit(cache=True)
-def sample_acg(lam, b, n, rng, out):
-    """``n`` exact draws ``∝ exp(-Σ λ_i x_i²)`` on S^3 (principal frame) into ``out`` (n, 4).
-
-    Kent–Ganeiber–Mardia: propose ``x = y/|y|``, ``y ~ N(0, Ω⁻¹)``, ``Ω = I + 2Λ/b``, and
-    accept with probability ``e^{-xᵀΛx} (xᵀΩx)² e^{(4-b)/2} (b/4)²`` (at most 1 for any ``b``
-    in ``(0, 4]``). Returns the number of proposals.
-    """
-    sd = np.empty(4)
-    for i in range(4):
-        sd[i] = 1.0 / math.sqrt(1.0 + 2.0 * lam[i] / b)
-    inv_const = math.exp(-0.5 * (4.0 - b) - 2.0 * math.log(b / 4.0))
-    y = np.empty(4)
-    count = 0
-    proposed = 0
-    while count < n:
-        n2 = 0.0
-        quad = 0.0
-        for i in range(4):
-            y[i] = rng.standard_normal() * sd[i]
-            yy = y[i] * y[i]
-            n2 += yy
-            quad += lam[i] * yy
-        proposed += 1
-        xlx = quad / n2
-        xox = 1.0 + 2.0 * xlx / b
-        if rng.random() * inv_const < math.exp(-xlx) * xox * xox:
-            inv = 1.0 / math.sqrt(n2)
-            for i in range(4):
-                out[count, i] = y[i] * inv
-            count += 1
-    return proposed
