@@ -147,8 +147,10 @@ def _demo_object(obj_name, method_key, size, n_videos, n_frames, seed, cache, pr
     """Evaluate one demo object and draw its figures: ``(ObjectEvaluation, beliefs figure, tracking figure)``.
 
     The returned evaluation holds no beliefs and no video (the figures are drawn here), so that
-    it is small to send back from a worker process.
+    it is small to send back from a worker process; its ``info`` gains ``cpu_time_s``, the
+    processor time this object took (all threads of this process).
     """
+    cpu0 = time.process_time()
     with torch_threads(threads):
         log = Progress(progress)
         if t0 is not None:  # a worker's timestamps count from the start of the demo
@@ -160,7 +162,8 @@ def _demo_object(obj_name, method_key, size, n_videos, n_frames, seed, cache, pr
         log(f"{obj_name}: drawing figures")
         beliefs = belief_figure(ev, Path(figure_dir) / f"beliefs-{obj_name}.png")
         tracking = error_figure(ev, Path(figure_dir) / f"tracking-{obj_name}.png")
-    return replace(ev, beliefs={}, first_video=None), beliefs, tracking
+    info = {**ev.info, "cpu_time_s": time.process_time() - cpu0}
+    return replace(ev, beliefs={}, first_video=None, info=info), beliefs, tracking
 
 
 def _run_demo(out, frames, tiny, seed, progress, cache, videos, jobs, threads) -> dict:

@@ -45,6 +45,7 @@ def test_tiny_demo_reports_every_row_with_standard_errors(tiny_demo):
         info = res["objects"][obj]["base_estimator"]
         # the per-frame fit's validation curve is recorded, one value per epoch run
         assert len(info["fit_val_log_likelihood"]) == info["fit"]["epochs"] >= 1
+        assert info["cpu_time_s"] > 0
     assert res["objects"]["block"]["base_estimator"]["fit_options"] == {"hidden": demo.DEMO_COMPARISON_HIDDEN}
     saved = json.loads((out / "results.json").read_text())
     assert saved["objects"]["box"]["rows"][0]["name"] == "per-frame"
