@@ -78,27 +78,41 @@ def _sin_small(x):
     return x + x * x2 * p
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _inverse_cdf(u, cdf, values, lookup):
-    """Linear interpolation of ``values`` at ``u`` on the table ``cdf`` (as ``numpy.interp``).
+def inverse_cdf_table(cdf: np.ndarray, values: np.ndarray, buckets: int = 1 << 14):
+    """The inverse-CDF table the kernels read: ``(nodes, lookup)``.
 
-    ``lookup[b]`` is the last node with ``cdf <= b / B`` (``B = lookup.size - 1``); the
-    bracketing node is found by bisection between ``lookup[b]`` and ``lookup[b + 1]``.
+    ``nodes`` (N, 3) holds per node its ``cdf``, ``value`` and the slope to the next node
+    (``0`` across a zero-width step and at the last node), so that an interpolation reads
+    one row; ``lookup[b]`` (``buckets + 1``, int32) is the last node with
+    ``cdf <= b / buckets``, the bracket the kernels bisect from. ``cdf`` (N,) is
+    non-decreasing from 0 to 1, ``values`` (N,).
+    """
+    width = np.diff(cdf)
+    slope = np.zeros(cdf.size)
+    slope[:-1] = np.where(width > 0.0, np.diff(values) / np.where(width > 0.0, width, 1.0), 0.0)
+    lookup = np.searchsorted(cdf, np.arange(buckets + 1) / buckets, side="right") - 1
+    return (np.ascontiguousarray(np.stack([cdf, values, slope], axis=1), dtype=np.float64),
+            np.minimum(lookup, cdf.size - 2).astype(np.int32))
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _inverse_cdf(u, nodes, lookup):
+    """Linear interpolation of the table's values at ``u`` in its ``cdf`` (as ``numpy.interp``).
+
+    ``(nodes, lookup)`` as made by :func:`inverse_cdf_table`; the bracketing node is found by
+    bisection between ``lookup[b]`` and ``lookup[b + 1]`` (``b`` the bucket of ``u``).
     """
     size = lookup.shape[0] - 1
     b = min(int(u * size), size - 1)
     lo = lookup[b]
-    hi = min(lookup[b + 1] + 1, cdf.shape[0] - 1)
+    hi = min(lookup[b + 1] + 1, nodes.shape[0] - 1)
     while hi - lo > 1:  # invariant: cdf[lo] <= u < cdf[hi] (or hi the last node)
         mid = (lo + hi) // 2
-        if cdf[mid] <= u:
+        if nodes[mid, 0] <= u:
             lo = mid
         else:
             hi = mid
-    width = cdf[lo + 1] - cdf[lo]
-    if width <= 0.0:
-        return values[lo]
-    return values[lo] + (values[lo + 1] - values[lo]) * ((u - cdf[lo]) / width)
+    return nodes[lo, 1] + nodes[lo, 2] * (u - nodes[lo, 0])
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -129,18 +143,18 @@ def _uniform_axis(u, v):
 
 
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
-def predict_isotropic(q, uniforms, cdf, t_nodes, lookup, delta, body, out):
+def predict_isotropic(q, uniforms, nodes, lookup, delta, body, out):
     """``q_i ⊗ delta ⊗ w_i`` (``body``) or ``w_i ⊗ delta ⊗ q_i``, normalised, into ``out``.
 
     ``w_i = (sqrt(1 - t), sqrt(t) a)`` is an isotropic rotation: ``t = sin^2(theta/2)``
-    interpolated in the inverse-CDF table ``(cdf, t_nodes, lookup)`` at ``uniforms[i, 0]``,
+    interpolated in the inverse-CDF table ``(nodes, lookup)`` at ``uniforms[i, 0]``,
     the axis ``a`` uniform on the sphere from ``uniforms[i, 1:3]`` (:func:`_uniform_axis`).
     ``uniforms`` is (n, 3) in ``[0, 1)``, ``delta`` (4,).
     """
     n = q.shape[0]
     t = np.empty(n)
     for i in numba.prange(n):  # the table lookups
-        t[i] = min(max(_inverse_cdf(uniforms[i, 0], cdf, t_nodes, lookup), 0.0), 1.0)
+        t[i] = min(max(_inverse_cdf(uniforms[i, 0], nodes, lookup), 0.0), 1.0)
     d0, d1, d2, d3 = delta[0], delta[1], delta[2], delta[3]
     qf, uf, of = q.reshape(-1), uniforms.reshape(-1), out.reshape(-1)
     for i in numba.prange(n):  # SIMD code
@@ -249,11 +263,11 @@ def systematic(weights, u, out):
 
 
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
-def roughen(q, index, uniforms, cdf, radii, lookup, scale, out):
+def roughen(q, index, uniforms, nodes, lookup, scale, out):
     """``q[index[i]] ⊗ exp(scale · e_i)``, normalised, into ``out``, ``e_i ~ N(0, I_3)``.
 
     A standard normal 3-vector is a chi-3 radius times an independent uniform direction:
-    the radius is interpolated in the inverse-CDF table ``(cdf, radii, lookup)`` at
+    the radius is interpolated in the inverse-CDF table ``(nodes, lookup)`` at
     ``uniforms[i, 0]``, the direction from ``uniforms[i, 1:3]`` (:func:`_uniform_axis`).
     The step's half angle ``h`` has ``sin h`` from :func:`_sin_small` and
     ``cos h = sqrt((1 - sin h)(1 + sin h))`` up to a quarter turn; the rare larger ones
@@ -262,7 +276,7 @@ def roughen(q, index, uniforms, cdf, radii, lookup, scale, out):
     n = index.shape[0]
     h = np.empty(n)
     for i in numba.prange(n):  # the table lookups and the gather
-        h[i] = 0.5 * scale * _inverse_cdf(uniforms[i, 0], cdf, radii, lookup)
+        h[i] = 0.5 * scale * _inverse_cdf(uniforms[i, 0], nodes, lookup)
         for t in range(4):
             out[i, t] = q[index[i], t]
     uf, of = uniforms.reshape(-1), out.reshape(-1)

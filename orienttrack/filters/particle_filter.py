@@ -177,16 +177,6 @@ def residual_resample(weights, rng=None) -> np.ndarray:
 #: Inverse-CDF tables of isotropic noise angles by kappa (thread-safe, at most 16 MiB).
 _ANGLE_TABLES = BoundedCache(16 << 20)
 _TABLE_SIZE = 8193
-#: Buckets of the uniform-spacing index that brackets a draw in the angle table.
-_LOOKUP_SIZE = 1 << 14
-
-
-def _lookup(cdf: np.ndarray) -> np.ndarray:
-    """``lookup[b]``: the last node with ``cdf <= b / 16384`` (the bisection's starting bracket)."""
-    lookup = np.searchsorted(cdf, np.arange(_LOOKUP_SIZE + 1) / _LOOKUP_SIZE, side="right") - 1
-    return np.minimum(lookup, cdf.size - 2).astype(np.int32)
-
-
 def _angle_table(kappa: float):
     """Inverse CDF of ``t = sin²(theta/2)`` for ``IsotropicBingham(identity, kappa)``, tabulated.
 
@@ -195,17 +185,20 @@ def _angle_table(kappa: float):
     It is tabulated on ``theta = pi u^2`` (dense near 0, where a concentrated noise lives; 8,193
     nodes) and integrated with the trapezoid rule in log-shifted form; the sampler interpolates
     ``t`` linearly in the CDF, and the noise rotation is ``(sqrt(1 - t), sqrt(t) axis)``.
-    Returns ``(cdf, t, lookup)`` (see :func:`_lookup`).
+    Returns the kernels' table ``(nodes, lookup)``
+    (:func:`orienttrack._kernels.particles.inverse_cdf_table`).
     """
 
     def build():
+        from .._kernels.particles import inverse_cdf_table
+
         u = np.linspace(0.0, 1.0, _TABLE_SIZE)
         theta = np.pi * u * u
         logp = 2.0 * np.log(np.maximum(np.sin(theta / 2.0), 1e-300)) - kappa * np.sin(theta / 2.0) ** 2
         p = np.exp(logp - logp.max())
         cdf = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(theta))])
         cdf /= cdf[-1]
-        return cdf, np.sin(theta / 2.0) ** 2, _lookup(cdf)
+        return inverse_cdf_table(cdf, np.sin(theta / 2.0) ** 2)
 
     return _ANGLE_TABLES.get_or_build(float(kappa), build)
 
@@ -214,17 +207,19 @@ def _chi3_table():
     """Inverse CDF of the norm of a standard normal 3-vector (chi with 3 degrees of freedom).
 
     Exact CDF ``erf(r / sqrt 2) - sqrt(2 / pi) r exp(-r² / 2)`` at 8,193 radii in ``[0, 12]``
-    (the mass beyond 12 is below 1e-30). Returns ``(cdf, r, lookup)`` (see :func:`_lookup`).
+    (the mass beyond 12 is below 1e-30). Returns the kernels' table ``(nodes, lookup)``.
     """
 
     def build():
         from scipy.special import erf
 
+        from .._kernels.particles import inverse_cdf_table
+
         r = np.linspace(0.0, 12.0, _TABLE_SIZE)
         cdf = erf(r / math.sqrt(2.0)) - math.sqrt(2.0 / math.pi) * r * np.exp(-0.5 * r * r)
         cdf = np.maximum.accumulate(np.maximum(cdf, 0.0))
         cdf /= cdf[-1]
-        return cdf, r, _lookup(cdf)
+        return inverse_cdf_table(cdf, r)
 
     return _ANGLE_TABLES.get_or_build("chi3", build)
 

@@ -11,15 +11,9 @@ from orienttrack._kernels import density
 from orienttrack._kernels import particles as K
 from orienttrack.distributions.bingham import Bingham
 
-#: Buckets of a table's uniform-spacing index (as the filter's tables).
-LOOKUP_SIZE = 1 << 14
-
-
 def _table(cdf, values):
-    """An inverse-CDF table ``(cdf, values, lookup)`` for the kernels: ``lookup[b]`` is the
-    last node with ``cdf <= b / LOOKUP_SIZE``, the bracket the kernels bisect from."""
-    lookup = np.searchsorted(cdf, np.arange(LOOKUP_SIZE + 1) / LOOKUP_SIZE, side="right") - 1
-    return cdf, values, np.minimum(lookup, cdf.size - 2).astype(np.int32)
+    """The kernels' inverse-CDF table ``(nodes, lookup)`` of ``values`` at ``cdf``."""
+    return K.inverse_cdf_table(cdf, values)
 
 
 def _chi3_table():
@@ -78,9 +72,9 @@ def test_roughening_with_large_steps_is_the_exponential_map(scale):
     idx = rng.integers(0, 500, 500)
     uni = rng.random((500, 3))
     out = np.empty((500, 4))
-    cdf, r, lookup = _chi3_table()
-    K.roughen(q, idx, uni, cdf, r, lookup, scale, out)
-    radius = np.interp(uni[:, 0], cdf, r)
+    nodes, lookup = _chi3_table()
+    K.roughen(q, idx, uni, nodes, lookup, scale, out)
+    radius = np.interp(uni[:, 0], nodes[:, 0], nodes[:, 1])
     phi = 2 * np.pi * uni[:, 2]
     z = 2 * uni[:, 1] - 1
     axis = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], axis=1)
