@@ -21,7 +21,9 @@ two circle integrals are Bessel functions and, with ``w = sinθ``, ``v = w²``, 
 ``μ = asinh(W sqrt(c) / 2.5)`` puts the nodes of a Gauss–Legendre rule in ``s`` on the
 peak of ``i0e(v c)`` (width ``~1/sqrt(c)``) at ``w = 0``; the rule has 24 to 48 nodes, chosen
 by ``μ`` alone (``_N_NODES``, ``_MU_BELOW``), so every level of a row (``log F``, moments,
-Hessian) uses the same nodes. ``W²`` and the integrand's scale
+Hessian) uses the same nodes. ``μ`` is rounded to the nearest multiple of 1/8 up to 16 (beyond,
+concentration ratios over about 1e11, it is used as it is), whose mapped nodes and weights are
+tabulated once, so a node costs one exponential and the two Bessel factors. ``W²`` and the integrand's scale
 ``1/sqrt(a c)`` are taken out of the sum as logarithms (and ``v/W²`` used in the moments), so
 neither ``log F`` nor the smallest moments underflow up to concentrations of 1e300. Derivatives come from
 differentiating under the integral (``I0' = I1``): the moments ``E[q_i²]`` and, with the
@@ -35,7 +37,11 @@ factor) are evaluated below ``x = 25`` from their Taylor series in ``x²/4`` (po
 Horner, degree growing with ``x``) with ``e^{-x}`` folded into the node's single exponential,
 and above from their asymptotic series in ``1/x`` (6 to 27 terms; the differences from their own
 series, which start at ``1/x`` and ``1/x²``, so they keep full relative accuracy). Both are
-within a few 1e-16 of mpmath (tested).
+within a few 1e-16 of mpmath (tested). The number of Taylor terms is tabulated in steps of
+``x`` of 1/8 (the fewest whose tail is under 1e-17 of the sum). The series and the row
+kernel are compiled with ``fastmath={"contract"}`` only: ``a*b + c`` may become one fused
+multiply-add (one rounding instead of two); nothing is reassociated, so every sum keeps its
+order and a row's result is the same in any batch.
 """
 
 from __future__ import annotations
@@ -124,13 +130,55 @@ _GL_S, _GL_W = _gauss_legendre_rules()
 _GL_N = np.array(_N_NODES, dtype=np.int64)
 _GL_MU = np.array(_MU_BELOW)
 
+#: The map is tabulated at ``mu = j * _MU_STEP`` (``j < _N_MU``) and a row uses the nearest
+#: tabulated ``mu`` (at most ``_MU_STEP / 2`` from its own: each rule keeps its accuracy that far
+#: beyond its bound); a larger ``mu`` (concentration ratios over about 1e11) maps its nodes itself.
+_MU_STEP = 0.125
+_N_MU = 129
 
-# Taylor terms needed below x = 1, 2, ..., 25 (the tail under 1e-17 of the sum, from mpmath)
-_TAYLOR_TERMS = np.array([11, 13, 15, 17, 18, 20, 21, 23, 24, 25, 26, 27, 29, 30, 31, 32, 33, 34, 35, 36,
-                          37, 38, 39, 40, 41])
+
+def _map_tables():
+    """``(w/W, weight · 2 (w/W) dw/ds / W)`` at the nodes of rule ``rule(j)`` for ``mu = j · _MU_STEP``
+    (zero-padded); ``mu = 0`` is the identity map's limit (``mu = _MU_MIN`` is used instead)."""
+    wn = np.zeros((_N_MU, _GL_S.shape[1]))
+    base = np.zeros_like(wn)
+    for j in range(_N_MU):
+        mu = max(j * _MU_STEP, _MU_MIN)
+        wn[j], base[j] = _map_nodes(mu, np.searchsorted(_GL_MU, mu, side="right"))
+    return wn, base
 
 
-@njit(cache=True)
+def _map_nodes(mu, rule):
+    s, weights = _GL_S[rule], _GL_W[rule]
+    wn = np.sinh(mu * s) / math.sinh(mu)
+    return wn, weights * 2.0 * wn * mu * np.cosh(mu * s) / math.sinh(mu)
+
+
+_MAP_WN, _MAP_BASE = _map_tables()
+
+
+#: Bins per unit of ``x`` of the Taylor-term table.
+_TAYLOR_BINS = 8
+
+
+def _taylor_terms() -> np.ndarray:
+    """Terms of the series of ``I0`` needed below ``x = (i + 1) / _TAYLOR_BINS``, ``x <= 25``:
+    the fewest ``n`` whose tail ``Σ_{k>=n} t^k/(k!)²`` (``t = x²/4``) is under 1e-17 of the
+    sum (positive terms, so summed accurately in float64). The series of ``I1`` has the
+    relatively smaller tail (its terms carry an extra ``1/(k+1)``)."""
+    x = np.arange(1, int(_X_SWITCH * _TAYLOR_BINS) + 1) / _TAYLOR_BINS
+    k = np.arange(80)
+    log_terms = 2 * k[None, :] * np.log(x[:, None] / 2) - 2 * np.array([math.lgamma(j + 1) for j in k])
+    terms = np.exp(log_terms - log_terms.max(axis=1, keepdims=True))
+    tails = np.cumsum(terms[:, ::-1], axis=1)[:, ::-1]  # tails[:, n] = Σ_{k>=n}
+    n = np.argmax(tails < 1e-17 * tails[:, :1], axis=1)
+    return np.minimum(n, len(_T0)).astype(np.int64)
+
+
+_TAYLOR_TERMS = _taylor_terms()
+
+
+@njit(cache=True, fastmath={"contract"})
 def _horner(c, y, n):
     """``Σ_{k<n} c_k y^k``."""
     acc = c[n - 1]
@@ -154,7 +202,7 @@ def _asymptotic_terms(x, differences):
     return 8 if differences else 6
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"contract"})
 def _circle(x, level):
     """Bessel factors of one Hopf circle at ``x >= 0``: ``(shift, g, i0, i1, dm, f4, r)``.
 
@@ -165,7 +213,7 @@ def _circle(x, level):
     """
     if x < _X_SWITCH:
         t = 0.25 * x * x
-        n = _TAYLOR_TERMS[int(x)]
+        n = _TAYLOR_TERMS[int(x * _TAYLOR_BINS)]
         p = _horner(_T0, t, n)
         if level == 0:
             return -x, 1.0, p, 0.0, 0.0, 0.0, 0.0
@@ -198,7 +246,7 @@ def sort_descending(z, order):
     return z[order[0]], z[order[1]], z[order[2]], z[order[3]]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"contract"})
 def row(z, level, m, H):
     """``log F`` of one row ``z`` (4,), any order; ``level >= 1`` writes the moments into ``m``
     (4,), ``level == 2`` the Hessian into ``H`` (4, 4), both in the order of ``z``.
@@ -213,10 +261,15 @@ def row(z, level, m, H):
     W2 = _TRUNC / d if d > _TRUNC else 1.0
     W = math.sqrt(W2)
     mu = max(math.asinh(W * math.sqrt(c) / _SCALE), _MU_MIN)
-    inv_sinh = 1.0 / math.sinh(mu)
+    j = int(mu / _MU_STEP + 0.5)
+    tabulated = j < _N_MU
+    if tabulated:  # the nearest tabulated map: its rule, nodes and weights
+        mu = max(j * _MU_STEP, _MU_MIN)
+    wns, bases = _MAP_WN[min(j, _N_MU - 1)], _MAP_BASE[min(j, _N_MU - 1)]
     rule = 0
     while mu >= _GL_MU[rule]:
         rule += 1
+    inv_sinh = 1.0 / math.sinh(mu)
     nodes, weights = _GL_S[rule], _GL_W[rule]
     # the integrand is ~ 1/sqrt(a c) at high concentration: scale it to ~1 (and moments
     # ~ 1/z to normal numbers) by R = sqrt(max(a, 1) max(c, 1)), taken out of log F
@@ -225,12 +278,17 @@ def row(z, level, m, H):
     J = s1 = s2 = s3 = s4 = 0.0
     S11 = S22 = S33 = S23 = S12 = S13 = 0.0  # fourth moments (sorted order) but of z1's row
     for k in range(_GL_N[rule]):
-        e = math.exp(mu * nodes[k])
-        wn = 0.5 * (e - 1.0 / e) * inv_sinh  # w / W
+        if tabulated:
+            wn = wns[k]  # w / W
+            base = bases[k]  # weight · 2 w dw / W²
+        else:
+            e = math.exp(mu * nodes[k])
+            wn = 0.5 * (e - 1.0 / e) * inv_sinh
+            base = weights[k] * 2.0 * wn * (0.5 * mu * (e + 1.0 / e) * inv_sinh)
+        base *= ra * rc  # the integrand's scale R
         w = W * wn
         v = w * w
         u = (1.0 - w) * (1.0 + w)
-        base = weights[k] * 2.0 * wn * (0.5 * mu * (e + 1.0 / e) * inv_sinh) * ra * rc  # 2 w dw R / W²
         sx, gx, A0, A1, Am, Af, Ar = _circle(u * a, level)
         sy, gy, C0, C1, Cm, Cf, Cr = _circle(v * c, level)
         f = base * gx * gy * math.exp(sx + sy - v * d)
