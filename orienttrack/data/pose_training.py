@@ -3,8 +3,10 @@
 :func:`train_pose_net` minimises the symmetry-aware loss
 (:func:`~.pose_losses.rotation_loss`) of the point estimate, a relaxed winner-takes-all
 version of it for the hypotheses and a cross-entropy teaching the confidences which
-hypothesis wins, with a cosine learning-rate schedule, optional photometric augmentation
-(:func:`augment_images`) and early stopping on a held-out fraction of the images.
+hypothesis wins, with a cosine learning-rate schedule over the maximum of epochs or a
+schedule that lowers the rate whenever the held-out loss stalls (``schedule="plateau"``),
+optional photometric augmentation (:func:`augment_images`) and early stopping on a
+held-out fraction of the images.
 :func:`evaluate_pose_net` reports the symmetric rotation error of the point estimate in
 degrees.
 """
@@ -24,7 +26,10 @@ from .objects import get_object
 from .pose_cnn import PoseNet, images_to_tensor, torch_threads
 from .pose_losses import rotation_loss, symmetry_spec
 
-__all__ = ["train_pose_net", "evaluate_pose_net", "augment_images"]
+__all__ = ["train_pose_net", "evaluate_pose_net", "augment_images", "PLATEAU_FACTOR"]
+
+#: Factor by which ``schedule="plateau"`` divides the learning rate when the held-out loss stalls.
+PLATEAU_FACTOR = 5.0
 
 
 def augment_images(x: torch.Tensor, gen: torch.Generator, shift: int = 2) -> torch.Tensor:
@@ -63,7 +68,8 @@ def _hypothesis_loss(out: dict, q_true: torch.Tensor, spec: dict, relax: float =
 def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None, seed: int = 0,
                    progress: bool = True, *, batch_size: int = 64, lr: float = 2e-3, weight_decay: float = 1e-4,
                    net: PoseNet | None = None, num_threads: int | None = None, patience: int | None = None,
-                   val_fraction: float = 0.1, augment: bool = False, device=None, **net_kwargs) -> PoseNet:
+                   val_fraction: float = 0.1, augment: bool = False, schedule: str = "cosine", device=None,
+                   **net_kwargs) -> PoseNet:
     """Train a :class:`PoseNet` on a :class:`~orienttrack.data.PoseDataset`.
 
     Parameters
@@ -99,6 +105,12 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
         Held-out fraction with ``patience`` (at least one image).
     augment : bool
         Photometric and small-shift augmentation of the training batches (:func:`augment_images`).
+    schedule : {"cosine", "plateau"}
+        Learning rate: a cosine from ``lr`` to 0 over ``epochs`` (default), or ``lr`` divided
+        by :data:`PLATEAU_FACTOR` after every ``max(1, patience // 2)`` epochs without a lower
+        held-out loss (needs ``patience``). With ``"plateau"`` the rate does not depend on
+        ``epochs``, so a generous maximum leaves the stop to convergence: training ends after
+        ``patience`` epochs without improvement, the last of them at a lowered rate.
     device : str or torch.device, optional
         Where to train (default the CPU); the returned network is on the CPU.
     **net_kwargs
@@ -108,9 +120,10 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
     -------
     PoseNet
         On the CPU, in eval mode; ``metadata`` holds the object, image size, symmetry, the
-        loss per epoch (``history``; with ``patience`` also ``val_history``), the number of
+        loss per epoch (``history``; with ``patience`` also ``val_history``), the learning
+        rate of each epoch's last step (``lr_history``), the number of
         epochs and steps run, ``stopped_by`` (``"patience"``, ``"epochs"`` or ``"budget"``),
-        ``best_epoch`` and ``train_time_s``.
+        ``best_epoch``, ``schedule`` and ``train_time_s``.
     """
     if not isinstance(epochs, int) or epochs < 1:
         raise ValueError(f"epochs must be an int >= 1, got {epochs!r}")
@@ -120,6 +133,10 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
         raise ValueError(f"patience must be a positive int or None, got {patience!r}")
     if not 0.0 < float(val_fraction) < 1.0:
         raise ValueError(f"val_fraction must lie in (0, 1), got {val_fraction!r}")
+    if schedule not in ("cosine", "plateau"):
+        raise ValueError(f"schedule must be 'cosine' or 'plateau', got {schedule!r}")
+    if schedule == "plateau" and patience is None:
+        raise ValueError("schedule='plateau' needs a patience (it lowers the rate when the held-out loss stalls)")
     dev = resolve_device(device)
     obj = get_object(dataset.object_name)
     spec = symmetry_spec(obj.symmetry)
@@ -138,8 +155,9 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
     n = len(images)
     steps_per_epoch = max(1, math.ceil(n / batch_size))
     total = epochs * steps_per_epoch
-    history, val_history, step, ep = [], [], 0, 0
+    history, val_history, lr_history, step, ep, rate = [], [], [], 0, 0, lr
     stopped_by, best_epoch, best_val, best_state, stale = "epochs", -1, math.inf, None, 0
+    plateau_lr, plateau_every = lr, max(1, (patience or 1) // 2)
     t0 = time.perf_counter()
     with torch.random.fork_rng(devices=[]), torch_threads(num_threads):
         torch.manual_seed(seed)
@@ -165,11 +183,15 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
                 if augment:
                     x = augment_images(x, gen)
                 y = q_true[idx].to(dev)
-                frac = step / total
-                if time_budget_s is not None:
-                    frac = max(frac, (time.perf_counter() - t0) / time_budget_s)
+                if schedule == "plateau":
+                    rate = plateau_lr
+                else:
+                    frac = step / total
+                    if time_budget_s is not None:
+                        frac = max(frac, (time.perf_counter() - t0) / time_budget_s)
+                    rate = lr * 0.5 * (1 + math.cos(math.pi * min(frac, 1.0)))
                 for g in opt.param_groups:
-                    g["lr"] = lr * 0.5 * (1 + math.cos(math.pi * min(frac, 1.0)))
+                    g["lr"] = rate
                 out = net(x)
                 l_q = rotation_loss(out["rotation"], y, spec).mean()
                 l_h, l_c = _hypothesis_loss(out, y, spec)
@@ -187,6 +209,7 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
                     stop = True
                     break
             history.append(run / max(cnt, 1))
+            lr_history.append(rate)
             if val_images is not None:
                 v = _validation_loss(net, val_images, val_q, spec, dev)
                 val_history.append(v)
@@ -195,6 +218,8 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
                     best_state = {k: t.detach().clone() for k, t in net.state_dict().items()}
                 else:
                     stale += 1
+                    if schedule == "plateau" and stale % plateau_every == 0:
+                        plateau_lr /= PLATEAU_FACTOR
             if stop:
                 stopped_by = "budget"
                 break
@@ -208,11 +233,11 @@ def train_pose_net(dataset, epochs: int = 10, time_budget_s: float | None = None
     net.to("cpu")
     net.eval()
     net.metadata = {"object": obj.name, "image_size": int(dataset.images.shape[1]), "symmetry": spec,
-                    "history": history, "epochs_run": len(history), "steps": step, "n_train": n,
+                    "history": history, "lr_history": lr_history, "epochs_run": len(history), "steps": step, "n_train": n,
                     "train_time_s": time.perf_counter() - t0, "seed": int(seed), "lr": lr,
                     "batch_size": batch_size, "num_threads": num_threads or torch.get_num_threads(),
                     "stopped_by": stopped_by, "best_epoch": best_epoch if val_images is not None else len(history) - 1,
-                    "augment": bool(augment)}
+                    "augment": bool(augment), "schedule": schedule}
     if val_images is not None:
         net.metadata.update({"val_history": val_history, "n_val": int(len(val_images))})
     return net

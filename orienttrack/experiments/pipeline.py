@@ -103,6 +103,9 @@ class BaseEstimatorSettings:
         :class:`~orienttrack.data.pose_net.PoseNet` size.
     residual : bool
         A residual block after every stage (:class:`~orienttrack.data.pose_net.PoseNet`).
+    schedule : {"cosine", "plateau"}
+        Learning-rate schedule of :func:`~orienttrack.data.pose_net.train_pose_net`
+        (``"plateau"``: lowered when the held-out loss stalls, so training ends on patience).
     augment : bool
         Photometric and small-shift augmentation while training.
     seed : int
@@ -125,10 +128,13 @@ class BaseEstimatorSettings:
     patience: int | None = 5
     residual: bool = False
     augment: bool = False
+    schedule: str = "cosine"
 
     def __post_init__(self):
         if self.scene not in SCENES:
             raise ValueError(f"scene must be one of {', '.join(SCENES)}, got {self.scene!r}")
+        if self.schedule not in ("cosine", "plateau"):
+            raise ValueError(f"schedule must be 'cosine' or 'plateau', got {self.schedule!r}")
 
     def as_dict(self) -> dict:
         """Plain dict of the settings."""
@@ -199,7 +205,7 @@ def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, 
     net = data.train_pose_net(ds, epochs=settings.epochs, time_budget_s=settings.time_budget_s,
                               seed=settings.seed, progress=False, width=settings.width,
                               feature_dim=settings.feature_dim, patience=settings.patience,
-                              residual=settings.residual, augment=settings.augment, device=device)
+                              residual=settings.residual, augment=settings.augment, schedule=settings.schedule, device=device)
     elapsed = time.perf_counter() - t
     if cache:
         net.save(path)

@@ -102,8 +102,8 @@ PROFILES = {
                     tracking=TrackingSettings(histogram_level=1, n_particles=200, hdr_samples=30),
                     expected_minutes=1.5),
     "quick": Profile("quick", ("mug", "box"), ("block", "can"),
-                     BaseEstimatorSettings(n_train=2400, image_size=32, epochs=20, patience=6, width=16,
-                                           feature_dim=128, scene="simple", residual=True),
+                     BaseEstimatorSettings(n_train=4800, image_size=40, epochs=100, patience=6, width=16,
+                                           feature_dim=128, scene="simple", residual=True, schedule="plateau"),
                      n_fit=800, n_test=200, epochs=60, patience=6, mc_dropout=20, resample_grid_level=0,
                      eval_grid_level=1, comparison_hidden=128, histogram_hidden=256, hdr_samples=100,
                      video_frames=40,
@@ -112,8 +112,8 @@ PROFILES = {
                      expected_minutes=10.0),
     "full": Profile("full", ("mug", "box"),
                     ("block", "can", "bowl", "tetrahedron", "cube", "icosahedron", "cone", "cylinder"),
-                    BaseEstimatorSettings(n_train=6000, image_size=48, epochs=60, patience=6, width=16,
-                                          feature_dim=256, scene="simple", residual=True),
+                    BaseEstimatorSettings(n_train=6000, image_size=48, epochs=150, patience=6, width=16,
+                                          feature_dim=256, scene="simple", residual=True, schedule="plateau"),
                     n_fit=2000, n_test=500, epochs=100, patience=10, mc_dropout=50, resample_grid_level=1,
                     eval_grid_level=2, comparison_hidden=256, histogram_hidden=256, hdr_samples=300,
                     video_frames=100,
@@ -170,7 +170,8 @@ def deviations(profile: Profile) -> list:
          "exact symmetries"),
         ("Base estimator", "PoseCNN / DenseFusion, pretrained", f"a small CNN ({'residual, ' if profile.base.residual else ''}"
          f"width {profile.base.width}, {profile.base.feature_dim} features{', augmented' if profile.base.augment else ''})"
-         f" trained here on {profile.base.n_train} images of {profile.base.image_size} px to convergence",
+         f" trained here on {profile.base.n_train} images of {profile.base.image_size} px to convergence"
+         + (" (learning rate lowered whenever the held-out loss stalls)" if profile.base.schedule == "plateau" else ""),
          "CPU budget; one feature set is used for every method (the paper uses the DenseFusion local feature for "
          "Bingham Regression and the global one for the histograms)"),
         ("Learned comparison width", "4096 per hidden layer", str(profile.comparison_hidden),

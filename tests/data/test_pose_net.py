@@ -213,3 +213,29 @@ def test_augmentation_keeps_shape_and_range_and_is_seeded():
     assert a.shape == x.shape and a.min() >= -0.5 and a.max() <= 0.5
     torch.testing.assert_close(a, b)
     assert not torch.equal(a, x)
+
+
+def test_plateau_schedule_lowers_the_rate_on_stalls_and_stops_on_patience():
+    ds = make_dataset("box", 60, seed=0, size=32, clean=True, progress=False)
+    net = train_pose_net(ds, epochs=200, seed=1, progress=False, width=4, feature_dim=16, batch_size=16, lr=3e-3,
+                         patience=4, schedule="plateau")
+    m = net.metadata
+    assert m["schedule"] == "plateau" and m["stopped_by"] == "patience" and m["epochs_run"] < 200
+    assert m["best_epoch"] == int(np.argmin(m["val_history"])) and m["epochs_run"] == m["best_epoch"] + 5
+    # replay the rule: the rate is divided by PLATEAU_FACTOR after every max(1, 4 // 2) = 2 stalled epochs
+    from orienttrack.data.pose_training import PLATEAU_FACTOR
+    rate, best, stale, expected = 3e-3, np.inf, 0, []
+    for v in m["val_history"]:
+        expected.append(rate)
+        if v < best:
+            best, stale = v, 0
+        else:
+            stale += 1
+            if stale % 2 == 0:
+                rate /= PLATEAU_FACTOR
+    np.testing.assert_allclose(m["lr_history"], expected, rtol=1e-12)
+    with pytest.raises(ValueError, match="schedule"):
+        train_pose_net(ds, epochs=1, schedule="step", progress=False, width=4, feature_dim=8)
+    with pytest.raises(ValueError, match="patience"):
+        train_pose_net(ds, epochs=1, schedule="plateau", progress=False, width=4, feature_dim=8)
+
