@@ -181,8 +181,9 @@ def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, 
     Returns
     -------
     (PoseNet, dict)
-        The network (eval mode) and a dict with ``cached`` (bool), ``train_time_s``,
-        ``epochs``, ``stopped_by`` and the settings.
+        The network (eval mode) and a dict of the settings, then ``max_epochs`` (the
+        settings' ``epochs``), ``cached`` (bool), ``train_time_s``, ``epochs`` (the epochs
+        actually run) and ``stopped_by``.
     """
     log = progress or Progress(False)
     params = {"object": str(obj), **settings.as_dict(), "backend": resolve_backend("auto")}
@@ -191,8 +192,9 @@ def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, 
         try:
             net = data.load_pose_net(path)
             log(f"{obj}: loaded cached base estimator {path.name}")
-            return net, {"cached": True, "train_time_s": float(net.metadata.get("train_time_s", float("nan"))),
-                         **_training_info(net), "path": str(path), **params}
+            return net, {**params, "max_epochs": settings.epochs, "cached": True,
+                         "train_time_s": float(net.metadata.get("train_time_s", float("nan"))),
+                         **_training_info(net), "path": str(path)}
         except (OSError, RuntimeError, ValueError, KeyError):
             log(f"{obj}: cached base estimator unreadable, retraining")
     log(f"{obj}: rendering {settings.n_train} training images ({settings.image_size} px)")
@@ -209,7 +211,8 @@ def base_estimator(obj, settings: BaseEstimatorSettings, *, cache: bool = True, 
     elapsed = time.perf_counter() - t
     if cache:
         net.save(path)
-    return net, {"cached": False, "train_time_s": elapsed, **_training_info(net), "path": str(path), **params}
+    return net, {**params, "max_epochs": settings.epochs, "cached": False, "train_time_s": elapsed,
+                 **_training_info(net), "path": str(path)}
 
 
 def _training_info(net) -> dict:

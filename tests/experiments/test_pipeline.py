@@ -48,3 +48,21 @@ def test_torch_threads_sets_and_restores():
     with pytest.raises(ValueError, match="threads must be a positive integer"):
         with torch_threads(0):
             pass
+
+
+def test_base_estimator_reports_the_epochs_run_not_the_maximum():
+    import pytest
+
+    pytest.importorskip("torch")
+    from orienttrack.experiments.pipeline import BaseEstimatorSettings, base_estimator
+
+    s = BaseEstimatorSettings(n_train=24, image_size=32, epochs=30, patience=1, width=4, feature_dim=8,
+                              scene="simple", schedule="plateau")
+    net, info = base_estimator("box", s, cache=False)
+    assert info["max_epochs"] == 30 and info["schedule"] == "plateau" and info["cached"] is False
+    assert info["epochs"] == net.metadata["epochs_run"] == len(net.metadata["val_history"])
+    assert info["stopped_by"] == net.metadata["stopped_by"]
+    if info["stopped_by"] == "patience":
+        assert info["epochs"] < 30
+    with pytest.raises(ValueError, match="schedule"):
+        BaseEstimatorSettings(schedule="step")
