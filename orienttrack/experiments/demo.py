@@ -1,7 +1,8 @@
 """``orienttrack demo``: render, estimate, track and plot a non-symmetric and a symmetric object.
 
 The embedded default scene, sized to run in a few minutes on two CPU cores (less on a
-second run, which reuses the cached data and base estimators):
+second run, which reuses the cached data and base estimators). The two objects share nothing
+but the caches, so they are evaluated side by side, one process each (``jobs``):
 
 1. for the **box** (no symmetry: six distinct face colours) and the **block** (a square-section
    wooden block, dihedral symmetry D4: eight indistinguishable orientations), train the small

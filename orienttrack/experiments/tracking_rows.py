@@ -236,8 +236,9 @@ def _sequence(record: VideoRecord, symmetry):
     return ValidationSequence(record.measurements, record.truth, rates=record.gyro, symmetry=symmetry)
 
 
-#: Most beliefs :func:`fit_rows` keeps per row to answer a repeated run without rerunning the filter.
-MEMO_BELIEFS = 20_000
+#: Most beliefs :func:`fit_rows` keeps per row to answer a repeated run without rerunning the filter
+#: (a histogram belief on the level-2 grid holds about 52 KB: at most about 100 MB, freed after the row).
+MEMO_BELIEFS = 2_000
 
 
 def _memoised_run(row, records: dict, *, settings, seed: int, symmetry):
