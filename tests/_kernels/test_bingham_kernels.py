@@ -46,6 +46,14 @@ def test_bessel_factors_match_mpmath():
     np.testing.assert_allclose(got[~small, 2:4], ref[~small, 2:4], rtol=3e-15)
 
 
+def test_bessel_factors_at_the_top_of_every_taylor_term_bin():
+    # the Taylor term count is tabulated in bins of x of 1/8: the hardest x of a bin is its top
+    x = np.arange(1, 201) / 8.0 - 1e-9
+    got = K.bessel_factors(x)
+    ref = np.array([_mp_factors(v) for v in x])
+    np.testing.assert_allclose(got[:, [0, 1, 4]], ref[:, [0, 1, 4]], rtol=3e-15, atol=1e-300)
+
+
 def _random_rows(n, seed):
     rng = np.random.default_rng(seed)
     Z = np.zeros((n, 4))
