@@ -236,34 +236,6 @@ def _sequence(record: VideoRecord, symmetry):
     return ValidationSequence(record.measurements, record.truth, rates=record.gyro, symmetry=symmetry)
 
 
-#: Most beliefs :func:`fit_rows` keeps per row to answer a repeated run without rerunning the filter
-#: (a histogram belief on the level-2 grid holds about 52 KB: at most about 100 MB, freed after the row).
-MEMO_BELIEFS = 2_000
-
-
-def _memoised_run(row, records: dict, *, settings, seed: int, symmetry):
-    """``run(seq, **params)`` of :func:`~orienttrack.filters.fit_settings` for one row.
-
-    The filters are deterministic given their settings and seed, and ``fit_settings`` runs
-    the chosen candidate once more for its coverage calibration after scoring every candidate:
-    the beliefs of each run are kept (at most :data:`MEMO_BELIEFS` per row) and a repeated
-    ``(sequence, params)`` returns them instead of running the filter again.
-    """
-    memo, kept = {}, [0]
-
-    def run(seq, **params):
-        key = (id(seq), tuple(sorted((k, float(v)) for k, v in params.items())))
-        if key in memo:
-            return list(memo[key])
-        beliefs = run_row(row, records[id(seq)], settings=settings, seed=seed, symmetry=symmetry, **params)
-        if kept[0] + len(beliefs) <= MEMO_BELIEFS:
-            memo[key] = list(beliefs)
-            kept[0] += len(beliefs)
-        return beliefs
-
-    return run
-
-
 def fit_rows(rows, validation, *, settings, seed: int = 0, symmetry=None, progress=None) -> dict:
     """:func:`orienttrack.filters.fit_settings` for every row on the validation videos.
 
@@ -288,7 +260,9 @@ def fit_rows(rows, validation, *, settings, seed: int = 0, symmetry=None, progre
         f"{calib.untempered[0]:.2f}/{calib.untempered[1]:.2f} -> {calib.coverage[0]:.2f}/{calib.coverage[1]:.2f})")
     for row in rows:
         t = time.perf_counter()
-        run = _memoised_run(row, records, settings=settings, seed=seed, symmetry=symmetry)
+
+        def run(seq, _row=row, **params):
+            return run_row(_row, records[id(seq)], settings=settings, seed=seed, symmetry=symmetry, **params)
 
         n = getattr(settings, "row_candidates", None)
         grid = row.grid if n is None else {k: tuple(v)[:n] for k, v in row.grid.items()}

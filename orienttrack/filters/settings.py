@@ -55,7 +55,7 @@ from ..hdr import check_levels, coverage, ranks
 
 __all__ = ["FittedSettings", "ValidationSequence", "CoverageCalibration", "calibrate_coverage", "fit_settings",
            "integrated_autocorrelation", "tempered", "METHODS", "CALIBRATIONS", "CALIBRATION_POWERS",
-           "OUTLIER_WEIGHTS"]
+           "OUTLIER_WEIGHTS", "KEPT_BELIEFS"]
 
 #: Calibration methods of :func:`fit_settings`.
 METHODS = ("power", "inflation", "autocorrelation")
@@ -65,6 +65,10 @@ INFLATIONS = (0.15, 0.25, 0.35, 0.5, 0.7, 0.85, 1.0)
 
 #: How :func:`fit_settings` chooses the output power of the reported beliefs.
 CALIBRATIONS = ("coverage", "log_likelihood")
+#: Most beliefs :func:`fit_settings` keeps from the scored runs, so that the coverage
+#: calibration of the chosen candidate reuses them instead of running the filter again (a
+#: level-2 histogram belief holds about 52 KB: about 100 MB at most, freed on return).
+KEPT_BELIEFS = 2_000
 
 #: Default uniform weights searched by :func:`calibrate_coverage`.
 OUTLIER_WEIGHTS = (0.0, 0.02, 0.05, 0.1, 0.2)
@@ -408,7 +412,8 @@ def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFL
     calibration : {"coverage", "log_likelihood"}
         How the output power of the reported beliefs is chosen: by the HDR coverage of the
         validation truths (:func:`calibrate_coverage` over ``calibration_powers`` at
-        ``levels``, with ``hdr_samples`` draws per belief; one more run of the chosen settings
+        ``levels``, with ``hdr_samples`` draws per belief; the chosen settings' beliefs come
+        from their scored runs, kept up to :data:`KEPT_BELIEFS` beliefs, else from one more run
         per sequence), or as the chosen method's log-likelihood power.
     calibration_powers, outlier_weights, levels, hdr_samples
         See :func:`calibrate_coverage` (``powers``, ``outlier_weights``, ``levels``, ``n_samples``).
@@ -443,12 +448,19 @@ def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFL
     grid = {k: tuple(v) for k, v in grid.items()}
     lams = tuple(sorted(set(inflations) | {1.0}))
     memo: dict = {}
+    kept: dict = {}  # beliefs of scored runs by the same keys, for the coverage calibration
+
+    def params_key(params):
+        return tuple(sorted((k, float(v)) for k, v in params.items()))
 
     def scorer(seqs, offset):
         def get(params, i):
-            key = (tuple(sorted((k, float(v)) for k, v in params.items())), offset + i)
+            key = (params_key(params), offset + i)
             if key not in memo:
-                memo[key] = _log_likelihoods(list(run(seqs[i], **params)), seqs[i], lams)
+                beliefs = list(run(seqs[i], **params))
+                memo[key] = _log_likelihoods(beliefs, seqs[i], lams)
+                if calibration == "coverage" and sum(map(len, kept.values())) + len(beliefs) <= KEPT_BELIEFS:
+                    kept[key] = beliefs
             return memo[key]
         return get
 
@@ -475,7 +487,9 @@ def fit_settings(run, sequences, grid: dict, *, methods=METHODS, inflations=INFL
     params, inflation, score, tau = _fit(sequences, grid, method, lams, scorer(sequences, 0), n_frames(sequences))
     calib = None
     if calibration == "coverage":
-        beliefs = [b for s in sequences for b in run(s, **params)]
+        chosen = params_key(params)
+        beliefs = [b for i, s in enumerate(sequences)
+                   for b in (kept[(chosen, i)] if (chosen, i) in kept else run(s, **params))]
         truth = np.concatenate([np.asarray(s.truth, dtype=float) for s in sequences])
         calib = calibrate_coverage(beliefs, truth, powers=calibration_powers, outlier_weights=outlier_weights,
                                    levels=levels, n_samples=hdr_samples)

@@ -11,6 +11,7 @@ from orienttrack.data import gyro_readings, get_object
 from orienttrack.distributions import IsotropicBingham
 from orienttrack.experiments import tracking_rows as R
 from orienttrack.experiments.tracking_settings import TrackingSettings
+from orienttrack.filters import settings as settings_module
 from orienttrack.trajectory import random_trajectory
 
 SETTINGS = TrackingSettings(histogram_level=1, n_particles=300, hdr_samples=40, inflation_candidates=(0.5, 1.0))
@@ -73,8 +74,8 @@ def test_gyro_and_true_motion_beat_the_per_frame_error():
 
 
 def test_fit_rows_runs_each_candidate_once_per_video(monkeypatch):
-    # fit_settings runs the chosen candidate again for its coverage calibration: the memo
-    # answers that run, so no (video, settings) pair reaches the filter twice
+    # fit_settings's coverage calibration of the chosen candidate reuses the beliefs of its
+    # scored runs, so no (video, settings) pair reaches the filter twice
     val = [_record(20, seed=s) for s in (1, 2)]
     rows = R.rows_for(OBJ, ["bingham"])
     calls = []
@@ -88,7 +89,7 @@ def test_fit_rows_runs_each_candidate_once_per_video(monkeypatch):
     monkeypatch.setattr(R, "run_row", counting)
     fitted = R.fit_rows(rows, val, settings=SETTINGS)
     assert len(calls) == len(set(calls)) >= 2 * len(rows[0].grid["power"])
-    monkeypatch.setattr(R, "MEMO_BELIEFS", 0)  # nothing kept: the same settings, from repeated runs
+    monkeypatch.setattr(settings_module, "KEPT_BELIEFS", 0)  # nothing kept: the same settings, from repeated runs
     calls.clear()
     again = R.fit_rows(rows, val, settings=SETTINGS)
     assert len(calls) > len(set(calls))

@@ -216,3 +216,26 @@ def test_calibrate_coverage_bad_input():
         calibrate_coverage(beliefs, truth, outlier_weights=(0.5, 1.0))
     with pytest.raises(ValueError, match="calibration must be one of"):
         fit_settings(_average, _sequences(1, frames=5), {"power": (1.0,)}, calibration="magic")
+
+
+def test_fit_settings_runs_each_candidate_once_per_sequence(monkeypatch):
+    # the coverage calibration reuses the chosen candidate's scored beliefs; with nothing kept
+    # it runs that candidate once more per sequence, and both choose the same
+    from orienttrack.filters import settings as settings_module
+
+    seqs = _sequences(3)
+    grid = {"power": (0.05, 0.2, 1.0), "noise": (1.0,)}
+    calls = []
+
+    def counting(seq, **params):
+        calls.append((id(seq), tuple(sorted(params.items()))))
+        return _average(seq, **params)
+
+    fit = fit_settings(counting, seqs, grid)
+    assert len(calls) == len(set(calls)) >= len(seqs) * len(grid["power"])
+    n_scored = len(calls)
+    calls.clear()
+    monkeypatch.setattr(settings_module, "KEPT_BELIEFS", 0)
+    again = fit_settings(counting, seqs, grid)
+    assert len(calls) == n_scored + len(seqs)
+    assert again.params == fit.params and again.inflation == fit.inflation
