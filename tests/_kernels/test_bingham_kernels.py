@@ -31,19 +31,24 @@ def _mp_factors(x):
         return [float(e * v) for v in (i0, i1, i0 - i1, 2 * i0 - 2 * i1 - r, r)]
 
 
+#: Relative tolerance of the Bessel factors against mpmath: the series are summed with fused
+#: multiply-adds where the CPU has them and with separate roundings where it has not, so the
+#: bound leaves room over the measured worst case (1.4e-15, about 13 ulp, with FMA).
+FACTOR_RTOL = 1e-14
+
 X = [0.0, 1e-9, 0.3, 1.0, 4.999, 9.5, 15.0, 19.999, 20.0, 24.999, 25.0, 25.001, 29.9, 55.0, 199.0, 999.0, 1e3, 3e4, 1e7]
 
 
 def test_bessel_factors_match_mpmath():
     got = K.bessel_factors(np.array(X))
     ref = np.array([_mp_factors(x) for x in X])
-    np.testing.assert_allclose(got[:, [0, 1, 4]], ref[:, [0, 1, 4]], rtol=3e-15, atol=1e-300)
+    np.testing.assert_allclose(got[:, [0, 1, 4]], ref[:, [0, 1, 4]], rtol=FACTOR_RTOL, atol=1e-300)
     # the differences: direct below x = 25 (losing up to log10(2x) digits), their own
     # asymptotic series above (full relative accuracy)
     small = np.array(X) < 25.0
     np.testing.assert_allclose(got[small, 2], ref[small, 2], rtol=5e-14)
     np.testing.assert_allclose(got[small, 3], ref[small, 3], rtol=2e-12)
-    np.testing.assert_allclose(got[~small, 2:4], ref[~small, 2:4], rtol=3e-15)
+    np.testing.assert_allclose(got[~small, 2:4], ref[~small, 2:4], rtol=FACTOR_RTOL)
 
 
 def test_bessel_factors_at_the_top_of_every_taylor_term_bin():
@@ -51,7 +56,7 @@ def test_bessel_factors_at_the_top_of_every_taylor_term_bin():
     x = np.arange(1, 201) / 8.0 - 1e-9
     got = K.bessel_factors(x)
     ref = np.array([_mp_factors(v) for v in x])
-    np.testing.assert_allclose(got[:, [0, 1, 4]], ref[:, [0, 1, 4]], rtol=3e-15, atol=1e-300)
+    np.testing.assert_allclose(got[:, [0, 1, 4]], ref[:, [0, 1, 4]], rtol=FACTOR_RTOL, atol=1e-300)
 
 
 def _random_rows(n, seed):
