@@ -127,18 +127,18 @@ def _uniform_axis(u, v):
     r = 2.0 * math.sqrt(u * (1.0 - u))  # sqrt(1 - z^2) without cancellation
     z = 2.0 * u - 1.0
     b = 4.0 * v
-    quadrant = int(b)
+    quadrant = np.floor(b)  # a float: AVX2 has no vector conversion to 64-bit integers
     f = b - quadrant  # exact: position in the quadrant, [0, 1)
     g = min(f, 1.0 - f)  # exact for f >= 1/2 (Sterbenz)
     small = _sin_small(0.5 * math.pi * g)
     big = math.sqrt((1.0 - small) * (1.0 + small))
     # (cos, sin) is (big, small) rotated by the quadrant, with small and big swapped in the
-    # second half of a quadrant; selects and signs rather than branches
-    swap = (quadrant & 1) ^ (1 if f >= 0.5 else 0)
+    # second half of a quadrant; selects rather than branches
+    swap = ((quadrant == 1.0) | (quadrant == 3.0)) != (f >= 0.5)
     c = small if swap else big
     s = big if swap else small
-    c *= 1.0 - 2.0 * ((quadrant ^ (quadrant >> 1)) & 1)
-    s *= 1.0 - 2.0 * (quadrant >> 1)
+    c = -c if (quadrant == 1.0) | (quadrant == 2.0) else c
+    s = -s if quadrant >= 2.0 else s
     return r * c, r * s, z
 
 
@@ -177,35 +177,64 @@ def predict_draws(q, w, delta, body, out):
         _store_unit(of, i, p[0], p[1], p[2], p[3])
 
 
-@numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy")
 def reweight(weights, loglik, log_keep, log_floor, out):
     """Normalised ``w_i l_i`` into ``out``; returns ``(status, ess)``.
 
     ``l_i = exp(loglik_i)``, mixed with an outlier floor when ``log_floor > -inf``:
-    ``log l = logaddexp(loglik + log_keep, log_floor)``. ``status`` is 1 when a log
+    ``l = exp(loglik + log_keep) + exp(log_floor)``. ``status`` is 1 when a log
     likelihood is NaN or +inf, 2 when every new weight is zero, else 0 (``out`` is then
     normalised and ``ess = 1 / Σ out_i²``). Sums run in particle order.
+
+    With ``m`` the largest ``log l_i`` over particles of positive weight, the new weights are
+    ``w_i (exp(loglik_i + log_keep - m) + exp(log_floor - m))``: one ``exp`` per particle
+    and no ``log``, and the particle at ``m`` keeps at least its own weight, so nothing
+    overflows. Only when their sum is below ``1e-100`` (every heavy particle has a
+    likelihood ``1e-100`` times below that of a tiny one), where the products could
+    underflow, are they formed in log space (:func:`_reweight_logs`).
     """
     n = weights.shape[0]
-    last_w = -1.0  # the previous weight and its log: equal weights (after resampling) take one log
-    last_log = 0.0
+    top = -np.inf
+    bad = False
+    for i in range(n):
+        v = loglik[i]
+        bad |= (v != v) | (v == np.inf)
+        top = max(top, v if weights[i] > 0.0 else -np.inf)
+    if bad:
+        return 1, 0.0
+    m = max(top + log_keep, log_floor)
+    if m == -np.inf:
+        return 2, 0.0
+    floor = math.exp(log_floor - m)  # 0 without a floor
+    shift = log_keep - m
+    total = 0.0
+    squares = 0.0
+    for i in range(n):
+        e = weights[i] * (math.exp(loglik[i] + shift) + floor)
+        out[i] = e
+        total += e
+        squares += e * e
+    if not total >= 1e-100:
+        return _reweight_logs(weights, loglik, log_keep, log_floor, out)
+    inv = 1.0 / total
+    for i in range(n):
+        out[i] *= inv
+    return 0, total * total / squares
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _reweight_logs(weights, loglik, log_keep, log_floor, out):
+    """:func:`reweight` in log space: ``exp(log w_i + log l_i - max)``, normalised."""
+    n = weights.shape[0]
+    top = -np.inf
     for i in range(n):
         ll = loglik[i]
         if log_floor > -np.inf:
             a = ll + log_keep
             hi = max(a, log_floor)
             ll = hi + math.log(math.exp(a - hi) + math.exp(log_floor - hi)) if hi > -np.inf else -np.inf
-        if weights[i] != last_w:
-            last_w = weights[i]
-            last_log = math.log(last_w) if last_w > 0.0 else -np.inf
-        out[i] = last_log + ll
-    top = -np.inf
-    for i in range(n):
-        v = out[i]
-        if v != v or v == np.inf:
-            return 1, 0.0
-        if v > top:
-            top = v
+        out[i] = (math.log(weights[i]) if weights[i] > 0.0 else -np.inf) + ll
+        top = max(top, out[i])
     if top == -np.inf:
         return 2, 0.0
     total = 0.0
@@ -304,17 +333,24 @@ def gather(q, index, out):
             out[i, t] = q[index[i], t]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def scatter(q, weights):
     """Weighted scatter matrix ``Σ_i w_i q_i q_iᵀ`` (4, 4), summed in particle order."""
-    s = np.zeros((4, 4))
+    s00 = s01 = s02 = s03 = s11 = s12 = s13 = s22 = s23 = s33 = 0.0
+    qf = q.reshape(-1)
     for i in range(q.shape[0]):
+        a0, a1, a2, a3 = qf[4 * i], qf[4 * i + 1], qf[4 * i + 2], qf[4 * i + 3]
         w = weights[i]
-        for a in range(4):
-            wa = w * q[i, a]
-            for b in range(a, 4):
-                s[a, b] += wa * q[i, b]
-    for a in range(4):
-        for b in range(a):
-            s[a, b] = s[b, a]
-    return s
+        b0, b1, b2, b3 = w * a0, w * a1, w * a2, w * a3
+        s00 += b0 * a0
+        s01 += b0 * a1
+        s02 += b0 * a2
+        s03 += b0 * a3
+        s11 += b1 * a1
+        s12 += b1 * a2
+        s13 += b1 * a3
+        s22 += b2 * a2
+        s23 += b2 * a3
+        s33 += b3 * a3
+    return np.array([[s00, s01, s02, s03], [s01, s11, s12, s13],
+                     [s02, s12, s22, s23], [s03, s13, s23, s33]])

@@ -119,3 +119,66 @@ def test_systematic_counts_are_the_merge_of_the_evenly_spaced_positions(n, seed,
     if np.all(np.diff(c) >= 0):  # (rounding can put a running sum above the final 1)
         np.testing.assert_array_equal(out, np.minimum(np.searchsorted(c, (u + np.arange(n)) / n, side="right"), n - 1))
 
+
+
+def _reweight_reference(w, ll, eps):
+    """Normalised ``w l`` and the ESS in log space with numpy, ``l = (1 - eps) e^ll + eps / pi^2``."""
+    with np.errstate(divide="ignore"):
+        log_l = ll if eps == 0 else np.logaddexp(ll + np.log1p(-eps), np.log(eps) - np.log(np.pi**2))
+        a = np.log(w) + log_l
+    p = np.exp(a - a.max())
+    p /= p.sum()
+    return p, 1.0 / np.sum(p * p)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 500), st.integers(0, 2**31), st.sampled_from([0.0, 0.05, 0.5]), st.sampled_from([1.0, 30.0, 900.0]))
+def test_reweight_matches_the_log_space_product(n, seed, eps, spread):
+    rng = np.random.default_rng(seed)
+    w = rng.random(n) ** 4
+    w[rng.random(n) < 0.2] = 0.0
+    w[rng.integers(n)] = 1.0
+    w /= w.sum()
+    ll = spread * rng.standard_normal(n)
+    ll[rng.random(n) < 0.1] = -np.inf
+    ll[np.argmax(w)] = 0.0
+    keep, floor = (np.log1p(-eps), np.log(eps) - np.log(np.pi**2)) if eps > 0 else (0.0, -np.inf)
+    out = np.empty(n)
+    status, ess = K.reweight(w, ll, keep, floor, out)
+    ref, ref_ess = _reweight_reference(w, ll, eps)
+    assert status == 0
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-300)
+    assert ess == pytest.approx(ref_ess, rel=1e-12)
+
+
+def test_reweight_in_log_space_where_the_products_would_underflow():
+    # the only particle with a likelihood has a weight of 1e-250: w l underflows for the others
+    w = np.array([1e-250, 0.5, 0.5 - 1e-250])
+    ll = np.array([0.0, -700.0, -800.0])
+    out = np.empty(3)
+    status, ess = K.reweight(w, ll, 0.0, -np.inf, out)
+    ref, ref_ess = _reweight_reference(w, ll, 0.0)
+    assert status == 0 and ess == pytest.approx(ref_ess, rel=1e-12)
+    np.testing.assert_allclose(out, ref, rtol=1e-12)
+    assert out[1] == pytest.approx(0.5 * np.exp(-700.0) / 1e-250, rel=1e-12)
+
+
+def test_reweight_status_for_bad_and_zero_likelihoods():
+    w = np.array([0.25, 0.25, 0.5, 0.0])
+    out = np.empty(4)
+    for bad in (np.nan, np.inf):
+        assert K.reweight(w, np.array([0.0, bad, 0.0, 0.0]), 0.0, -np.inf, out)[0] == 1
+    assert K.reweight(w, np.array([0.0, 0.0, 0.0, np.nan]), 0.0, -np.inf, out)[0] == 1  # even at weight 0
+    # zero likelihood at every weighted particle (a zero-weight one does not count): status 2
+    assert K.reweight(w, np.array([-np.inf, -np.inf, -np.inf, 5.0]), 0.0, -np.inf, out)[0] == 2
+    assert K.reweight(w, np.full(4, -1e308), 0.0, -np.inf, out)[0] == 0
+    # with an outlier floor every weighted particle keeps the floor: the weights stay
+    status, ess = K.reweight(w, np.full(4, -np.inf), np.log1p(-0.1), np.log(0.1), out)
+    assert status == 0 and ess == pytest.approx(1 / (2 * 0.25**2 + 0.5**2))
+    np.testing.assert_allclose(out, w, rtol=1e-15)
+
+
+def test_scatter_is_the_weighted_sum_of_outer_products():
+    rng = np.random.default_rng(6)
+    q, w = Q.random(1000, rng=rng), rng.random(1000)
+    np.testing.assert_allclose(K.scatter(q, w), np.einsum("i,ia,ib->ab", w, q, q), rtol=0, atol=1e-11)
