@@ -149,19 +149,20 @@ def predict_isotropic(q, uniforms, nodes, lookup, delta, body, out):
     ``w_i = (sqrt(1 - t), sqrt(t) a)`` is an isotropic rotation: ``t = sin^2(theta/2)``
     interpolated in the inverse-CDF table ``(nodes, lookup)`` at ``uniforms[i, 0]``,
     the axis ``a`` uniform on the sphere from ``uniforms[i, 1:3]`` (:func:`_uniform_axis`).
-    ``uniforms`` is (n, 3) in ``[0, 1)``, ``delta`` (4,).
+    ``uniforms`` is (n, 3) in ``[0, 1)``, ``delta`` (4,); ``out`` (n, 4) must not be ``q``
+    (the lookups park ``t_i`` in its first column, so that nothing is allocated).
     """
     n = q.shape[0]
-    t = np.empty(n)
-    for i in numba.prange(n):  # the table lookups
-        t[i] = min(max(_inverse_cdf(uniforms[i, 0], nodes, lookup), 0.0), 1.0)
     d0, d1, d2, d3 = delta[0], delta[1], delta[2], delta[3]
     qf, uf, of = q.reshape(-1), uniforms.reshape(-1), out.reshape(-1)
+    for i in numba.prange(n):  # the table lookups
+        of[4 * i] = min(max(_inverse_cdf(uf[3 * i], nodes, lookup), 0.0), 1.0)
     for i in numba.prange(n):  # SIMD code
         a1, a2, a3 = _uniform_axis(uf[3 * i + 1], uf[3 * i + 2])
-        s = math.sqrt(t[i])
+        t = of[4 * i]
+        s = math.sqrt(t)
         p = _moved(qf[4 * i], qf[4 * i + 1], qf[4 * i + 2], qf[4 * i + 3], d0, d1, d2, d3,
-                   math.sqrt(1.0 - t[i]), s * a1, s * a2, s * a3, body)
+                   math.sqrt(1.0 - t), s * a1, s * a2, s * a3, body)
         _store_unit(of, i, p[0], p[1], p[2], p[3])
 
 
@@ -270,10 +271,11 @@ def systematic(weights, u, out):
     branches: with ``top_i = max(c_0, ..., c_i)`` (rounding can put a sum above the final 1),
     the number ``k_i`` of positions below ``top_i`` is about ``n top_i - u``, made exact
     against the positions as computed, and ``out[j]`` is the number of particles with
-    ``k_i <= j``.
+    ``k_i <= j`` (counted in ``out`` itself: nothing is allocated).
     """
     n = weights.shape[0]
-    count = np.zeros(n + 1, dtype=np.int64)
+    count = out  # the counts of k < n, summed in place below (k = n counts for no index)
+    count[:] = 0
     c = 0.0
     top = 0.0  # the running maximum of c: the first c_i above a position is the first top_i above it
     for i in range(n):
@@ -284,7 +286,8 @@ def systematic(weights, u, out):
             k -= 1
         while k < n and (u + k) / n < top:
             k += 1
-        count[k] += 1
+        if k < n:
+            count[k] += 1
     total = 0
     for j in range(n):
         total += count[j]
@@ -292,7 +295,7 @@ def systematic(weights, u, out):
 
 
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
-def roughen(q, index, uniforms, nodes, lookup, scale, out):
+def roughen(q, index, uniforms, nodes, lookup, scale, out, work):
     """``q[index[i]] ⊗ exp(scale · e_i)``, normalised, into ``out``, ``e_i ~ N(0, I_3)``.
 
     A standard normal 3-vector is a chi-3 radius times an independent uniform direction:
@@ -301,22 +304,25 @@ def roughen(q, index, uniforms, nodes, lookup, scale, out):
     The step's half angle ``h`` has ``sin h`` from :func:`_sin_small` and
     ``cos h = sqrt((1 - sin h)(1 + sin h))`` up to a quarter turn; the rare larger ones
     (a roughening scale of order one) take ``math.sin`` and ``math.cos`` in a last pass.
+    ``work`` (n,) is scratch for the half angles, ``out`` (n, 4) must not be ``q``.
     """
     n = index.shape[0]
-    h = np.empty(n)
-    for i in numba.prange(n):  # the table lookups and the gather
-        h[i] = 0.5 * scale * _inverse_cdf(uniforms[i, 0], nodes, lookup)
-        for t in range(4):
-            out[i, t] = q[index[i], t]
+    h = work
     uf, of = uniforms.reshape(-1), out.reshape(-1)
     quarter = 0.25 * math.pi
+    large = 0
+    for i in numba.prange(n):  # the table lookups and the gather
+        h[i] = 0.5 * scale * _inverse_cdf(uf[3 * i], nodes, lookup)
+        large += h[i] > quarter
+        for t in range(4):
+            out[i, t] = q[index[i], t]
     for i in numba.prange(n):  # SIMD code
         a1, a2, a3 = _uniform_axis(uf[3 * i + 1], uf[3 * i + 2])
         s = _sin_small(min(h[i], quarter))
         c = math.sqrt((1.0 - s) * (1.0 + s))
         p = _product(of[4 * i], of[4 * i + 1], of[4 * i + 2], of[4 * i + 3], c, s * a1, s * a2, s * a3)
         _store_unit(of, i, p[0], p[1], p[2], p[3])
-    for i in range(n):
+    for i in range(n if large else 0):
         if h[i] > quarter:
             j = index[i]
             a1, a2, a3 = _uniform_axis(uf[3 * i + 1], uf[3 * i + 2])

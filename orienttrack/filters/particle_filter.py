@@ -228,15 +228,18 @@ def _is_isotropic_noise(noise) -> bool:
     return isinstance(noise, IsotropicBingham) and abs(abs(float(noise.mean()[0])) - 1.0) < 1e-15
 
 
-def _moved(q, noise, delta, body: bool, gen) -> np.ndarray:
-    """``q_i ⊗ delta ⊗ w_i`` (``body``) or ``w_i ⊗ delta ⊗ q_i`` with ``w_i ~ noise``, normalised."""
+def _moved(q, noise, delta, body: bool, gen, out=None, uniforms=None) -> np.ndarray:
+    """``q_i ⊗ delta ⊗ w_i`` (``body``) or ``w_i ⊗ delta ⊗ q_i`` with ``w_i ~ noise``, normalised,
+    into ``out`` (n, 4) (a new array when ``None``; never ``q``); ``uniforms`` (n, 3), when
+    given, is the buffer the draws are made into."""
     from .._kernels import particles as kernels
 
     n = q.shape[0]
-    out = np.empty((n, 4))
+    out = np.empty((n, 4)) if out is None else out
     d = Q.identity() if delta is None else np.asarray(delta, dtype=float)
     if _is_isotropic_noise(noise):
-        kernels.predict_isotropic(q, gen.random((n, 3)), *_angle_table(float(noise.kappa)), d, body, out)
+        uniforms = gen.random((n, 3)) if uniforms is None else gen.random(out=uniforms)
+        kernels.predict_isotropic(q, uniforms, *_angle_table(float(noise.kappa)), d, body, out)
     else:
         w = np.ascontiguousarray(Q.as_quaternion(noise.sample(n, rng=gen), "noise samples"))
         kernels.predict_draws(q, w, d, body, out)
@@ -329,6 +332,28 @@ class ParticleFilter(Filter):
             self._q = np.ascontiguousarray(Q.as_quaternion(prior.sample(self.n_particles, rng=self.rng), "prior samples"))
             self._w = np.full(self.n_particles, 1.0 / self.n_particles)
         self._s = None if motion is None else motion.initial_state(self.n_particles, self.rng)
+        self._buffers = {}
+
+    def _buffer(self, name: str, shape, dtype=float) -> np.ndarray:
+        """The filter's own scratch array ``name``, reused from step to step (fresh pages for
+        every step's arrays cost as much as a pass over them)."""
+        b = self._buffers.get(name)
+        if b is None or b.shape != shape or b.dtype != dtype:
+            b = self._buffers[name] = np.empty(shape, dtype=dtype)
+        return b
+
+    def _spare(self, current: np.ndarray, name: str) -> np.ndarray:
+        """A buffer shaped like ``current`` (the particles or the weights) that is not it."""
+        b = self._buffer(name, current.shape, current.dtype)
+        if b is current:  # (after a swap the spare is the array in use)
+            b = self._buffers[name] = np.empty_like(current)
+        return b
+
+    def _swap(self, attr: str, name: str, new: np.ndarray) -> None:
+        """Make ``new`` the filter's ``attr`` array; the old one becomes the spare ``name``.
+        The filter's arrays never leave it (its properties return copies), so reusing is safe."""
+        self._buffers[name] = getattr(self, attr)
+        setattr(self, attr, new)
 
     # ----------------------------------------------------------------- state
     @property
@@ -414,11 +439,13 @@ class ParticleFilter(Filter):
         if noise is None:  # q ⊗ d or d ⊗ q: the same kernel with identity draws
             from .._kernels.particles import predict_draws
 
-            out = np.empty_like(self._q)
+            out = self._spare(self._q, "quats")
             predict_draws(self._q, np.tile(Q.identity(), (self.n_particles, 1)), d, frame == "body", out)
-            self._q = out
+            self._swap("_q", "quats", out)
             return
-        self._q = _moved(self._q, noise, d, frame == "body", self.rng)
+        out = _moved(self._q, noise, d, frame == "body", self.rng, out=self._spare(self._q, "quats"),
+                     uniforms=self._buffer("uniforms", (self.n_particles, 3)))
+        self._swap("_q", "quats", out)
 
     # ---------------------------------------------------------------- update
     def update(self, measurement, outlier_weight=None) -> None:
@@ -436,13 +463,13 @@ class ParticleFilter(Filter):
             raise ValueError(f"measurement log density must have shape {self._w.shape}, got {ll.shape}")
         floor = math.log(eps) - _LOG_PI2 if eps > 0.0 else -np.inf
         keep = math.log1p(-eps) if eps > 0.0 else 0.0
-        w = np.empty_like(self._w)
+        w = self._spare(self._w, "weights")
         status, ess = reweight(self._w, ll, keep, floor, w)
         if status == 1:
             raise ValueError("measurement log density must not be NaN or +inf at the particles")
         if status == 2:
             raise ValueError("the measurement gives every particle zero likelihood")
-        self._w = w
+        self._swap("_w", "weights", w)
         if ess < self.ess_threshold * self.n_particles:
             self.resample()
 
@@ -453,19 +480,23 @@ class ParticleFilter(Filter):
         n = self.n_particles
         sigma = self._spread() if self.roughening > 0 else 0.0
         sigma_s = self._state_spread() if self.roughening > 0 else 0.0
-        idx = _RESAMPLE[self.resampler](self._w, self.rng)  # the filter's weights are normalised
-        out = np.empty((n, 4))
+        if self.resampler == "systematic":  # (the others allocate their indices)
+            idx = self._buffer("index", (n,), np.int64)
+            kernels.systematic(self._w, self.rng.random(), idx)  # the filter's weights are normalised
+        else:
+            idx = _RESAMPLE[self.resampler](self._w, self.rng)
+        out = self._spare(self._q, "quats")
         if sigma > 0:
-            kernels.roughen(self._q, idx, self.rng.random((n, 3)), *_chi3_table(),
-                            self.roughening * sigma * n ** (-1.0 / 3.0), out)
+            kernels.roughen(self._q, idx, self.rng.random(out=self._buffer("uniforms", (n, 3))), *_chi3_table(),
+                            self.roughening * sigma * n ** (-1.0 / 3.0), out, self._buffer("work", (n,)))
         else:
             kernels.gather(self._q, idx, out)
-        self._q = out
+        self._swap("_q", "quats", out)
         if self._s is not None:
             self._s = self._s[idx]
             if sigma_s > 0:
                 self._s += self.roughening * sigma_s * n ** (-1.0 / 3.0) * self.rng.standard_normal((n, 3))
-        self._w = np.full(n, 1.0 / n)
+        self._w.fill(1.0 / n)
         self.n_resamples += 1
 
     def _state_spread(self) -> float:

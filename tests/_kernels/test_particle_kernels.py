@@ -56,7 +56,7 @@ def test_roughening_steps_are_standard_normal_rotation_vectors():
     n, scale = 60_000, 1e-3
     idx = np.zeros(n, dtype=np.int64)
     out = np.empty((n, 4))
-    K.roughen(Q.identity()[None], idx, np.random.default_rng(2).random((n, 3)), *_chi3_table(), scale, out)
+    K.roughen(Q.identity()[None], idx, np.random.default_rng(2).random((n, 3)), *_chi3_table(), scale, out, np.empty(n))
     e = Q.to_rotvec(out) / scale
     np.testing.assert_allclose(e.mean(axis=0), 0.0, atol=0.02)
     np.testing.assert_allclose(np.cov(e.T), np.eye(3), atol=0.03)
@@ -73,7 +73,7 @@ def test_roughening_with_large_steps_is_the_exponential_map(scale):
     uni = rng.random((500, 3))
     out = np.empty((500, 4))
     nodes, lookup = _chi3_table()
-    K.roughen(q, idx, uni, nodes, lookup, scale, out)
+    K.roughen(q, idx, uni, nodes, lookup, scale, out, np.empty(500))
     radius = np.interp(uni[:, 0], nodes[:, 0], nodes[:, 1])
     phi = 2 * np.pi * uni[:, 2]
     z = 2 * uni[:, 1] - 1
