@@ -1,9 +1,11 @@
 """Particle-filter loops: predict with isotropic noise, reweight, resample and roughen.
 
-All random numbers are drawn by the caller from a ``numpy.random.Generator`` up front, in a
-fixed order, and passed in; every per-particle loop (``prange``) writes only its own
-particles, and every sum over particles runs sequentially in particle order. So results
-depend on the inputs alone, never on the number of threads.
+The random numbers are passed in as uniforms, made by the caller up front: by
+:func:`philox_uniforms` (a counter-based generator, each particle's numbers a function of its
+index and a key drawn from the caller's ``numpy.random.Generator``) or by the Generator
+itself. Every per-particle loop (``prange``) writes only its own particles, and every sum
+over particles runs sequentially in particle order. So results depend on the inputs alone,
+never on the number of threads.
 
 Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions in C-contiguous float64
 ``(n, 4)`` arrays. The per-particle loops that make rotations read and write them through flat
@@ -76,6 +78,65 @@ def _sin_small(x):
     p = 1.0 / 120.0 + x2 * p
     p = -1.0 / 6.0 + x2 * p
     return x + x * x2 * p
+
+
+_PHILOX_M0 = np.uint64(0xD2511F53)
+_PHILOX_M1 = np.uint64(0xCD9E8D57)
+_PHILOX_W0 = np.uint64(0x9E3779B9)
+_PHILOX_W1 = np.uint64(0xBB67AE85)
+_LOW32 = np.uint64(0xFFFFFFFF)
+_LOW16 = np.uint64(0xFFFF)
+
+
+@numba.njit(cache=True, inline="always")
+def _philox(c0, c1, c2, c3, k0, k1):
+    """Philox4x32-10 (Salmon, Moraes, Dror and Shaw, 2011) of the counter ``(c0, c1, c2, c3)``
+    under the key ``(k0, k1)``: four 32-bit words, each held in a uint64 below ``2^32``."""
+    for _ in range(10):
+        p0 = _PHILOX_M0 * c0  # 32 x 32 -> 64-bit products
+        p1 = _PHILOX_M1 * c2
+        c0, c1, c2, c3 = (p1 >> np.uint64(32)) ^ c1 ^ k0, p1 & _LOW32, (p0 >> np.uint64(32)) ^ c3 ^ k1, p0 & _LOW32
+        k0 = (k0 + _PHILOX_W0) & _LOW32
+        k1 = (k1 + _PHILOX_W1) & _LOW32
+    return c0, c1, c2, c3
+
+
+@numba.njit(cache=True)
+def philox4x32(counter, key):
+    """Philox4x32-10 of ``counter`` (4,) under ``key`` (2,) (32-bit words in uint64): (4,) uint64."""
+    w = _philox(counter[0] & _LOW32, counter[1] & _LOW32, counter[2] & _LOW32, counter[3] & _LOW32,
+                key[0] & _LOW32, key[1] & _LOW32)
+    return np.array([w[0], w[1], w[2], w[3]], dtype=np.uint64)
+
+
+@numba.njit(cache=True, inline="always")
+def _float(x):
+    """A uint64 below ``2^31`` as a float, through int32 (AVX2 converts int32 vectors only)."""
+    return np.float64(np.int32(x))
+
+
+@numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
+def philox_uniforms(key0, key1, out):
+    """Three independent uniforms per row of ``out`` (n, 3) from a counter-based generator.
+
+    Row ``i`` is made from the four words ``w`` of Philox4x32-10 (:func:`philox4x32`) of the
+    counter ``(i mod 2^32, i div 2^32, 0, 0)`` under the key ``(key0, key1)`` (two integers
+    below ``2^32``): ``out[i, 0] = (2^21 w_0 + (w_3 >> 11)) / 2^53`` in ``[0, 1)`` with the
+    53 bits of a double (it feeds the inverse-CDF lookups), ``out[i, 1:] = (w_{1,2} + 1/2) / 2^32``
+    in ``(0, 1)``. Each row depends on ``i`` and the key alone, and the loop compiles to
+    SIMD code (about twice as fast as ``Generator.random`` on an AVX2 machine).
+    """
+    k0 = np.uint64(key0) & _LOW32
+    k1 = np.uint64(key1) & _LOW32
+    zero = np.uint64(0)
+    of = out.reshape(-1)
+    for i in numba.prange(out.shape[0]):
+        c = np.uint64(i)
+        w0, w1, w2, w3 = _philox(c & _LOW32, c >> np.uint64(32), zero, zero, k0, k1)
+        high = _float(w0 >> np.uint64(16)) * 65536.0 + _float(w0 & _LOW16)  # exact, below 2^32
+        of[3 * i] = (high * 2097152.0 + _float(w3 >> np.uint64(11))) * 2.0**-53
+        of[3 * i + 1] = (_float(w1 >> np.uint64(16)) * 65536.0 + _float(w1 & _LOW16) + 0.5) * 2.0**-32
+        of[3 * i + 2] = (_float(w2 >> np.uint64(16)) * 65536.0 + _float(w2 & _LOW16) + 0.5) * 2.0**-32
 
 
 def inverse_cdf_table(cdf: np.ndarray, values: np.ndarray, buckets: int = 1 << 14):

@@ -45,11 +45,14 @@ per-axis standard deviation before resampling. ``roughening=0`` switches it off.
 Kernels and determinism
 -----------------------
 The per-particle loops (predict, reweighting, resampling, roughening) are compiled kernels
-(:mod:`orienttrack._kernels.particles`). Their random numbers are drawn from the filter's
-``numpy.random.Generator`` up front in a fixed order (predict and roughening: three uniforms
-per particle), each particle is computed on its own and every sum over particles runs in
-particle order, so a seeded filter gives the same result bit for bit whatever the number of
-threads or what ran before.
+(:mod:`orienttrack._kernels.particles`). Their random numbers are made up front: the predict and
+the roughening take three uniforms per particle from Philox4x32-10, a counter-based generator
+(Salmon et al., 2011), as a function of the particle's index and a key of two 32-bit words
+drawn from the filter's ``numpy.random.Generator`` (one key per call, drawn in a fixed
+order; a compiled SIMD loop, about twice as fast as drawing them from the Generator). Each
+particle is computed on its own and every sum over particles runs in particle order, so a
+seeded filter gives the same result bit for bit whatever the number of threads or what ran
+before.
 
 Quaternions are scalar-first ``(w, x, y, z)`` Hamilton quaternions acting actively;
 densities are w.r.t. the rotation measure of total volume ``pi**2``.
@@ -228,6 +231,17 @@ def _is_isotropic_noise(noise) -> bool:
     return isinstance(noise, IsotropicBingham) and abs(abs(float(noise.mean()[0])) - 1.0) < 1e-15
 
 
+def _uniforms(gen, out: np.ndarray) -> np.ndarray:
+    """Three uniforms per particle into ``out`` (n, 3): Philox4x32-10 of the particle's index
+    under a key of two 32-bit words drawn from ``gen``
+    (:func:`orienttrack._kernels.particles.philox_uniforms`)."""
+    from .._kernels.particles import philox_uniforms
+
+    key = gen.integers(0, 1 << 32, size=2, dtype=np.int64)
+    philox_uniforms(int(key[0]), int(key[1]), out)
+    return out
+
+
 def _moved(q, noise, delta, body: bool, gen, out=None, uniforms=None) -> np.ndarray:
     """``q_i ⊗ delta ⊗ w_i`` (``body``) or ``w_i ⊗ delta ⊗ q_i`` with ``w_i ~ noise``, normalised,
     into ``out`` (n, 4) (a new array when ``None``; never ``q``); ``uniforms`` (n, 3), when
@@ -238,7 +252,7 @@ def _moved(q, noise, delta, body: bool, gen, out=None, uniforms=None) -> np.ndar
     out = np.empty((n, 4)) if out is None else out
     d = Q.identity() if delta is None else np.asarray(delta, dtype=float)
     if _is_isotropic_noise(noise):
-        uniforms = gen.random((n, 3)) if uniforms is None else gen.random(out=uniforms)
+        uniforms = _uniforms(gen, np.empty((n, 3)) if uniforms is None else uniforms)
         kernels.predict_isotropic(q, uniforms, *_angle_table(float(noise.kappa)), d, body, out)
     else:
         w = np.ascontiguousarray(Q.as_quaternion(noise.sample(n, rng=gen), "noise samples"))
@@ -487,7 +501,7 @@ class ParticleFilter(Filter):
             idx = _RESAMPLE[self.resampler](self._w, self.rng)
         out = self._spare(self._q, "quats")
         if sigma > 0:
-            kernels.roughen(self._q, idx, self.rng.random(out=self._buffer("uniforms", (n, 3))), *_chi3_table(),
+            kernels.roughen(self._q, idx, _uniforms(self.rng, self._buffer("uniforms", (n, 3))), *_chi3_table(),
                             self.roughening * sigma * n ** (-1.0 / 3.0), out, self._buffer("work", (n,)))
         else:
             kernels.gather(self._q, idx, out)

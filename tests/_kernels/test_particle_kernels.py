@@ -182,3 +182,50 @@ def test_scatter_is_the_weighted_sum_of_outer_products():
     rng = np.random.default_rng(6)
     q, w = Q.random(1000, rng=rng), rng.random(1000)
     np.testing.assert_allclose(K.scatter(q, w), np.einsum("i,ia,ib->ab", w, q, q), rtol=0, atol=1e-11)
+
+
+# Random123's published known answers for Philox4x32-10 (counter, key, result)
+_PHILOX_KATS = [
+    ([0, 0, 0, 0], [0, 0], [0x6627E8D5, 0xE169C58D, 0xBC57AC4C, 0x9B00DBD8]),
+    ([0xFFFFFFFF] * 4, [0xFFFFFFFF] * 2, [0x408F276D, 0x41C83B0E, 0xA20BC7C6, 0x6D5451FD]),
+    ([0x243F6A88, 0x85A308D3, 0x13198A2E, 0x03707344], [0xA4093822, 0x299F31D0],
+     [0xD16CFE09, 0x94FDCCEB, 0x5001E420, 0x24126EA1]),
+]
+
+
+@pytest.mark.parametrize("counter, key, expect", _PHILOX_KATS)
+def test_philox_matches_the_published_known_answers(counter, key, expect):
+    got = K.philox4x32(np.array(counter, dtype=np.uint64), np.array(key, dtype=np.uint64))
+    assert [int(x) for x in got] == expect
+
+
+def test_philox_uniforms_are_the_words_of_each_rows_counter():
+    key = (0x9E3779B9, 12345)
+    out = np.empty((300, 3))
+    K.philox_uniforms(*key, out)
+    for i in (0, 1, 2, 117, 299):
+        w = [int(x) for x in K.philox4x32(np.array([i, 0, 0, 0], dtype=np.uint64), np.array(key, dtype=np.uint64))]
+        assert out[i, 0] == ((w[0] << 21) + (w[3] >> 11)) / 2.0**53
+        assert out[i, 1] == (w[1] + 0.5) / 2.0**32 and out[i, 2] == (w[2] + 0.5) / 2.0**32
+    # the same row whatever the number of rows
+    short = np.empty((118, 3))
+    K.philox_uniforms(*key, short)
+    np.testing.assert_array_equal(short, out[:118])
+
+
+def test_philox_uniforms_are_independent_uniforms():
+    n = 200_000
+    a, b = np.empty((n, 3)), np.empty((n, 3))
+    K.philox_uniforms(7, 0, a)
+    K.philox_uniforms(8, 0, b)  # a neighbouring key
+    assert a[:, 0].min() >= 0.0 and a.max() < 1.0 and a[:, 1:].min() > 0.0
+    for x in (a[:, 0], a[:, 1], a[:, 2], b[:, 0]):
+        assert stats.kstest(x, "uniform").pvalue > 1e-4
+    # no correlation between columns, neighbouring rows or the two keys' streams
+    pairs = [(a[:, 0], a[:, 1]), (a[:, 1], a[:, 2]), (a[:, 0], a[:, 2]), (a[:-1, 0], a[1:, 0]),
+             (a[:-1, 2], a[1:, 1]), (a[:, 0], b[:, 0]), (a[:, 1], b[:, 1])]
+    for x, y in pairs:
+        assert abs(np.corrcoef(x, y)[0, 1]) < 4.5 / np.sqrt(n)
+    # the axis pair is uniform on the square (chi-square over 32 x 32 cells)
+    counts = np.histogram2d(a[:, 1], a[:, 2], bins=32, range=[[0, 1], [0, 1]])[0].ravel()
+    assert stats.chisquare(counts).pvalue > 1e-4
