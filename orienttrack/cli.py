@@ -87,7 +87,8 @@ def _cmd_reproduce(args) -> int:
 
     reproduce.run_reproduce(profile="quick" if args.quick else ("tiny" if args.tiny else "full"), out=args.out,
                             objects=args.objects, seed=args.seed, progress=not args.quiet,
-                            cache=not args.no_cache, threads=args.threads, seeds=args.seeds, device=args.device)
+                            cache=not args.no_cache, threads=args.threads, seeds=args.seeds, device=args.device,
+                            jobs=args.jobs)
     return 0
 
 
@@ -159,6 +160,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "1 otherwise)")
     p.add_argument("--device", type=_device, default=None,
                    help="torch device of the networks: cpu (default) or cuda")
+    p.add_argument("--jobs", type=_positive_int, default=2,
+                   help="objects evaluated at once, one process each (default 2; 1: one after the other)")
     _add_common(p)
     p.set_defaults(func=_cmd_reproduce)
 

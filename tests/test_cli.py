@@ -15,7 +15,8 @@ def test_parser_has_the_commands():
     sub = next(a for a in parser._actions if a.dest == "command")
     assert {"demo", "reproduce", "track", "data"} <= set(sub.choices)
     args = parser.parse_args(["reproduce", "--quick", "--out", "x"])
-    assert args.quick and args.out == "x"
+    assert args.quick and args.out == "x" and args.jobs == 2
+    assert parser.parse_args(["reproduce", "--jobs", "1"]).jobs == 1
     with pytest.raises(SystemExit):
         parser.parse_args(["reproduce", "--quick", "--tiny"])
     with pytest.raises(SystemExit):
@@ -120,6 +121,7 @@ _BAD_ARGUMENTS = [
     (["reproduce", "--threads", "-1"], "--threads"),
     (["reproduce", "--seeds", "0"], "--seeds: expected an integer from 1 to 20"),
     (["reproduce", "--device", "tpu"], "--device: must be cpu, cuda or cuda:N"),
+    (["reproduce", "--jobs", "0"], "--jobs"),
     # data
     (["data", "generate", "nosuch"], "unknown object 'nosuch'"),
     (["data", "generate", "mug", "--n", "-5"], "--n: expected an integer >= 1, got -5"),

@@ -1,7 +1,5 @@
 """Figures of the experiment reports (matplotlib, saved as PNG; no pyplot, no display needed).
 
-* :func:`heatmap_figure` -- the paper's axis-angle heat maps of several distributions side by
-  side (through :func:`orienttrack.plot.axis_angle_heatmap`);
 * :func:`grouped_bar_figure` -- a score per method for each object group (e.g. mean
   log-likelihood for non-symmetric / symmetric objects), with a reference line;
 * :func:`filtering_figure` -- error and rejection rate against the likelihood threshold
@@ -16,7 +14,7 @@ import numpy as np
 
 from .. import plot
 
-__all__ = ["heatmap_figure", "grouped_bar_figure", "filtering_figure"]
+__all__ = ["grouped_bar_figure", "filtering_figure"]
 
 
 def _save(fig, path) -> Path:
@@ -24,35 +22,6 @@ def _save(fig, path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100, bbox_inches="tight")
     return path
-
-
-def heatmap_figure(distributions: dict, truth, path, title: str, level: int = 2) -> Path:
-    """Axis-angle heat maps of several distributions side by side.
-
-    Parameters
-    ----------
-    distributions : dict
-        ``label -> Distribution``.
-    truth : array_like of shape (4,) or (k, 4)
-        Marked with a red ring (e.g. the truth and its symmetric copies).
-    path : path
-        PNG file to write.
-    title : str
-    level : int
-        :func:`orienttrack.grids.so3_grid` level at which non-gridded densities are drawn.
-
-    Returns
-    -------
-    pathlib.Path
-    """
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(4.2 * len(distributions), 4.4))
-    for i, (label, dist) in enumerate(distributions.items()):
-        ax = fig.add_subplot(1, len(distributions), i + 1, projection="3d")
-        plot.axis_angle_heatmap(dist, truth=truth, level=level, ax=ax, title=label)
-    fig.suptitle(title)
-    return _save(fig, path)
 
 
 def grouped_bar_figure(groups, labels, values, path, ylabel: str, title: str, reference: float | None = None,

@@ -20,8 +20,12 @@ objects) the pipeline
 6. writes a report folder: ``report.md`` (tables laid out like the paper's, a point-by-point
    comparison with the paper's claims), ``figures/`` and ``results.json`` (every number).
 
-Profiles: ``quick`` (four objects, one seed, about ten minutes on two CPU cores with a warm
-data cache; coarser grids and narrower networks, listed in the report's deviations), ``full``
+Objects run ``jobs`` at a time (default 2), one spawned process each; every object has its
+own seeds, so the numbers do not depend on ``jobs``.
+
+Profiles: ``quick`` (four objects, one seed, 4,800 training images of 40 px; under ten minutes
+on two CPU cores with every cache cold; coarser grids and narrower networks, listed in the
+report's deviations), ``full``
 (all ten objects, three seeds with mean and standard error, 48-pixel images, the paper's grids;
 about a day on two cores, dominated by the learned comparison on 3,240 vertices, about 100 s
 per epoch and object on one core: ``device="cuda"`` is the practical way) and ``tiny`` (a smoke test of the pipeline in about two minutes; its
@@ -33,7 +37,9 @@ naming it (:class:`~orienttrack.errors.MissingDependencyError`, :func:`preflight
 
 from __future__ import annotations
 
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -92,6 +98,9 @@ class ObjectResult:
     grid_features_eval : GridFeatures or None
     test : EstimatorInputs
     time_s : float
+        Wall time of :func:`run_object`, seconds.
+    cpu_time_s : float
+        Processor time of :func:`run_object` (all threads of its process), seconds.
     seed : int
         The seed this object's base estimator and data were made with.
     ablations : dict
@@ -107,6 +116,7 @@ class ObjectResult:
     grid_features_eval: object = None
     test: object = None
     time_s: float = 0.0
+    cpu_time_s: float = 0.0
     seed: int = 0
     ablations: dict = field(default_factory=dict)
 
@@ -121,7 +131,7 @@ def run_object(name: str, group: str, profile: Profile, methods, *, seed: int = 
     """
     log = progress or Progress(False)
     obj = data.get_object(name)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     base = BaseEstimatorSettings(**{**profile.base.as_dict(), "seed": seed})
     net, info = base_estimator(name, base, cache=cache, progress=log, device=device)
     size = base.image_size
@@ -162,6 +172,7 @@ def run_object(name: str, group: str, profile: Profile, methods, *, seed: int = 
         log(f"{name}: ablation, Bingham Regression trained longer (lr 3e-4, patience 20): loglik "
             f"{res.ablations['bingham_regression_long']['mean_log_likelihood']:.2f}")
     res.time_s = time.perf_counter() - t0
+    res.cpu_time_s = time.process_time() - cpu0
     return res
 
 
@@ -175,29 +186,49 @@ def _training_ablation(train, val, test, profile: Profile, seed: int, device=Non
 
 
 
-def _tracking_section(results, profile: Profile, seed: int, cache: bool, log: Progress) -> list:
-    """The filters over one rendered video of the first non-symmetric and the first symmetric object."""
-    out = []
-    picks = []
+def _tracking_picks(tasks) -> set:
+    """Indices of the tasks whose object is filmed: the first of each group in the first seed."""
+    picks = set()
+    first_seed = tasks[0][2] if tasks else None
     for group in ("non-symmetric", "symmetric"):
-        for r in results:
-            if r.group == group:
-                picks.append(r)
+        for i, (_, g, sd) in enumerate(tasks):
+            if g == group and sd == first_seed:
+                picks.add(i)
                 break
-    for r in picks:
-        obj = data.get_object(r.name)
-        key = default_method(obj)
-        if key not in r.fitted:
-            continue
-        method = get_method(key)
-        log(f"{r.name}: rendering a {profile.video_frames}-frame video for the filters")
-        video = data.make_video(r.name, n_frames=profile.video_frames, seed=seed + 100, size=profile.base.image_size,
-                                occlusion_events=1 if profile.video_frames >= 20 else 0,
-                                settings=scene_settings(profile.base.scene), cache=cache)
-        rec = estimator_inputs(r.net, video.frames, mc_dropout=0, seed=seed)
-        dists = predict_method(method, r.fitted[key], rec, grid_features_eval=r.grid_features_eval)
-        out.append(track_video(video, dists, obj, method=key, settings=profile.tracking, seed=seed, progress=log))
-    return out
+    return picks
+
+
+def _track_object(r: ObjectResult, profile: Profile, seed: int, cache: bool, log: Progress):
+    """The filters over one rendered video of an object (``None`` if its default method was not fitted)."""
+    obj = data.get_object(r.name)
+    key = default_method(obj)
+    if key not in r.fitted:
+        return None
+    method = get_method(key)
+    log(f"{r.name}: rendering a {profile.video_frames}-frame video for the filters")
+    video = data.make_video(r.name, n_frames=profile.video_frames, seed=seed + 100, size=profile.base.image_size,
+                            occlusion_events=1 if profile.video_frames >= 20 else 0,
+                            settings=scene_settings(profile.base.scene), cache=cache)
+    rec = estimator_inputs(r.net, video.frames, mc_dropout=0, seed=seed)
+    dists = predict_method(method, r.fitted[key], rec, grid_features_eval=r.grid_features_eval)
+    return track_video(video, dists, obj, method=key, settings=profile.tracking, seed=seed, progress=log)
+
+
+def _object_task(name, group, profile, seed, track_seed, cache, progress, device, threads, t0):
+    """One object of a run, in this process or a worker: ``(ObjectResult, tracking result or None)``.
+
+    ``track_seed`` is the run's seed when the object is filmed for the tracking section, else
+    ``None``; ``t0`` makes a worker's timestamps count from the start of the run.
+    """
+    with torch_threads(threads):
+        log = Progress(progress)
+        log.t0 = t0
+        res = run_object(name, group, profile, list(PAPER_METHODS), seed=seed, cache=cache, progress=log,
+                         device=device)
+        tracked = None
+        if track_seed is not None and profile.video_frames > 0:
+            tracked = _track_object(res, profile, track_seed, cache, log)
+    return res, tracked
 
 
 #: Seeds of a profile's runs are ``seed + SEED_STRIDE * offset``, so their data never overlap
@@ -206,7 +237,8 @@ SEED_STRIDE = 1000
 
 
 def run_reproduce(profile: str = "quick", out=None, objects=None, seed: int = 0, progress: bool = True,
-                  cache: bool = True, threads: int | None = 1, seeds: int | None = None, device=None) -> dict:
+                  cache: bool = True, threads: int | None = 1, seeds: int | None = None, device=None,
+                  jobs: int = 2) -> dict:
     """Run the paper's evaluation on the synthetic world and write the report folder.
 
     Parameters
@@ -226,6 +258,10 @@ def run_reproduce(profile: str = "quick", out=None, objects=None, seed: int = 0,
         Number of seeds (default the profile's: 1 for quick and tiny, 3 for full).
     device : str, optional
         Torch device of the base estimator and the neural estimators (default the CPU).
+    jobs : int
+        Objects evaluated at once, one spawned process each (default 2, for two cores; 1 runs
+        them one after the other in this process). Every object has its own seeds and data, so
+        the numbers do not depend on ``jobs``; with ``device="cuda"`` the workers share the GPU.
 
     Returns
     -------
@@ -236,11 +272,13 @@ def run_reproduce(profile: str = "quick", out=None, objects=None, seed: int = 0,
         raise ValueError(f"profile must be one of {', '.join(PROFILES)}, got {profile!r}")
     if seeds is not None and (isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1):
         raise ValueError(f"seeds must be a positive integer, got {seeds!r}")
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be a positive int, got {jobs!r}")
     with torch_threads(threads):
-        return _run_reproduce(profile, out, objects, seed, progress, cache, seeds, device)
+        return _run_reproduce(profile, out, objects, seed, progress, cache, seeds, device, jobs, threads)
 
 
-def _run_reproduce(profile, out, objects, seed, progress, cache, n_seeds=None, device=None) -> dict:
+def _run_reproduce(profile, out, objects, seed, progress, cache, n_seeds, device, jobs, threads) -> dict:
     prof = PROFILES[profile]
     if n_seeds is not None:
         prof = Profile(**{**prof.__dict__, "seeds": tuple(range(n_seeds))})
@@ -257,15 +295,24 @@ def _run_reproduce(profile, out, objects, seed, progress, cache, n_seeds=None, d
     log(f"reproduce ({prof.name}): {len(prof.objects)} objects x {len(methods)} methods x {len(prof.seeds)} seeds; "
         f"report -> {out}")
     t0 = time.perf_counter()
-    results = []
-    for offset in prof.seeds:
-        sd = seed + SEED_STRIDE * int(offset)
-        for group, names in (("non-symmetric", prof.non_symmetric), ("symmetric", prof.symmetric)):
-            for name in names:
-                results.append(run_object(name, group, prof, methods, seed=sd, cache=cache, progress=log,
-                                          device=device))
-    first = [r for r in results if r.seed == seed + SEED_STRIDE * int(prof.seeds[0])]
-    tracking_results = _tracking_section(first, prof, seed, cache, log) if prof.video_frames > 0 else []
+    tasks = [(name, group, seed + SEED_STRIDE * int(offset)) for offset in prof.seeds
+             for group, names in (("non-symmetric", prof.non_symmetric), ("symmetric", prof.symmetric))
+             for name in names]
+    picks = _tracking_picks(tasks)
+    args = [(name, group, prof, sd, seed if i in picks else None, cache, progress, device, threads, t0)
+            for i, (name, group, sd) in enumerate(tasks)]
+    n_jobs = min(int(jobs), len(args))
+    if n_jobs <= 1:
+        done = [_object_task(*a) for a in args]
+    else:
+        # spawned workers (fresh interpreters): no torch, renderer or thread state is inherited;
+        # the largest objects are not known in advance, so the pool hands out one at a time
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx) as pool:
+            done = list(pool.map(_object_task, *zip(*args)))
+    results = [r for r, _ in done]
+    tracking_results = [done[i][1] for i in sorted(picks, key=lambda i: tasks[i][1] != "non-symmetric")
+                        if done[i][1] is not None]
     wall = time.perf_counter() - t0
     report = Report(out, f"orienttrack reproduce: the paper's evaluation on synthetic objects ({prof.name})")
     write_report(report, prof, results, methods, tracking_results, seed, wall)

@@ -14,8 +14,8 @@ import platform
 
 import numpy as np
 
-from .. import metrics
-from .figures import filtering_figure, grouped_bar_figure, heatmap_figure
+from .. import data, metrics, plot_beliefs
+from .figures import filtering_figure, grouped_bar_figure
 from .report import Report, markdown_table, score_table
 from .reproduce_claims import MARGIN, check_claims, claims_markdown, claims_tally
 from .reproduce_profiles import ABLATION_LONG, FILTERING_THRESHOLDS, TABLE1_ORDER, Profile, deviations
@@ -245,7 +245,7 @@ def write_report(report: Report, profile: Profile, results, methods, tracking_re
     for r in results:
         entry = objects.setdefault(r.name, {"group": r.group, "seeds": {}})
         entry["seeds"][str(r.seed)] = {
-            "base_estimator": r.base, "time_s": r.time_s, "ablations": r.ablations,
+            "base_estimator": r.base, "time_s": r.time_s, "cpu_time_s": r.cpu_time_s, "ablations": r.ablations,
             "methods": {k: {"summary": m.summary, "filtering": [f.as_dict() for f in m.filtering]}
                         for k, m in r.methods.items()}}
     report.results = {
@@ -329,7 +329,12 @@ def _cores() -> int:
 
 
 def _heatmap_example(results, report: Report):
-    """Heat maps of one symmetric test frame: Learned Comparison vs Bingham Regression (the paper's Fig. 4)."""
+    """Beliefs of one symmetric test frame: Learned Comparison vs Bingham Regression (the paper's Fig. 4).
+
+    Drawn as Mollweide panels (:func:`orienttrack.plot_beliefs.belief_panels`): the rotation
+    axis's direction on the map, the angle about it as colour, the truth and its symmetric
+    copies as rings, each belief's mode as crosses.
+    """
     for r in results:
         if r.group != "symmetric" or "comparison" not in r.methods or "bingham_regression" not in r.methods:
             continue
@@ -337,9 +342,13 @@ def _heatmap_example(results, report: Report):
         test_one = r.test[i]
         comp = r.fitted["comparison"].predict(test_one, grid_features=r.grid_features_eval)[0]
         bing = r.fitted["bingham_regression"].predict(test_one)[0]
-        path = heatmap_figure({"Learned Comparison": comp, "Bingham Regression": bing}, r.test.truth[i],
-                              report.figure_dir / f"heatmap-{r.name}.png",
-                              f"{r.name}, test frame {i}: axis-angle heat maps (red ring: truth)")
+        fig = plot_beliefs.belief_panels({"Learned Comparison": comp, "Bingham Regression": bing}, r.test.truth[i],
+                                         symmetry=data.get_object(r.name),
+                                         title=f"{r.name}, test frame {i} (rings: truth and its symmetric copies; "
+                                               "crosses: modes)")
+        path = report.figure_dir / f"beliefs-{r.name}.png"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=100)
         return path, f"{r.name}: a multi-modal histogram against a uni-modal Bingham on the same frame"
     return None
 

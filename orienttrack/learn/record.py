@@ -233,6 +233,9 @@ class GridFeatures:
     def __setattr__(self, key, value):
         raise AttributeError("GridFeatures is immutable")
 
+    def __reduce__(self):
+        return (GridFeatures, (self._grid, np.array(self._features)))
+
     @property
     def grid(self):
         """The :class:`~orienttrack.grids.Grid`."""

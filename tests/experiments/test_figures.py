@@ -2,10 +2,7 @@
 
 import numpy as np
 
-from orienttrack import quaternion as quat
-from orienttrack.distributions.bingham import IsotropicBingham
 from orienttrack.experiments import figures as F
-from orienttrack.grids import so3_grid
 from orienttrack.metrics import confidence_filtering
 
 PNG = b"\x89PNG"
@@ -18,10 +15,3 @@ def test_grouped_bar_and_filtering_figures(tmp_path):
     rows = confidence_filtering(np.log([0.05, 0.5, 5.0]), {"angle_deg": [30.0, 20.0, 10.0]}, (None, 1.0, 10.0))
     q = F.filtering_figure({"method": rows}, tmp_path / "sub" / "filt.png", "filtering")
     assert q.read_bytes()[:4] == PNG
-
-
-def test_heatmap_figure(tmp_path):
-    d = IsotropicBingham(quat.random(rng=0), 30.0)
-    p = F.heatmap_figure({"a": d, "b": d.to_histogram(so3_grid(1))},
-                         d.mode(), tmp_path / "hm.png", "two maps", level=1)
-    assert p.read_bytes()[:4] == PNG

@@ -48,6 +48,27 @@ def test_unknown_profile_is_rejected():
         R.run_reproduce("huge")
 
 
+@pytest.mark.parametrize("jobs", [0, -1, 1.5, True, "2"])
+def test_jobs_must_be_a_positive_int(jobs):
+    with pytest.raises(ValueError, match="jobs must be a positive int"):
+        R.run_reproduce("tiny", jobs=jobs)
+
+
+@pytest.mark.slow
+def test_tiny_reproduce_does_not_depend_on_jobs(tmp_path, monkeypatch):
+    monkeypatch.setenv("ORIENTTRACK_CACHE", str(tmp_path / "cache"))
+    one = R.run_reproduce("tiny", out=tmp_path / "one", progress=False, jobs=1)
+    two = R.run_reproduce("tiny", out=tmp_path / "two", progress=False, jobs=2)
+    for name, obj in one["objects"].items():
+        mine, theirs = obj["seeds"]["0"], two["objects"][name]["seeds"]["0"]
+        assert mine["base_estimator"]["test_point_error_median_deg"] == pytest.approx(
+            theirs["base_estimator"]["test_point_error_median_deg"], rel=1e-6)
+        for key, m in mine["methods"].items():
+            assert m["summary"]["mean_log_likelihood"] == pytest.approx(
+                theirs["methods"][key]["summary"]["mean_log_likelihood"], rel=1e-5, abs=1e-6)
+    assert list(one["tracking"]) == list(two["tracking"]) == ["mug", "block"]
+
+
 @pytest.mark.slow
 def test_tiny_reproduce_writes_the_report(tmp_path, monkeypatch):
     monkeypatch.setenv("ORIENTTRACK_CACHE", str(tmp_path / "cache"))

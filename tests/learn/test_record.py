@@ -141,3 +141,16 @@ def test_corrupt_record_files_raise_format_error(tmp_path):
     for name, match in [("gfcut.npz", "not a readable"), ("gfmeta.npz", "not valid JSON"), ("nopoint.npz", "missing")]:
         with pytest.raises(FormatError, match=match):
             GridFeatures.from_npz(tmp_path / name)
+
+
+def test_grid_features_pickle_round_trip():
+    # a run's objects travel between worker processes by pickle
+    import pickle
+
+    gf = GridFeatures(so3_grid(0), np.random.default_rng(0).normal(size=(60, 5)))
+    back = pickle.loads(pickle.dumps(gf))
+    assert back.grid == gf.grid
+    np.testing.assert_array_equal(back.features, gf.features)
+    assert not back.features.flags.writeable
+    with pytest.raises(AttributeError, match="immutable"):
+        back.features = None
