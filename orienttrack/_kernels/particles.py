@@ -356,6 +356,18 @@ def systematic(weights, u, out):
 
 
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
+def gather(q, index, out):
+    """``out[i] = q[index[i]]`` (the resampled particles), through flat views."""
+    qf, of = q.reshape(-1), out.reshape(-1)
+    for i in numba.prange(index.shape[0]):
+        j = index[i]
+        of[4 * i] = qf[4 * j]
+        of[4 * i + 1] = qf[4 * j + 1]
+        of[4 * i + 2] = qf[4 * j + 2]
+        of[4 * i + 3] = qf[4 * j + 3]
+
+
+@numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
 def roughen(q, index, uniforms, nodes, lookup, scale, out, work):
     """``q[index[i]] ⊗ exp(scale · e_i)``, normalised, into ``out``, ``e_i ~ N(0, I_3)``.
 
@@ -371,12 +383,11 @@ def roughen(q, index, uniforms, nodes, lookup, scale, out, work):
     h = work
     uf, of = uniforms.reshape(-1), out.reshape(-1)
     quarter = 0.25 * math.pi
+    gather(q, index, out)  # a flat pass of its own: inside the lookups' loop it cost several times more
     large = 0
-    for i in numba.prange(n):  # the table lookups and the gather
+    for i in numba.prange(n):  # the table lookups
         h[i] = 0.5 * scale * _inverse_cdf(uf[3 * i], nodes, lookup)
         large += h[i] > quarter
-        for t in range(4):
-            out[i, t] = q[index[i], t]
     for i in numba.prange(n):  # SIMD code
         a1, a2, a3 = _uniform_axis(uf[3 * i + 1], uf[3 * i + 2])
         s = _sin_small(min(h[i], quarter))
@@ -390,14 +401,6 @@ def roughen(q, index, uniforms, nodes, lookup, scale, out, work):
             s = math.sin(h[i])
             p = _product(q[j, 0], q[j, 1], q[j, 2], q[j, 3], math.cos(h[i]), s * a1, s * a2, s * a3)
             _store_unit(of, i, p[0], p[1], p[2], p[3])
-
-
-@numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
-def gather(q, index, out):
-    """``out[i] = q[index[i]]`` (the resampled particles without roughening)."""
-    for i in numba.prange(index.shape[0]):
-        for t in range(4):
-            out[i, t] = q[index[i], t]
 
 
 @numba.njit(cache=True, error_model="numpy")
