@@ -160,20 +160,31 @@ def inverse_cdf_table(cdf: np.ndarray, values: np.ndarray, buckets: int = 1 << 1
 def _inverse_cdf(u, nodes, lookup):
     """Linear interpolation of the table's values at ``u`` in its ``cdf`` (as ``numpy.interp``).
 
-    ``(nodes, lookup)`` as made by :func:`inverse_cdf_table`; the bracketing node is found by
-    bisection between ``lookup[b]`` and ``lookup[b + 1]`` (``b`` the bucket of ``u``).
+    ``(nodes, lookup)`` as made by :func:`inverse_cdf_table`. The node sought, the last with
+    ``cdf <= u``, lies between ``lookup[b]`` and ``lookup[b + 1]`` (``b`` the bucket of
+    ``u``); a bucket holds at most one node boundary nearly always, so after a bisection that
+    rarely runs the node is chosen by a select, not a branch that would be mispredicted for
+    about every other draw.
     """
     size = lookup.shape[0] - 1
     b = min(int(u * size), size - 1)
     lo = lookup[b]
-    hi = min(lookup[b + 1] + 1, nodes.shape[0] - 1)
-    while hi - lo > 1:  # invariant: cdf[lo] <= u < cdf[hi] (or hi the last node)
+    hi = lookup[b + 1]
+    while hi - lo > 1:  # invariant: cdf[lo] <= u, and the node sought is at most hi
         mid = (lo + hi) // 2
         if nodes[mid, 0] <= u:
             lo = mid
         else:
             hi = mid
+    lo = hi if nodes[hi, 0] <= u else lo
     return nodes[lo, 1] + nodes[lo, 2] * (u - nodes[lo, 0])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def inverse_cdf(u, nodes, lookup, out):
+    """:func:`_inverse_cdf`, the kernels' table lookup, at every ``u`` (m,) into ``out`` (m,)."""
+    for i in range(u.shape[0]):
+        out[i] = _inverse_cdf(u[i], nodes, lookup)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")

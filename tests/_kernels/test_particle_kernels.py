@@ -229,3 +229,27 @@ def test_philox_uniforms_are_independent_uniforms():
     # the axis pair is uniform on the square (chi-square over 32 x 32 cells)
     counts = np.histogram2d(a[:, 1], a[:, 2], bins=32, range=[[0, 1], [0, 1]])[0].ravel()
     assert stats.chisquare(counts).pvalue > 1e-4
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 400), st.integers(0, 2**31), st.sampled_from([16, 1 << 14]))
+def test_table_lookup_is_numpy_interp(n, seed, buckets):
+    # random non-decreasing cdf with zero-width steps, queried at random points and at the nodes
+    rng = np.random.default_rng(seed)
+    width = rng.random(n - 1) ** 3
+    width[rng.random(n - 1) < 0.2] = 0.0
+    width[0] += 1e-3
+    cdf = np.concatenate([[0.0], np.cumsum(width)])
+    cdf /= cdf[-1]
+    values = np.cumsum(rng.random(n))
+    nodes, lookup = K.inverse_cdf_table(cdf, values, buckets=buckets)
+    u = np.concatenate([rng.random(3000), cdf[:-1], [0.0, 1 - 2**-53], np.arange(buckets) / buckets])
+    out = np.empty(u.size)
+    K.inverse_cdf(u, nodes, lookup, out)
+    # the node sought is the last one with cdf <= u (numpy.interp takes the right-hand limit too)
+    j = np.minimum(np.searchsorted(cdf, u, side="right") - 1, n - 2)
+    expect = values[j] + np.where(cdf[j + 1] > cdf[j], (values[j + 1] - values[j]) / np.where(cdf[j + 1] > cdf[j], cdf[j + 1] - cdf[j], 1.0), 0.0) * (u - cdf[j])
+    np.testing.assert_allclose(out, expect, rtol=1e-12, atol=1e-12)
+    keep = np.diff(cdf, prepend=-1.0) > 0  # where numpy.interp is defined without ties
+    if keep.all():
+        np.testing.assert_allclose(out, np.interp(u, cdf, values), rtol=1e-12, atol=1e-12)
