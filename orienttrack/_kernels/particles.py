@@ -283,7 +283,8 @@ def reweight(weights, loglik, log_keep, log_floor, out):
     total = 0.0
     squares = 0.0
     for i in range(n):
-        e = weights[i] * (math.exp(loglik[i] + shift) + floor)
+        # (at most 0 at a positive weight; clipped so that a zero weight never meets exp's overflow)
+        e = weights[i] * (math.exp(min(loglik[i] + shift, 0.0)) + floor)
         out[i] = e
         total += e
         squares += e * e

@@ -172,6 +172,10 @@ def test_reweight_status_for_bad_and_zero_likelihoods():
     # zero likelihood at every weighted particle (a zero-weight one does not count): status 2
     assert K.reweight(w, np.array([-np.inf, -np.inf, -np.inf, 5.0]), 0.0, -np.inf, out)[0] == 2
     assert K.reweight(w, np.full(4, -1e308), 0.0, -np.inf, out)[0] == 0
+    # a zero weight stays zero however likely its particle (exp(ll - max) would overflow)
+    status, ess = K.reweight(w, np.array([0.0, -1.0, -2.0, 1000.0]), 0.0, -np.inf, out)
+    assert status == 0 and out[3] == 0.0
+    np.testing.assert_allclose(out[:3], _reweight_reference(w[:3], np.array([0.0, -1.0, -2.0]), 0.0)[0], rtol=1e-14)
     # with an outlier floor every weighted particle keeps the floor: the weights stay
     status, ess = K.reweight(w, np.full(4, -np.inf), np.log1p(-0.1), np.log(0.1), out)
     assert status == 0 and ess == pytest.approx(1 / (2 * 0.25**2 + 0.5**2))
