@@ -1,18 +1,25 @@
-"""K-nearest-vertex search over per-cell candidate lists, and inverse-distance interpolation
-from the same search.
+"""K-nearest-vertex search over per-cell candidate lists, inverse-distance interpolation from
+the same search, and the pruning pass that shortens the lists.
 
 The caller (:mod:`orienttrack.grids.index`) cuts the unit 3-sphere, sign folded, into the
 cells of the cube ``[-1, 1]^4``: a point ``x`` lies on the face ``f`` of its largest
 ``|x_f|`` (the first such coordinate), and its other three coordinates divided by ``x_f``
-fall into one of ``m^3`` equal cells of ``[-1, 1]^3``. Every cell lists candidate vertices,
-in ascending quaternion arc ``arccos|<c, v>|`` from the cell centre ``c``, which holds the
-``k`` nearest vertices of every point of the cell (and every vertex tied with the ``k``-th).
+fall into one of ``m^3`` equal cells of ``[-1, 1]^3``. Every cell lists candidate vertices
+that hold the ``k`` nearest vertices of every point of the cell (and every vertex tied with
+the ``k``-th); :func:`prune` drops those that ``k`` others beat everywhere in the cell.
 
-:func:`knn` walks the whole list of each query's cell (the cells are small, so the lists are
-short) and ranks the candidates by the chord ``|x - s v|`` to the nearer sign ``s`` of each
-vertex, ties by the lower vertex index. Every query is answered on its own (``prange``), so
-the result depends on nothing but the query and the lists: not on the batch, the call
-history or the number of threads.
+:func:`knn` and :func:`interpolate` take the queries in blocks: first the cell of every
+query of the block, then each query's candidates, then the angles (so that the steps of
+neighbouring queries overlap in the processor). A query computes the chord ``|x - s v|`` to
+the nearer sign ``s`` of every candidate of its cell and keeps the ``k + 1`` smallest under a
+*packed key*: the chord's square with its last ``shift`` bits replaced by the candidate's
+position in the list, so that a branch-free network of ``min`` / ``max`` keeps positions along
+with distances. Truncation never reorders two squares whose kept bits differ, so where the
+``k + 1`` kept keys differ in their kept bits the first ``k`` are exactly the ``k`` nearest,
+in order; otherwise (exact or near ties, about 2^-40 relative) the query is ranked again
+exactly, by ``(chord, index)``, ties by the lower vertex index. Every query is answered on
+its own, so the result depends on nothing but the query and the lists: not on the batch, the
+call history or the number of threads.
 """
 
 from __future__ import annotations
@@ -29,8 +36,22 @@ import numpy as np
 #: that switching it on changes no result.
 PARALLEL = False
 
-#: Queries per parallel task (fixed, so the split never depends on the thread count).
-_BLOCK = 512
+#: Queries per block (fixed, so the split never depends on the thread count).
+_BLOCK = 256
+
+#: A finite stand-in for "no candidate yet" in the network (stays finite when packed).
+_EMPTY = 1e300
+
+# asin(x) = x + x t P(t), t = x^2, on [0, 1/4]: a least-squares fit at Chebyshev nodes,
+# within one ulp of the correctly rounded asin there (checked against mpmath in the tests)
+_A0 = 0.16666666666666657
+_A1 = 0.0750000000001788
+_A2 = 0.04464285708305995
+_A3 = 0.03038195205128197
+_A4 = 0.022371685055183218
+_A5 = 0.017368737555572736
+_A6 = 0.013669206552927214
+_A7 = 0.01434046906927124
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -51,8 +72,135 @@ def _cell(x, m):
     return cell
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def asin(x):
+    """``arcsin(min(x, 1))`` for ``x >= 0``: a polynomial up to 1/4 (one ulp), ``math.asin`` above."""
+    if x > 0.25:
+        return math.asin(min(x, 1.0))
+    t = x * x
+    p = ((((((_A7 * t + _A6) * t + _A5) * t + _A4) * t + _A3) * t + _A2) * t + _A1) * t + _A0
+    return x + x * (t * p)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _angle(d2):
+    """Rotation angle ``4 arcsin(chord / 2)`` of a squared quaternion chord, radians."""
+    return min(4.0 * asin(0.5 * math.sqrt(d2)), math.pi)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _keep(key, n, r, top):
+    """The ``r`` smallest of ``key[:n]`` into ``top[:r]``, ascending (``_EMPTY`` where ``n < r``)."""
+    for t in range(r):
+        top[t] = _EMPTY
+    for e in range(n):
+        c = key[e]
+        for t in range(r - 1):
+            lo = min(top[t], c)
+            c = max(top[t], c)
+            top[t] = lo
+        top[r - 1] = min(top[r - 1], c)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _keep2(key, n, top):
+    """:func:`_keep` with ``r = 2``, the slots in registers."""
+    t0 = t1 = _EMPTY
+    for e in range(n):
+        c = key[e]
+        lo = min(t0, c)
+        c = max(t0, c)
+        t0 = lo
+        t1 = min(t1, c)
+    top[0] = t0
+    top[1] = t1
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _keep5(key, n, top):
+    """:func:`_keep` with ``r = 5``, the slots in registers."""
+    t0 = t1 = t2 = t3 = t4 = _EMPTY
+    for e in range(n):
+        c = key[e]
+        lo = min(t0, c)
+        c = max(t0, c)
+        t0 = lo
+        lo = min(t1, c)
+        c = max(t1, c)
+        t1 = lo
+        lo = min(t2, c)
+        c = max(t2, c)
+        t2 = lo
+        lo = min(t3, c)
+        c = max(t3, c)
+        t3 = lo
+        t4 = min(t4, c)
+    top[0] = t0
+    top[1] = t1
+    top[2] = t2
+    top[3] = t3
+    top[4] = t4
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _search_block(queries, b0, nb, vertices, original, m, starts, entries, k, shift,
+                  cells, raw, key, top, best_d2, best_j):
+    """The ``k`` nearest of queries ``b0 .. b0 + nb``: squared chords into ``best_d2[i]``
+    (ascending) and vertex indices into ``best_j[i]``, ``i < nb``; the rest are scratch space
+    (``raw``, ``key``: a list's length; ``top``: ``k + 1``)."""
+    for i in range(nb):
+        cells[i] = _cell(queries[b0 + i], m)
+    keyi = key.view(np.int64)
+    topi = top.view(np.int64)
+    low = (np.int64(1) << shift) - 1
+    for i in range(nb):
+        x0, x1, x2, x3 = queries[b0 + i, 0], queries[b0 + i, 1], queries[b0 + i, 2], queries[b0 + i, 3]
+        s0 = starts[cells[i]]
+        n = starts[cells[i] + 1] - s0
+        for e in range(n):
+            row = entries[s0 + e]
+            v0, v1, v2, v3 = vertices[row, 0], vertices[row, 1], vertices[row, 2], vertices[row, 3]
+            sgn = 1.0 if x0 * v0 + x1 * v1 + x2 * v2 + x3 * v3 >= 0.0 else -1.0
+            a0, a1, a2, a3 = x0 - sgn * v0, x1 - sgn * v1, x2 - sgn * v2, x3 - sgn * v3
+            d2 = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3
+            raw[e] = d2
+            key[e] = d2
+        for e in range(n):  # squares are >= 0: their bits order as they do
+            keyi[e] = (keyi[e] & ~low) | e
+        if k == 4:
+            _keep5(key, n, top)
+        elif k == 1:
+            _keep2(key, n, top)
+        else:
+            _keep(key, n, k + 1, top)
+        exact = True
+        for t in range(k):
+            exact = exact and (topi[t] >> shift) < (topi[t + 1] >> shift)
+        if exact:
+            for t in range(k):
+                e = topi[t] & low
+                best_d2[i, t] = raw[e]
+                best_j[i, t] = original[entries[s0 + e]]
+        else:  # a tie within the kept bits: rank by (chord, index)
+            for t in range(k):
+                best_d2[i, t] = np.inf
+                best_j[i, t] = -1
+            for e in range(n):
+                d2 = raw[e]
+                j = original[entries[s0 + e]]
+                p = k
+                while p > 0 and (best_d2[i, p - 1] > d2 or (best_d2[i, p - 1] == d2 and best_j[i, p - 1] > j)):
+                    if p < k:
+                        best_d2[i, p] = best_d2[i, p - 1]
+                        best_j[i, p] = best_j[i, p - 1]
+                    p -= 1
+                if p < k:
+                    best_d2[i, p] = d2
+                    best_j[i, p] = j
+
+
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
-def knn(queries, vertices, original, m, starts, entries, k, out_idx, out_ang):
+def knn(queries, vertices, original, m, starts, entries, k, shift, longest, out_idx, out_ang):
     """The ``k`` nearest vertices of every query row, nearest first.
 
     Parameters
@@ -61,70 +209,35 @@ def knn(queries, vertices, original, m, starts, entries, k, out_idx, out_ang):
     vertices : float64 (N, 4), unit quaternions, in the lists' order
     original : int64 (N,), the index reported (and compared in ties) for each vertex
     m : int, cells per axis of a cube face
-    starts : int64 (4 m^3 + 1,), ``entries[starts[c]:starts[c + 1]]`` lists cell ``c``
-    entries : int32, rows of ``vertices``, each list in ascending arc from its cell's centre
+    starts : int64 or int32 (4 m^3 + 1,), ``entries[starts[c]:starts[c + 1]]`` lists cell ``c``
+    entries : int32, rows of ``vertices``
     k : int, ``1 <= k <=`` the length of every list
+    shift : int, bits of the packed key given to a position: ``2**shift >= longest``
+    longest : int, the length of the longest list
     out_idx : int64 (n, k), written: vertex indices, nearest first (ties: lower index)
     out_ang : float64 (n, k), written: rotation angles ``4 arcsin(chord / 2)``, radians
     """
     n = queries.shape[0]
     blocks = (n + _BLOCK - 1) // _BLOCK
     for b in numba.prange(blocks):
-        best_d2 = np.empty(k)
-        best_j = np.empty(k, dtype=np.int64)
-        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            _knn_one(queries[i], vertices, original, m, starts, entries, k, best_d2, best_j, out_idx[i], out_ang[i])
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _knn_one(x, vertices, original, m, starts, entries, k, best_d2, best_j, out_idx, out_ang):
-    """:func:`knn` for one query ``x``; ``best_d2``, ``best_j`` are scratch space.
-
-    Walks the whole list of the query's cell, keeping the ``k`` smallest pairs
-    ``(|x - s v|², index)`` (``s`` the sign of ``<x, v>``). The list runs outwards from the
-    cell's centre, so the ``k`` kept are soon nearly final and most later candidates are
-    rejected by the first comparison.
-    """
-    cell = _cell(x, m)
-    x0, x1, x2, x3 = x[0], x[1], x[2], x[3]
-    for t in range(k):
-        best_d2[t] = np.inf
-        best_j[t] = -1
-    last = np.inf
-    last_j = -1
-    floor = -1.0
-    for e in range(starts[cell], starts[cell + 1]):
-        row = entries[e]
-        v0, v1, v2, v3 = vertices[row, 0], vertices[row, 1], vertices[row, 2], vertices[row, 3]
-        d = x0 * v0 + x1 * v1 + x2 * v2 + x3 * v3
-        if abs(d) < floor:  # |x - s v|² = 2 - 2 |d| exceeds the k-th's, beyond rounding
-            continue
-        sgn = 1.0 if d >= 0.0 else -1.0
-        a0, a1, a2, a3 = x0 - sgn * v0, x1 - sgn * v1, x2 - sgn * v2, x3 - sgn * v3
-        d2 = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3
-        if d2 > last:
-            continue
-        j = original[row]
-        if d2 == last and j > last_j:
-            continue
-        p = k - 1  # insert (d2, j) into the sorted list, dropping the k-th
-        while p > 0 and (best_d2[p - 1] > d2 or (best_d2[p - 1] == d2 and best_j[p - 1] > j)):
-            best_d2[p] = best_d2[p - 1]
-            best_j[p] = best_j[p - 1]
-            p -= 1
-        best_d2[p] = d2
-        best_j[p] = j
-        last = best_d2[k - 1]
-        last_j = best_j[k - 1]
-        floor = 1.0 - 0.5 * last - 1e-12
-    for t in range(k):
-        out_idx[t] = best_j[t]
-        half = 0.5 * math.sqrt(best_d2[t])
-        out_ang[t] = min(4.0 * math.asin(min(half, 1.0)), math.pi)
+        b0 = b * _BLOCK
+        nb = min(n, b0 + _BLOCK) - b0
+        cells = np.empty(_BLOCK, dtype=np.int64)
+        raw = np.empty(longest)
+        key = np.empty(longest)
+        top = np.empty(k + 1)
+        best_d2 = np.empty((_BLOCK, k))
+        best_j = np.empty((_BLOCK, k), dtype=np.int64)
+        _search_block(queries, b0, nb, vertices, original, m, starts, entries, k, shift,
+                      cells, raw, key, top, best_d2, best_j)
+        for i in range(nb):
+            for t in range(k):
+                out_idx[b0 + i, t] = best_j[i, t]
+                out_ang[b0 + i, t] = _angle(best_d2[i, t])
 
 
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
-def interpolate(queries, vertices, original, m, starts, entries, k, values, hit_tol, log, out):
+def interpolate(queries, vertices, original, m, starts, entries, k, shift, longest, values, hit_tol, log, out):
     """Inverse-distance interpolation of ``values`` at every query row, or its log.
 
     The ``k`` nearest vertices as in :func:`knn` (same arguments), then
@@ -136,22 +249,84 @@ def interpolate(queries, vertices, original, m, starts, entries, k, values, hit_
     n = queries.shape[0]
     blocks = (n + _BLOCK - 1) // _BLOCK
     for b in numba.prange(blocks):
-        best_d2 = np.empty(k)
-        best_j = np.empty(k, dtype=np.int64)
-        idx = np.empty(k, dtype=np.int64)
-        ang = np.empty(k)
-        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            _knn_one(queries[i], vertices, original, m, starts, entries, k, best_d2, best_j, idx, ang)
-            if k == 1 or ang[0] <= hit_tol:
-                p = values[idx[0]]
+        b0 = b * _BLOCK
+        nb = min(n, b0 + _BLOCK) - b0
+        cells = np.empty(_BLOCK, dtype=np.int64)
+        raw = np.empty(longest)
+        key = np.empty(longest)
+        top = np.empty(k + 1)
+        best_d2 = np.empty((_BLOCK, k))
+        best_j = np.empty((_BLOCK, k), dtype=np.int64)
+        _search_block(queries, b0, nb, vertices, original, m, starts, entries, k, shift,
+                      cells, raw, key, top, best_d2, best_j)
+        for i in range(nb):
+            a = _angle(best_d2[i, 0])
+            if k == 1 or a <= hit_tol:
+                p = values[best_j[i, 0]]
             else:
-                num = 0.0
-                den = 0.0
-                for t in range(k):
-                    w = 1.0 / ang[t]
-                    num += w * values[idx[t]]
+                num = values[best_j[i, 0]] / a
+                den = 1.0 / a
+                for t in range(1, k):
+                    w = 1.0 / _angle(best_d2[i, t])
+                    num += w * values[best_j[i, t]]
                     den += w
                 p = num / den
             if log:
                 p = math.log(p) if p > 0.0 else -np.inf
-            out[i] = p
+            out[b0 + i] = p
+
+
+@numba.njit(cache=True, error_model="numpy")
+def prune(vertices, m, starts, entries, k, margin, keep):
+    """Mark the entries of each cell's list that no ``k`` others beat everywhere in the cell.
+
+    A cell is the box ``lo <= y <= lo + 2 / m`` of ``y = x_others / x_f`` on its face ``f``;
+    its points are ``±(1, y) / |(1, y)|``. Vertex ``u`` beats ``v`` on the whole cell when
+    ``|<(1, y), u>| > |<(1, y), v>|`` at every ``y`` of the box, which holds when both
+    ``<(1, y), u - v>`` and ``<(1, y), u + v>`` keep one sign, beyond ``margin``, over the
+    box: each is linear in ``y``, so its extremes are sums over the coordinates. A vertex
+    beaten by ``k`` others is never among a point's ``k`` nearest, nor tied with the
+    ``k``-th.
+
+    Parameters
+    ----------
+    vertices : float64 (N, 4); m : int; starts, entries : the lists (see :func:`knn`)
+    k : int; margin : float, lower bound on the sign margins (beyond rounding)
+    keep : bool (len(entries),), written: whether each entry stays
+    """
+    m3 = m * m * m
+    step = 2.0 / m
+    lo = np.empty(3)
+    for c in range(starts.size - 1):
+        f = c // m3
+        r = c - f * m3
+        lo[0] = -1.0 + (r // (m * m)) * step
+        lo[1] = -1.0 + ((r // m) % m) * step
+        lo[2] = -1.0 + (r % m) * step
+        s0 = starts[c]
+        s1 = starts[c + 1]
+        for e in range(s0, s1):
+            v = entries[e]
+            beaten = 0
+            for g in range(s0, s1):
+                if g == e or beaten >= k:
+                    continue
+                u = entries[g]
+                dn = vertices[u, f] - vertices[v, f]  # extremes of <(1, y), u - v> and of u + v
+                dx = dn
+                sn = vertices[u, f] + vertices[v, f]
+                sx = sn
+                t = 0
+                for j in range(4):
+                    if j != f:
+                        a = vertices[u, j] - vertices[v, j]
+                        b = vertices[u, j] + vertices[v, j]
+                        hi = lo[t] + step
+                        dn += min(lo[t] * a, hi * a)
+                        dx += max(lo[t] * a, hi * a)
+                        sn += min(lo[t] * b, hi * b)
+                        sx += max(lo[t] * b, hi * b)
+                        t += 1
+                if (dn > margin and sn > margin) or (dx < -margin and sx < -margin):
+                    beaten += 1
+            keep[e] = beaten < k

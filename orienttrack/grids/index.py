@@ -8,7 +8,10 @@ centre ``c`` and angular radius ``rho`` (largest quaternion arc ``arccos|<c, y>|
 ``y`` of the cell, reached at a corner) lists, nearest to ``c`` first, every vertex ``v``
 with ``arc(c, v) <= arc_k(c) + 2 rho``, ``arc_k(c)`` the arc to the ``k``-th nearest vertex
 of ``c``: by the triangle inequality this holds the ``k`` nearest vertices of every point of
-the cell, ties included.
+the cell, ties included. :func:`orienttrack._kernels.nearest.prune` then drops every vertex
+that ``k`` others beat at every point of the cell (a test on the cell's corners, exact up to a
+margin far beyond rounding), which shortens the lists by a third (level 2: 4.3 to 2.7
+candidates for ``k = 1``, 14.0 to 8.6 for ``k = 4``).
 
 The search ranks candidates by the chord ``|x - s v|`` (``s`` the sign of ``<x, v>``),
 exactly tied vertices by their index (lowest first), so the answer is a function of the
@@ -36,6 +39,9 @@ _CELLS_PER_VERTEX = 64.0
 _MAX_M = 32
 #: Margin (radians) added to every list bound, beyond the rounding of the arcs.
 _BOUND_MARGIN = 1e-8
+#: Margin by which a vertex must beat another over a whole cell for the pruning to count it
+#: (in ``<(1, y), u ± v>``, whose rounding is about 1e-15).
+_PRUNE_MARGIN = 1e-9
 
 
 def _cells(m: int):
@@ -110,6 +116,9 @@ class NearestIndex:
     ordered, original : numpy.ndarray
         The vertices along a Z-order curve of the cells (N, 4), and the index of each in
         ``vertices`` (int64).
+    longest, shift : int
+        The length of the longest list, and the bits of the search's packed keys that hold a
+        position in a list (``2**shift >= longest``).
     nbytes : int
         Memory held by the lists.
     """
@@ -156,11 +165,21 @@ class NearestIndex:
         order = _morton_order(vertices)
         position = np.empty(n, dtype=np.int32)
         position[order] = np.arange(n, dtype=np.int32)
-        self.m = m
-        self.starts = starts.astype(np.int64 if starts[-1] >= 2**31 else np.int32)
-        self.entries = position[entries]
         self.ordered = np.ascontiguousarray(vertices[order])
         self.original = order.astype(np.int64)
+        entries = position[entries]
+        # drop the candidates that k others beat everywhere in their cell
+        from .._kernels.nearest import prune
+
+        keep = np.empty(entries.size, dtype=np.bool_)
+        prune(self.ordered, m, starts, entries, k, _PRUNE_MARGIN, keep)
+        kept = np.concatenate([[0], np.cumsum(keep)])
+        starts = kept[starts]
+        self.m = m
+        self.starts = starts.astype(np.int64 if starts[-1] >= 2**31 else np.int32)
+        self.entries = entries[keep]
+        self.longest = int(np.max(np.diff(starts)))
+        self.shift = max(1, (self.longest - 1).bit_length())
         self.nbytes = self.starts.nbytes + self.entries.nbytes + self.ordered.nbytes + self.original.nbytes
 
     def query(self, flat: np.ndarray):
@@ -173,7 +192,8 @@ class NearestIndex:
         n = flat.shape[0]
         idx = np.empty((n, self.k), dtype=np.int64)
         ang = np.empty((n, self.k))
-        knn(flat, self.ordered, self.original, self.m, self.starts, self.entries, self.k, idx, ang)
+        knn(flat, self.ordered, self.original, self.m, self.starts, self.entries, self.k, self.shift, self.longest,
+            idx, ang)
         return idx, ang
 
     def interpolate(self, flat: np.ndarray, values: np.ndarray, hit_tol: float, log: bool) -> np.ndarray:
@@ -186,8 +206,8 @@ class NearestIndex:
         from .._kernels.nearest import interpolate
 
         out = np.empty(flat.shape[0])
-        interpolate(flat, self.ordered, self.original, self.m, self.starts, self.entries, self.k, values,
-                    float(hit_tol), bool(log), out)
+        interpolate(flat, self.ordered, self.original, self.m, self.starts, self.entries, self.k, self.shift,
+                    self.longest, values, float(hit_tol), bool(log), out)
         return out
 
 

@@ -132,3 +132,26 @@ def test_index_lists_hold_every_vertex_a_cell_can_need():
     assert index.starts[-1] == index.entries.size
     assert index.nbytes > 0 and index.starts.size == 4 * index.m**3 + 1
     assert np.all(np.diff(index.starts) >= 4)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(2, 300), st.integers(1, 8), st.integers(0, 2**31))
+def test_near_ties_are_ranked_exactly(n, k, seed):
+    # queries at vertices, at midpoints of vertex pairs (ties up to rounding) and at points
+    # equidistant from the two up to 1e-14: the search's packed keys cannot separate these,
+    # so they take the exact ranking
+    rng = np.random.default_rng(seed)
+    v = quat.random(n, rng=rng)
+    grid = Grid(v, "random", 0)
+    v = grid.vertices
+    k = min(k, n)
+    a, b = rng.integers(0, n, (2, 300))
+    s = np.sign(np.sum(v[a] * v[b], axis=1) + 0.5)[:, None]
+    mid = v[a] + s * v[b] + rng.normal(size=(300, 4)) * 1e-14 * rng.integers(0, 2, (300, 1))
+    q = np.concatenate([v[rng.integers(0, n, 50)], mid / np.linalg.norm(mid, axis=1, keepdims=True)])
+    q = q[np.linalg.norm(q, axis=1) > 0.5]
+    idx, ang = grid.nearest(q, k=k)
+    ref_idx, ref_ang = brute_force_nearest(v, q, k)
+    np.testing.assert_array_equal(idx, ref_idx)
+    np.testing.assert_allclose(ang, ref_ang, atol=1e-12)
+    assert np.all(np.diff(ang, axis=1) >= 0)
