@@ -73,80 +73,40 @@ def _cell(x, m):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def asin(x):
-    """``arcsin(min(x, 1))`` for ``x >= 0``: a polynomial up to 1/4 (one ulp), ``math.asin`` above."""
-    if x > 0.25:
-        return math.asin(min(x, 1.0))
+def _asin_poly(x):
+    """The polynomial of :func:`asin` (for ``0 <= x <= 1/4``)."""
     t = x * x
     p = ((((((_A7 * t + _A6) * t + _A5) * t + _A4) * t + _A3) * t + _A2) * t + _A1) * t + _A0
     return x + x * (t * p)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _angle(d2):
-    """Rotation angle ``4 arcsin(chord / 2)`` of a squared quaternion chord, radians."""
-    return min(4.0 * asin(0.5 * math.sqrt(d2)), math.pi)
+def asin(x):
+    """``arcsin(min(x, 1))`` for ``x >= 0``: a polynomial up to 1/4 (one ulp), ``math.asin`` above."""
+    if x > 0.25:
+        return math.asin(min(x, 1.0))
+    return _asin_poly(x)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _keep(key, n, r, top):
-    """The ``r`` smallest of ``key[:n]`` into ``top[:r]``, ascending (``_EMPTY`` where ``n < r``)."""
-    for t in range(r):
-        top[t] = _EMPTY
-    for e in range(n):
-        c = key[e]
-        for t in range(r - 1):
-            lo = min(top[t], c)
-            c = max(top[t], c)
-            top[t] = lo
-        top[r - 1] = min(top[r - 1], c)
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _keep2(key, n, top):
-    """:func:`_keep` with ``r = 2``, the slots in registers."""
-    t0 = t1 = _EMPTY
-    for e in range(n):
-        c = key[e]
-        lo = min(t0, c)
-        c = max(t0, c)
-        t0 = lo
-        t1 = min(t1, c)
-    top[0] = t0
-    top[1] = t1
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _keep5(key, n, top):
-    """:func:`_keep` with ``r = 5``, the slots in registers."""
-    t0 = t1 = t2 = t3 = t4 = _EMPTY
-    for e in range(n):
-        c = key[e]
-        lo = min(t0, c)
-        c = max(t0, c)
-        t0 = lo
-        lo = min(t1, c)
-        c = max(t1, c)
-        t1 = lo
-        lo = min(t2, c)
-        c = max(t2, c)
-        t2 = lo
-        lo = min(t3, c)
-        c = max(t3, c)
-        t3 = lo
-        t4 = min(t4, c)
-    top[0] = t0
-    top[1] = t1
-    top[2] = t2
-    top[3] = t3
-    top[4] = t4
+def _angles(d2, count, out):
+    """Rotation angles ``4 arcsin(chord / 2)`` (radians) of the squared quaternion chords
+    ``d2[:count]`` into ``out[:count]`` (flat arrays), by :func:`asin`: its polynomial for all
+    in one pass without branches, then again where the half chord exceeds 1/4."""
+    for e in range(count):
+        out[e] = min(4.0 * _asin_poly(0.5 * math.sqrt(d2[e])), math.pi)
+    for e in range(count):
+        x = 0.5 * math.sqrt(d2[e])
+        if x > 0.25:
+            out[e] = min(4.0 * asin(x), math.pi)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _search_block(queries, b0, nb, vertices, original, m, starts, entries, k, shift,
                   cells, raw, key, top, best_d2, best_j):
-    """The ``k`` nearest of queries ``b0 .. b0 + nb``: squared chords into ``best_d2[i]``
-    (ascending) and vertex indices into ``best_j[i]``, ``i < nb``; the rest are scratch space
+    """The ``k`` nearest of queries ``b0 .. b0 + nb``: squared chords into
+    ``best_d2[i k : i k + k]`` (ascending) and vertex indices into ``best_j[i k : i k + k]``,
+    ``i < nb``; the rest are scratch space
     (``raw``, ``key``: a list's length; ``top``: ``k + 1``)."""
     for i in range(nb):
         cells[i] = _cell(queries[b0 + i], m)
@@ -167,36 +127,75 @@ def _search_block(queries, b0, nb, vertices, original, m, starts, entries, k, sh
             key[e] = d2
         for e in range(n):  # squares are >= 0: their bits order as they do
             keyi[e] = (keyi[e] & ~low) | e
+        # keep the k + 1 smallest keys, ascending, by a min / max network (the slots in
+        # registers for k = 1 and 4; written out here, as a helper taking the arrays would
+        # count references once per query)
         if k == 4:
-            _keep5(key, n, top)
+            t0 = t1 = t2 = t3 = t4 = _EMPTY
+            for e in range(n):
+                c = key[e]
+                lo = min(t0, c)
+                c = max(t0, c)
+                t0 = lo
+                lo = min(t1, c)
+                c = max(t1, c)
+                t1 = lo
+                lo = min(t2, c)
+                c = max(t2, c)
+                t2 = lo
+                lo = min(t3, c)
+                c = max(t3, c)
+                t3 = lo
+                t4 = min(t4, c)
+            top[0] = t0
+            top[1] = t1
+            top[2] = t2
+            top[3] = t3
+            top[4] = t4
         elif k == 1:
-            _keep2(key, n, top)
+            t0 = t1 = _EMPTY
+            for e in range(n):
+                c = key[e]
+                lo = min(t0, c)
+                c = max(t0, c)
+                t0 = lo
+                t1 = min(t1, c)
+            top[0] = t0
+            top[1] = t1
         else:
-            _keep(key, n, k + 1, top)
+            for t in range(k + 1):
+                top[t] = _EMPTY
+            for e in range(n):
+                c = key[e]
+                for t in range(k):
+                    lo = min(top[t], c)
+                    c = max(top[t], c)
+                    top[t] = lo
+                top[k] = min(top[k], c)
         exact = True
         for t in range(k):
             exact = exact and (topi[t] >> shift) < (topi[t + 1] >> shift)
         if exact:
             for t in range(k):
                 e = topi[t] & low
-                best_d2[i, t] = raw[e]
-                best_j[i, t] = original[entries[s0 + e]]
+                best_d2[i * k + t] = raw[e]
+                best_j[i * k + t] = original[entries[s0 + e]]
         else:  # a tie within the kept bits: rank by (chord, index)
             for t in range(k):
-                best_d2[i, t] = np.inf
-                best_j[i, t] = -1
+                best_d2[i * k + t] = np.inf
+                best_j[i * k + t] = -1
             for e in range(n):
                 d2 = raw[e]
                 j = original[entries[s0 + e]]
                 p = k
-                while p > 0 and (best_d2[i, p - 1] > d2 or (best_d2[i, p - 1] == d2 and best_j[i, p - 1] > j)):
+                while p > 0 and (best_d2[i * k + p - 1] > d2 or (best_d2[i * k + p - 1] == d2 and best_j[i * k + p - 1] > j)):
                     if p < k:
-                        best_d2[i, p] = best_d2[i, p - 1]
-                        best_j[i, p] = best_j[i, p - 1]
+                        best_d2[i * k + p] = best_d2[i * k + p - 1]
+                        best_j[i * k + p] = best_j[i * k + p - 1]
                     p -= 1
                 if p < k:
-                    best_d2[i, p] = d2
-                    best_j[i, p] = j
+                    best_d2[i * k + p] = d2
+                    best_j[i * k + p] = j
 
 
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
@@ -226,14 +225,16 @@ def knn(queries, vertices, original, m, starts, entries, k, shift, longest, out_
         raw = np.empty(longest)
         key = np.empty(longest)
         top = np.empty(k + 1)
-        best_d2 = np.empty((_BLOCK, k))
-        best_j = np.empty((_BLOCK, k), dtype=np.int64)
+        best_d2 = np.empty(_BLOCK * k)
+        best_j = np.empty(_BLOCK * k, dtype=np.int64)
         _search_block(queries, b0, nb, vertices, original, m, starts, entries, k, shift,
                       cells, raw, key, top, best_d2, best_j)
+        ang = np.empty(_BLOCK * k)
+        _angles(best_d2, nb * k, ang)
         for i in range(nb):
             for t in range(k):
-                out_idx[b0 + i, t] = best_j[i, t]
-                out_ang[b0 + i, t] = _angle(best_d2[i, t])
+                out_idx[b0 + i, t] = best_j[i * k + t]
+                out_ang[b0 + i, t] = ang[i * k + t]
 
 
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
@@ -255,21 +256,24 @@ def interpolate(queries, vertices, original, m, starts, entries, k, shift, longe
         raw = np.empty(longest)
         key = np.empty(longest)
         top = np.empty(k + 1)
-        best_d2 = np.empty((_BLOCK, k))
-        best_j = np.empty((_BLOCK, k), dtype=np.int64)
+        best_d2 = np.empty(_BLOCK * k)
+        best_j = np.empty(_BLOCK * k, dtype=np.int64)
         _search_block(queries, b0, nb, vertices, original, m, starts, entries, k, shift,
                       cells, raw, key, top, best_d2, best_j)
+        ang = np.empty(_BLOCK * k)
+        _angles(best_d2, nb * k, ang)
+        weight = np.empty(_BLOCK * k)
+        for e in range(nb * k):  # one pass of divisions, as SIMD code
+            weight[e] = 1.0 / ang[e]
         for i in range(nb):
-            a = _angle(best_d2[i, 0])
-            if k == 1 or a <= hit_tol:
-                p = values[best_j[i, 0]]
+            if k == 1 or ang[i * k] <= hit_tol:
+                p = values[best_j[i * k]]
             else:
-                num = values[best_j[i, 0]] / a
-                den = 1.0 / a
-                for t in range(1, k):
-                    w = 1.0 / _angle(best_d2[i, t])
-                    num += w * values[best_j[i, t]]
-                    den += w
+                num = 0.0
+                den = 0.0
+                for t in range(i * k, i * k + k):
+                    num += weight[t] * values[best_j[t]]
+                    den += weight[t]
                 p = num / den
             if log:
                 p = math.log(p) if p > 0.0 else -np.inf
