@@ -22,8 +22,10 @@ with a busy loop on another core, ``--cpu`` to time by CPU time). Prints markdow
    batched tracks), histogram filter predict+update (pyrecest's
    ``HyperhemisphericalGridFilter`` at 4,000 cells against the 600-cell grid at levels 2 and
    3 and the HEALPix grid of 4,608 cells), particle filter at 10^4 and 10^5 particles
-   (with a Bingham and a histogram likelihood), filterpy's resamplers against the vectorised
-   ones, and the gtsam smoother over 1000 frames.
+   (with a Bingham and a histogram likelihood; 40 steps each, about half of which resample:
+   the median step, the median predict and update, the mean step and the median of the steps
+   without and with a resample), filterpy's resamplers against the vectorised ones, and the
+   gtsam smoother over 1000 frames.
 """
 
 from __future__ import annotations
@@ -299,25 +301,33 @@ def _particle_rows(rows, totals=None):
         pf = ParticleFilter(prior, n_particles=n, noise=noise, rng=0)
         for label, like in (("Bingham likelihood", like_b), ("histogram likelihood (level 2, k = 4 interpolation)", hist_like),
                             ("histogram likelihood (level 2, k = 1, the cell's value)", cell_like)):
-            parts = {"predict": [], "update": []}
+            parts = {"predict": [], "update": [], "plain": [], "resampling": []}
 
             def step(like=like):
+                k = pf.n_resamples
                 t0 = CLOCK()
                 pf.predict(delta)
                 t1 = CLOCK()
                 pf.update(like)
+                t2 = CLOCK()
                 parts["predict"].append(t1 - t0)
-                parts["update"].append(CLOCK() - t1)
+                parts["update"].append(t2 - t1)
+                parts["resampling" if pf.n_resamples > k else "plain"].append(t2 - t0)
 
             for _ in range(2):  # steady state: lazily built lookup tables are in place
                 step()
-            parts["predict"].clear()
-            parts["update"].clear()
+            for v in parts.values():
+                v.clear()
             resamples = pf.n_resamples
-            steps = max(REPEATS, 10)  # enough steps that the median sees resampling at its rate
+            # enough steps for the mean to see resampling at its rate (the median of steps of
+            # which about half resample falls anywhere between the two kinds of step)
+            steps = 40
             t = median_time(step, repeats=steps)
+            mean = statistics.fmean(parts["plain"] + parts["resampling"])
+            kinds = ", ".join(f"{k} {ms(statistics.median(parts[k]))}" for k in ("plain", "resampling") if parts[k])
             split = (f"; per step: predict {ms(statistics.median(parts['predict']))}, update "
-                     f"{ms(statistics.median(parts['update']))}, resampled in {pf.n_resamples - resamples} of {steps}")
+                     f"{ms(statistics.median(parts['update']))}, resampled in {pf.n_resamples - resamples} of {steps}; "
+                     f"mean step {ms(mean)} ({kinds})")
             t_py = None
             if HAVE_PYRECEST and n == 10_000 and label.startswith("Bingham"):
                 try:
@@ -343,7 +353,7 @@ def _particle_rows(rows, totals=None):
             rows.append(f"| ParticleFilter {n:,} particles, {label}{py_note}{split} | {ms(t_py)} | {ms(t)} | {ratio(t_py, t)} |")
             if totals is not None:
                 totals[f"ParticleFilter {n:,} particles, {label}"] = (
-                    t, statistics.median(parts["predict"]), statistics.median(parts["update"]))
+                    t, statistics.median(parts["predict"]), statistics.median(parts["update"]), mean)
 
     if filterpy_mc is not None:
         for n in (10_000, 100_000):
@@ -392,12 +402,12 @@ def main():
             finally:
                 busy.kill()
             print("\n### The same with a busy loop on another core\n\n" + "\n".join(again))
-            table = ["| row | step (predict / update) | with a busy core | slowdown (step / predict / update) |",
+            table = ["| row | step (predict / update), mean step | with a busy core | slowdown (step / predict / update / mean step) |",
                      "|---|---|---|---|"]
-            for key, (t, p, u) in idle.items():
-                tb, pb, ub = loaded[key]
-                table.append(f"| {key} | {ms(t)} ({ms(p)} / {ms(u)}) | {ms(tb)} ({ms(pb)} / {ms(ub)}) | "
-                             f"{tb / t:.2f}x / {pb / p:.2f}x / {ub / u:.2f}x |")
+            for key, (t, p, u, m) in idle.items():
+                tb, pb, ub, mb = loaded[key]
+                table.append(f"| {key} | {ms(t)} ({ms(p)} / {ms(u)}), {ms(m)} | {ms(tb)} ({ms(pb)} / {ms(ub)}), {ms(mb)} | "
+                             f"{tb / t:.2f}x / {pb / p:.2f}x / {ub / u:.2f}x / {mb / m:.2f}x |")
             print("\n### Slowdown with a busy core (same run)\n\n" + "\n".join(table))
         return
     print(speed())
