@@ -19,6 +19,9 @@ import math
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
 
 
 #: Whether the ``prange`` loops run on numba's thread pool. Off: on a machine whose other
@@ -137,6 +140,63 @@ def philox_uniforms(key0, key1, out):
         of[3 * i] = (high * 2097152.0 + _float(w3 >> np.uint64(11))) * 2.0**-53
         of[3 * i + 1] = (_float(w1 >> np.uint64(16)) * 65536.0 + _float(w1 & _LOW16) + 0.5) * 2.0**-32
         of[3 * i + 2] = (_float(w2 >> np.uint64(16)) * 65536.0 + _float(w2 & _LOW16) + 0.5) * 2.0**-32
+
+
+@intrinsic
+def _as_float(typingctx, bits):
+    """The float64 whose bit pattern is the int64 ``bits`` (an LLVM bitcast)."""
+    if not isinstance(bits, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return types.float64(types.int64), codegen
+
+
+_LOG2E = 1.4426950408889634
+_LN2_HI = 0.6931471803691238  # ln 2 in two parts (Cody and Waite): k * _LN2_HI is exact for |k| < 2^11
+_LN2_LO = 1.9082149292705877e-10
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _exp_nonpositive(x):
+    """``exp(x)`` for ``x <= 0`` (``-inf`` included) within an ulp, with no library call, so
+    that loops over it compile to SIMD code (numba's ``math.exp`` is a call per element).
+
+    ``x = k ln 2 + r`` with ``|r| <= ln 2 / 2``, ``exp(r)`` by its Taylor series to ``r^13``
+    (truncation below ``4e-18``), and ``2^k`` made from its exponent bits, in two factors below
+    ``2^-1000`` so that subnormal results come out right; ``0`` below ``-745.2``.
+    """
+    y = max(x, -746.0)
+    k = np.floor(y * _LOG2E + 0.5)
+    r = (y - k * _LN2_HI) - k * _LN2_LO
+    p = 1.0 / 6227020800.0
+    p = 1.0 / 479001600.0 + r * p
+    p = 1.0 / 39916800.0 + r * p
+    p = 1.0 / 3628800.0 + r * p
+    p = 1.0 / 362880.0 + r * p
+    p = 1.0 / 40320.0 + r * p
+    p = 1.0 / 5040.0 + r * p
+    p = 1.0 / 720.0 + r * p
+    p = 1.0 / 120.0 + r * p
+    p = 1.0 / 24.0 + r * p
+    p = 1.0 / 6.0 + r * p
+    p = 0.5 + r * p
+    p = 1.0 + r * p
+    p = 1.0 + r * p
+    low = k < -1000.0
+    k = k + 64.0 if low else k
+    scale = _as_float(np.int64(np.int32(k) + 1023) << 52)  # 2^k, through int32 (AVX2 converts those)
+    v = p * scale * (2.0**-64 if low else 1.0)
+    return 0.0 if x < -745.2 else v
+
+
+@numba.njit(cache=True, error_model="numpy")
+def exp_nonpositive(x, out):
+    """:func:`_exp_nonpositive` at every ``x`` (m,), all ``<= 0``, into ``out`` (m,)."""
+    for i in range(x.shape[0]):
+        out[i] = _exp_nonpositive(x[i])
 
 
 def inverse_cdf_table(cdf: np.ndarray, values: np.ndarray, buckets: int = 1 << 14):
@@ -261,10 +321,10 @@ def reweight(weights, loglik, log_keep, log_floor, out):
 
     With ``m`` the largest ``log l_i`` over particles of positive weight, the new weights are
     ``w_i (exp(loglik_i + log_keep - m) + exp(log_floor - m))``: one ``exp`` per particle
-    and no ``log``, and the particle at ``m`` keeps at least its own weight, so nothing
-    overflows. Only when their sum is below ``1e-100`` (every heavy particle has a
-    likelihood ``1e-100`` times below that of a tiny one), where the products could
-    underflow, are they formed in log space (:func:`_reweight_logs`).
+    (:func:`_exp_nonpositive`, in a SIMD loop) and no ``log``, and the particle at ``m`` keeps
+    at least its own weight, so nothing overflows. Only when their sum is below ``1e-100``
+    (every heavy particle has a likelihood ``1e-100`` times below that of a tiny one), where
+    the products could underflow, are they formed in log space (:func:`_reweight_logs`).
     """
     n = weights.shape[0]
     top = -np.inf
@@ -280,14 +340,14 @@ def reweight(weights, loglik, log_keep, log_floor, out):
         return 2, 0.0
     floor = math.exp(log_floor - m)  # 0 without a floor
     shift = log_keep - m
+    for i in range(n):  # SIMD code
+        # (at most 0 at a positive weight; clipped so that a zero weight never meets an overflow)
+        out[i] = weights[i] * (_exp_nonpositive(min(loglik[i] + shift, 0.0)) + floor)
     total = 0.0
     squares = 0.0
     for i in range(n):
-        # (at most 0 at a positive weight; clipped so that a zero weight never meets exp's overflow)
-        e = weights[i] * (math.exp(min(loglik[i] + shift, 0.0)) + floor)
-        out[i] = e
-        total += e
-        squares += e * e
+        total += out[i]
+        squares += out[i] * out[i]
     if not total >= 1e-100:
         return _reweight_logs(weights, loglik, log_keep, log_floor, out)
     inv = 1.0 / total

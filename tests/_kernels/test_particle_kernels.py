@@ -257,3 +257,17 @@ def test_table_lookup_is_numpy_interp(n, seed, buckets):
     keep = np.diff(cdf, prepend=-1.0) > 0  # where numpy.interp is defined without ties
     if keep.all():
         np.testing.assert_allclose(out, np.interp(u, cdf, values), rtol=1e-12, atol=1e-12)
+
+
+def test_exp_nonpositive_is_exp_within_an_ulp():
+    rng = np.random.default_rng(9)
+    x = np.concatenate([-rng.random(20_000) * s for s in (1e-3, 1.0, 30.0, 700.0, 760.0)]
+                       + [[0.0, -0.0, -1e-300, -5e-324, -708.39, -708.4, -744.4, -745.1, -745.2, -746.0, -1e6, -np.inf]])
+    out = np.empty(x.size)
+    K.exp_nonpositive(x, out)
+    ref = np.exp(x)
+    normal = ref >= np.finfo(float).tiny
+    np.testing.assert_allclose(out[normal], ref[normal], rtol=2.5e-16, atol=0)
+    # subnormal results within one unit of the last place (2^-1074), zero beyond the range
+    assert np.max(np.abs(out[~normal] - ref[~normal])) <= 5e-324
+    assert out[-1] == 0.0 and out[-2] == 0.0 and out[-12] == 1.0 and out[-11] == 1.0
