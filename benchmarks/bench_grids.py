@@ -1,6 +1,8 @@
 """Benchmark the SO(3) grids: size, covering radius, build time and nearest-vertex queries.
 
-Run ``python benchmarks/bench_grids.py`` (add ``--quick`` for fewer samples and repeats).
+Run ``python benchmarks/bench_grids.py`` (add ``--quick`` for fewer samples and repeats,
+``--search`` for only the K-nearest search table: uniform and clustered queries, the search
+and the histogram interpolation against scipy's cKDTree, by CPU time).
 Prints markdown tables. pyrecest has no 600-cell or Implicit-PDF grid; its closest
 feature is the symmetric Leopardi equal-area grid on the hyperhemisphere
 (``get_grid_hyperhemisphere("leopardi_symm", n, 3)``), built here with the same number of
@@ -147,10 +149,48 @@ def table_queries(n_queries, repeats, levels):
     print()
 
 
+def table_search(n, repeats, levels):
+    """K-nearest search and interpolation, ns per query (CPU time), against cKDTree."""
+    from orienttrack.distributions.bingham import IsotropicBingham
+
+    print(f"### K-nearest search, {n:,} queries (CPU time, ns per query, medians of {repeats} interleaved runs)\n")
+    print("*cloud*: samples of an isotropic Bingham with kappa 50, as a particle filter's particles; "
+          "*interpolate*: the histogram's log density at the queries (`GridHistogram.log_prob`'s pass).\n")
+    print("| grid | queries | k | ours: nearest | ours: interpolate + log | scipy cKDTree | ratio cKDTree / ours (nearest) |")
+    print("|---|---|---|---|---|---|---|")
+    sets = {"uniform": quat.random(n, rng=1),
+            "cloud": np.ascontiguousarray(IsotropicBingham(quat.from_rotvec([0.1, 0.2, 0.3]), 50.0).sample(n, rng=2))}
+    for level in levels:
+        g = grids.so3_grid(level)
+        values = np.random.default_rng(0).random(len(g)) + 0.5
+        tree = cKDTree(np.concatenate([g.vertices, -g.vertices]))
+        for k in (1, 4):
+            for name, q in sets.items():
+                runs = {"nearest": lambda: g.nearest_unit(q, k), "interp": lambda: g.interpolate_unit(q, k, values, 1e-12, True),
+                        "kd": lambda: tree.query(q, k=k)}
+                for f in runs.values():
+                    f()
+                times = {key: [] for key in runs}
+                rng = np.random.default_rng(0)
+                for _ in range(repeats):
+                    for key in rng.permutation(list(runs)):
+                        t0 = time.process_time()
+                        runs[key]()
+                        times[key].append(time.process_time() - t0)
+                t = {key: 1e9 * statistics.median(v) / n for key, v in times.items()}
+                print(f"| so3 level {level} ({len(g):,}) | {name} | {k} | {t['nearest']:.0f} | {t['interp']:.0f} | "
+                      f"{t['kd']:.0f} | {t['kd'] / t['nearest']:.1f} |")
+    print()
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer samples and repeats")
+    parser.add_argument("--search", action="store_true", help="only the K-nearest search table (CPU time)")
     args = parser.parse_args()
+    if args.search:
+        table_search(100_000, 5 if args.quick else 15, (2, 3))
+        return
     samples = 20_000 if args.quick else 100_000
     repeats = 3 if args.quick else 5
     max_level = 3 if args.quick else 4

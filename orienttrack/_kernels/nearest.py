@@ -290,11 +290,13 @@ def prune(vertices, m, starts, entries, k, margin, keep):
     ``<(1, y), u - v>`` and ``<(1, y), u + v>`` keep one sign, beyond ``margin``, over the
     box: each is linear in ``y``, so its extremes are sums over the coordinates. A vertex
     beaten by ``k`` others is never among a point's ``k`` nearest, nor tied with the
-    ``k``-th.
+    ``k``-th. Each list runs outwards from its cell's centre, and only a vertex at least as
+    near the centre can beat ``v`` there, so only the entries before ``v`` are tried.
 
     Parameters
     ----------
-    vertices : float64 (N, 4); m : int; starts, entries : the lists (see :func:`knn`)
+    vertices : float64 (N, 4); m : int
+    starts, entries : the lists (see :func:`knn`), each in ascending arc from its cell's centre
     k : int; margin : float, lower bound on the sign margins (beyond rounding)
     keep : bool (len(entries),), written: whether each entry stays
     """
@@ -312,9 +314,9 @@ def prune(vertices, m, starts, entries, k, margin, keep):
         for e in range(s0, s1):
             v = entries[e]
             beaten = 0
-            for g in range(s0, s1):
-                if g == e or beaten >= k:
-                    continue
+            for g in range(s0, e):  # only a vertex nearer the centre can beat v everywhere
+                if beaten >= k:
+                    break
                 u = entries[g]
                 dn = vertices[u, f] - vertices[v, f]  # extremes of <(1, y), u - v> and of u + v
                 dx = dn
