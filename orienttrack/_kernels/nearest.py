@@ -16,10 +16,10 @@ the nearer sign ``s`` of every candidate of its cell and keeps the ``k + 1`` sma
 position in the list, so that a branch-free network of ``min`` / ``max`` keeps positions along
 with distances. Truncation never reorders two squares whose kept bits differ, so where the
 ``k + 1`` kept keys differ in their kept bits the first ``k`` are exactly the ``k`` nearest,
-in order; otherwise (exact or near ties, about 2^-40 relative) the query is ranked again
-exactly, by ``(chord, index)``, ties by the lower vertex index. Every query is answered on
-its own, so the result depends on nothing but the query and the lists: not on the batch, the
-call history or the number of threads.
+in order; otherwise (an exact tie, or squares equal but in the dropped bits) the query is
+ranked again exactly, by ``(chord, index)``, ties by the lower vertex index. Every query is
+answered on its own, so the result depends on nothing but the query and the lists: not on
+the batch, the call history or the number of threads.
 """
 
 from __future__ import annotations
