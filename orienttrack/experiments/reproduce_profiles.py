@@ -109,7 +109,7 @@ PROFILES = {
                      video_frames=40,
                      tracking=TrackingSettings(histogram_level=1, n_particles=1000, hdr_samples=100,
                                                likelihood_power=0.1),
-                     expected_minutes=10.0),
+                     expected_minutes=5.0),
     "full": Profile("full", ("mug", "box"),
                     ("block", "can", "bowl", "tetrahedron", "cube", "icosahedron", "cone", "cylinder"),
                     BaseEstimatorSettings(n_train=6000, image_size=48, epochs=100, patience=6, width=16,
