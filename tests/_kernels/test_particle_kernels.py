@@ -93,7 +93,8 @@ def test_bingham_log_density_counts_rows_off_the_unit_sphere():
     assert bad == 3 and np.isnan(out[9])
     with pytest.raises(ValueError, match="must be unit quaternions"):
         b.log_prob(q[9])
-    u = q / np.linalg.norm(q, axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):  # rows 7 and 9 are not compared
+        u = q / np.linalg.norm(q, axis=1, keepdims=True)
     ref = np.einsum("ij,jk,ik->i", u, b.exponent_matrix, u) + 0.25
     keep = (np.arange(1000) != 7) & (np.arange(1000) != 9)
     np.testing.assert_allclose(out[keep], ref[keep], rtol=1e-12, atol=1e-12)
