@@ -198,6 +198,23 @@ def _search_block(queries, b0, nb, vertices, original, m, starts, entries, k, sh
                     best_j[i * k + p] = j
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _nearest_block(queries, b0, nb, vertices, original, m, starts, entries, k, shift, longest):
+    """The ``k`` nearest vertices of the ``nb`` query rows from ``b0``: ``(best_j, ang)``, each
+    (``_BLOCK * k``,), query ``i``'s nearest first at ``i * k``; ``ang`` in radians."""
+    cells = np.empty(_BLOCK, dtype=np.int64)
+    raw = np.empty(longest)
+    key = np.empty(longest)
+    top = np.empty(k + 1)
+    best_d2 = np.empty(_BLOCK * k)
+    best_j = np.empty(_BLOCK * k, dtype=np.int64)
+    _search_block(queries, b0, nb, vertices, original, m, starts, entries, k, shift,
+                  cells, raw, key, top, best_d2, best_j)
+    ang = np.empty(_BLOCK * k)
+    _angles(best_d2, nb * k, ang)
+    return best_j, ang
+
+
 @numba.njit(cache=True, parallel=PARALLEL, error_model="numpy")
 def knn(queries, vertices, original, m, starts, entries, k, shift, longest, out_idx, out_ang):
     """The ``k`` nearest vertices of every query row, nearest first.
@@ -221,16 +238,7 @@ def knn(queries, vertices, original, m, starts, entries, k, shift, longest, out_
     for b in numba.prange(blocks):
         b0 = b * _BLOCK
         nb = min(n, b0 + _BLOCK) - b0
-        cells = np.empty(_BLOCK, dtype=np.int64)
-        raw = np.empty(longest)
-        key = np.empty(longest)
-        top = np.empty(k + 1)
-        best_d2 = np.empty(_BLOCK * k)
-        best_j = np.empty(_BLOCK * k, dtype=np.int64)
-        _search_block(queries, b0, nb, vertices, original, m, starts, entries, k, shift,
-                      cells, raw, key, top, best_d2, best_j)
-        ang = np.empty(_BLOCK * k)
-        _angles(best_d2, nb * k, ang)
+        best_j, ang = _nearest_block(queries, b0, nb, vertices, original, m, starts, entries, k, shift, longest)
         for i in range(nb):
             for t in range(k):
                 out_idx[b0 + i, t] = best_j[i * k + t]
@@ -252,16 +260,7 @@ def interpolate(queries, vertices, original, m, starts, entries, k, shift, longe
     for b in numba.prange(blocks):
         b0 = b * _BLOCK
         nb = min(n, b0 + _BLOCK) - b0
-        cells = np.empty(_BLOCK, dtype=np.int64)
-        raw = np.empty(longest)
-        key = np.empty(longest)
-        top = np.empty(k + 1)
-        best_d2 = np.empty(_BLOCK * k)
-        best_j = np.empty(_BLOCK * k, dtype=np.int64)
-        _search_block(queries, b0, nb, vertices, original, m, starts, entries, k, shift,
-                      cells, raw, key, top, best_d2, best_j)
-        ang = np.empty(_BLOCK * k)
-        _angles(best_d2, nb * k, ang)
+        best_j, ang = _nearest_block(queries, b0, nb, vertices, original, m, starts, entries, k, shift, longest)
         weight = np.empty(_BLOCK * k)
         for e in range(nb * k):  # one pass of divisions, as SIMD code
             weight[e] = 1.0 / ang[e]
